@@ -1,0 +1,53 @@
+"""Setup for brm_ros (ament_python package, also pip-installable).
+
+On a machine with ROS 2 from its distribution, build with colcon and let rosdep
+supply rclpy and the message packages (``package.xml``).  On a machine with only
+Python, ``pip install -e '.[ros]'`` pulls the pinned ROS 2 wheels from PyPI.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "brm_ros"
+
+# ROS 2 (Kilted) from PyPI wheels.  Only for machines without a ROS install:
+# with ROS Jazzy from apt, rclpy and the messages come from the distribution.
+ROS_WHEELS = [
+    "ros-rclpy[fastrtps]==9.1.2",
+    "ros-nav-msgs==5.5.1",
+    "ros-geometry-msgs==5.5.1",
+    "ros-std-msgs==5.5.1",
+    "ros-sensor-msgs==5.5.1",
+    "ros-visualization-msgs==5.5.1",
+    "ros-diagnostic-msgs==5.5.1",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_adapters", "msg_adapters.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/maps", glob("config/maps/*")),
+    ],
+    package_data={PACKAGE: ["data/*"]},
+    python_requires=">=3.10",
+    install_requires=["numpy>=1.22", "scipy>=1.8", "PyYAML>=5.4", "matplotlib>=3.5", "Pillow>=9"],
+    extras_require={
+        "ros": ROS_WHEELS,
+        "test": ["pytest>=7", "hypothesis>=6"],
+    },
+    zip_safe=True,
+    maintainer="brm_ros developers",
+    maintainer_email="brm-ros@example.com",
+    description="Belief Roadmap belief-space planner for ROS 2 with UWB range beacons.",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "brm-bench-transfer = brm_ros.cli.bench_transfer:main",
+        ],
+    },
+)
