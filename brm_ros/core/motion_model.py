@@ -1,0 +1,232 @@
+"""Motion model of the robot (paper §8, notes §2).
+
+State ``s = (x, y, θ)``; control ``u = (D, C, T)``: down-range distance, cross-range
+distance and turn, applied as "half the turn, translate, the other half"::
+
+    x' = x + D cos(θ + T/2) + C cos(θ + (T + π)/2)
+    y' = y + D sin(θ + T/2) + C sin(θ + (T + π)/2)
+    θ' = θ + T                      (wrapped to (-π, π])
+
+Noise enters in control space, ``W = diag(σ_D², σ_C², σ_T²)``, and is mapped to
+state space by ``R = V W Vᵀ`` with ``V = ∂g/∂u``. All functions broadcast over
+leading batch dimensions.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .validation import finite_array, nonnegative
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to (-π, π].
+
+    Parameters
+    ----------
+    angle : array_like, shape (...)
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    angle = np.asarray(angle, dtype=float)
+    wrapped = np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
+    # mod maps +π to -π; the convention here keeps +π.
+    return np.where(wrapped == -np.pi, np.pi, wrapped)
+
+
+@dataclass(frozen=True)
+class ControlNoise:
+    """Control-noise law ``W(u) = diag(σ_D², σ_C², σ_T²)`` (standard deviations).
+
+    Each standard deviation is a floor plus terms proportional to the size of
+    the motion, with ``ρ = hypot(D, C)`` the distance travelled in the step::
+
+        σ_D = down_floor  + down_per_meter  · ρ
+        σ_C = cross_floor + cross_per_meter · ρ
+        σ_T = turn_floor  + turn_per_meter  · ρ + turn_per_radian · |T|
+
+    The floors are per step, so they also keep ``R`` positive definite.
+
+    Attributes
+    ----------
+    down_floor : float
+        Down-range std per step, metres.
+    down_per_meter : float
+        Down-range std per metre travelled (dimensionless, m/m).
+    cross_floor : float
+        Cross-range std per step, metres.
+    cross_per_meter : float
+        Cross-range std per metre travelled (m/m).
+    turn_floor : float
+        Heading std per step, radians.
+    turn_per_meter : float
+        Heading std per metre travelled (rad/m).
+    turn_per_radian : float
+        Heading std per radian turned (rad/rad).
+    """
+
+    down_floor: float = 0.002
+    down_per_meter: float = 0.05
+    cross_floor: float = 0.002
+    cross_per_meter: float = 0.02
+    turn_floor: float = 0.001
+    turn_per_meter: float = 0.02
+    turn_per_radian: float = 0.05
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            nonnegative(field.name, getattr(self, field.name))
+
+
+def _check_state_control(state, control) -> tuple[np.ndarray, np.ndarray]:
+    return (finite_array("state", state, trailing_shape=(3,)),
+            finite_array("control", control, trailing_shape=(3,)))
+
+
+def _translation(state: np.ndarray, control: np.ndarray):
+    """Return the unit vectors of the down- and cross-range directions and (a, b)."""
+    theta = state[..., 2]
+    down, cross, turn = control[..., 0], control[..., 1], control[..., 2]
+    heading_down = theta + 0.5 * turn
+    heading_cross = theta + 0.5 * (turn + np.pi)
+    cos_d, sin_d = np.cos(heading_down), np.sin(heading_down)
+    cos_c, sin_c = np.cos(heading_cross), np.sin(heading_cross)
+    # b = Δx and a = Δy of the step (the notes' a, b).
+    b = down * cos_d + cross * cos_c
+    a = down * sin_d + cross * sin_c
+    return cos_d, sin_d, cos_c, sin_c, a, b
+
+
+def motion(state, control) -> np.ndarray:
+    """Apply the noise-free motion model g(s, u).
+
+    Parameters
+    ----------
+    state : array_like, shape (..., 3)
+        Poses (x, y, θ), metres and radians.
+    control : array_like, shape (..., 3)
+        Controls (D, C, T), metres and radians.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Next poses, heading wrapped to (-π, π].
+    """
+    state, control = _check_state_control(state, control)
+    *_, a, b = _translation(state, control)
+    out = np.empty(np.broadcast_shapes(state.shape, control.shape))
+    out[..., 0] = state[..., 0] + b
+    out[..., 1] = state[..., 1] + a
+    out[..., 2] = wrap_angle(state[..., 2] + control[..., 2])
+    return out
+
+
+def motion_jacobians(state, control) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobians of g at (s, u): G = ∂g/∂s and V = ∂g/∂u.
+
+    Parameters
+    ----------
+    state : array_like, shape (..., 3)
+    control : array_like, shape (..., 3)
+
+    Returns
+    -------
+    G : ndarray, shape (..., 3, 3)
+        ``[[1, 0, -a], [0, 1, b], [0, 0, 1]]`` (det G = 1).
+    V : ndarray, shape (..., 3, 3)
+        ``[[cos(θ+T/2), cos(θ+(T+π)/2), -a/2], [sin(θ+T/2), sin(θ+(T+π)/2), b/2], [0, 0, 1]]``.
+    """
+    state, control = _check_state_control(state, control)
+    cos_d, sin_d, cos_c, sin_c, a, b = _translation(state, control)
+    shape = np.broadcast_shapes(state.shape, control.shape)[:-1]
+    G = np.zeros(shape + (3, 3))
+    G[..., 0, 0] = G[..., 1, 1] = G[..., 2, 2] = 1.0
+    G[..., 0, 2] = -a
+    G[..., 1, 2] = b
+    V = np.zeros(shape + (3, 3))
+    V[..., 0, 0], V[..., 0, 1], V[..., 0, 2] = cos_d, cos_c, -0.5 * a
+    V[..., 1, 0], V[..., 1, 1], V[..., 1, 2] = sin_d, sin_c, 0.5 * b
+    V[..., 2, 2] = 1.0
+    return G, V
+
+
+def control_noise_std(control, noise: ControlNoise) -> np.ndarray:
+    """Standard deviations (σ_D, σ_C, σ_T) of the control noise for ``control``.
+
+    Parameters
+    ----------
+    control : array_like, shape (..., 3)
+    noise : ControlNoise
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
+    control = finite_array("control", control, trailing_shape=(3,))
+    travelled = np.hypot(control[..., 0], control[..., 1])
+    turned = np.abs(control[..., 2])
+    return np.stack([
+        noise.down_floor + noise.down_per_meter * travelled,
+        noise.cross_floor + noise.cross_per_meter * travelled,
+        noise.turn_floor + noise.turn_per_meter * travelled + noise.turn_per_radian * turned,
+    ], axis=-1)
+
+
+def control_noise_covariance(control, noise: ControlNoise) -> np.ndarray:
+    """Control-space noise covariance W(u) = diag(σ_D², σ_C², σ_T²).
+
+    Parameters
+    ----------
+    control : array_like, shape (..., 3)
+    noise : ControlNoise
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    std = control_noise_std(control, noise)
+    W = np.zeros(std.shape + (3,))
+    idx = np.arange(3)
+    W[..., idx, idx] = std ** 2
+    return W
+
+
+def process_noise(state, control, noise: ControlNoise) -> np.ndarray:
+    """State-space process noise R = V W(u) Vᵀ.
+
+    Parameters
+    ----------
+    state : array_like, shape (..., 3)
+    control : array_like, shape (..., 3)
+    noise : ControlNoise
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    _, V = motion_jacobians(state, control)
+    W = control_noise_covariance(control, noise)
+    return V @ W @ np.swapaxes(V, -1, -2)
+
+
+def linearize_motion(state, control, noise: ControlNoise) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Next mean, G and R for one step: everything the covariance prediction needs.
+
+    Parameters
+    ----------
+    state : array_like, shape (..., 3)
+    control : array_like, shape (..., 3)
+    noise : ControlNoise
+
+    Returns
+    -------
+    next_state : ndarray, shape (..., 3)
+    G : ndarray, shape (..., 3, 3)
+    R : ndarray, shape (..., 3, 3)
+    """
+    G, V = motion_jacobians(state, control)
+    W = control_noise_covariance(control, noise)
+    return motion(state, control), G, V @ W @ np.swapaxes(V, -1, -2)

@@ -1,0 +1,191 @@
+"""UWB range-beacon measurement model (paper §8.1, notes §2).
+
+A beacon ``b`` at ``(x_b, y_b)`` at true distance ``d`` returns::
+
+    r = d + μ_bias(d) + v,   v ~ N(0, σ_bias(d)²)
+    μ_bias(d) = bias_slope · d + bias_offset
+    σ_bias(d) = std_slope · d + std_offset
+
+so ``h(s) = bias_offset + (1 + bias_slope) d`` and the Jacobian is
+``H = (1 + bias_slope) [cos β, sin β, 0]`` with ``β = atan2(y - y_b, x - x_b)``:
+a range carries no heading information. ``Q = σ_bias(d)²``. Beacons count only
+when visible: within ``max_range`` and, when a line-of-sight test is given, not
+hidden behind occupied cells (an extension the paper motivates).
+
+The paper fits these lines to line-of-sight data between 1 and 14 m but prints
+them only as a plot; the defaults below are of the same order and are
+configuration (``config/brm_planner.yaml``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from .validation import finite_array, nonnegative, positive
+
+#: ``line_of_sight(points (N, 2), beacons (B, 2)) -> (N, B) bool``.
+LineOfSight = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+#: Below this distance (metres) the bearing to a beacon is undefined; such a
+#: beacon contributes no information rather than a NaN.
+MIN_BEARING_DISTANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class RangeModel:
+    """Distance-dependent bias and noise of UWB ranges.
+
+    Attributes
+    ----------
+    bias_slope : float
+        μ_m, bias growth per metre of distance (m/m).
+    bias_offset : float
+        μ_c, bias at zero distance (m).
+    std_slope : float
+        σ_m, noise std growth per metre (m/m), >= 0.
+    std_offset : float
+        σ_c, noise std at zero distance (m), > 0 so that Q > 0.
+    max_range : float
+        Beacons farther than this (m) give no reading.
+    line_of_sight : bool
+        Whether occupied cells block a beacon (used when a grid is available).
+    """
+
+    bias_slope: float = 0.01
+    bias_offset: float = 0.05
+    std_slope: float = 0.01
+    std_offset: float = 0.05
+    max_range: float = 12.0
+    line_of_sight: bool = True
+
+    def __post_init__(self) -> None:
+        finite_array("bias_slope", self.bias_slope)
+        finite_array("bias_offset", self.bias_offset)
+        if self.bias_slope <= -1.0:
+            raise ValueError(f"bias_slope: must be > -1 (range must grow with distance), got {self.bias_slope!r}")
+        nonnegative("std_slope", self.std_slope)
+        positive("std_offset", self.std_offset)
+        positive("max_range", self.max_range)
+
+    def bias_mean(self, distance) -> np.ndarray:
+        """μ_bias(d) = bias_slope · d + bias_offset, shape of ``distance``."""
+        return self.bias_slope * np.asarray(distance, dtype=float) + self.bias_offset
+
+    def noise_std(self, distance) -> np.ndarray:
+        """σ_bias(d) = std_slope · d + std_offset, shape of ``distance``."""
+        return self.std_slope * np.asarray(distance, dtype=float) + self.std_offset
+
+    def expected_range(self, distance) -> np.ndarray:
+        """h = d + μ_bias(d), the mean reading at true distance ``d``."""
+        distance = np.asarray(distance, dtype=float)
+        return distance + self.bias_mean(distance)
+
+    def unbiased_distance(self, reading) -> np.ndarray:
+        """Invert the mean bias: the distance whose expected reading is ``reading``."""
+        return (np.asarray(reading, dtype=float) - self.bias_offset) / (1.0 + self.bias_slope)
+
+
+def beacon_distances(positions, beacons) -> np.ndarray:
+    """Euclidean distances from positions to beacons.
+
+    Parameters
+    ----------
+    positions : array_like, shape (..., 2) or (..., 3)
+        Robot positions (a heading column, if present, is ignored).
+    beacons : array_like, shape (B, 2)
+
+    Returns
+    -------
+    ndarray, shape (..., B)
+    """
+    positions = finite_array("positions", positions)[..., :2]
+    beacons = finite_array("beacons", beacons, trailing_shape=(2,))
+    return np.linalg.norm(positions[..., None, :] - beacons, axis=-1)
+
+
+def visible_beacons(positions, beacons, model: RangeModel,
+                    line_of_sight: Optional[LineOfSight] = None) -> np.ndarray:
+    """Which beacons give a reading at each position.
+
+    Parameters
+    ----------
+    positions : array_like, shape (..., 2) or (..., 3)
+    beacons : array_like, shape (B, 2)
+    model : RangeModel
+    line_of_sight : callable, optional
+        ``(points (N, 2), beacons (B, 2)) -> (N, B) bool``; applied only when
+        ``model.line_of_sight`` is true.
+
+    Returns
+    -------
+    ndarray, shape (..., B), bool
+        Within ``max_range`` (and in line of sight) and not at the beacon itself.
+    """
+    positions = finite_array("positions", positions)[..., :2]
+    beacons = finite_array("beacons", beacons, trailing_shape=(2,))
+    distance = beacon_distances(positions, beacons)
+    visible = (distance <= model.max_range) & (distance > MIN_BEARING_DISTANCE)
+    if line_of_sight is not None and model.line_of_sight and beacons.shape[0] > 0:
+        flat = positions.reshape(-1, 2)
+        candidates = visible.reshape(-1, beacons.shape[0])
+        rows = np.flatnonzero(candidates.any(axis=1))
+        if rows.size:
+            sight = np.asarray(line_of_sight(flat[rows], beacons), dtype=bool)
+            candidates[rows] &= sight
+        visible = candidates.reshape(visible.shape)
+    return visible
+
+
+def range_jacobians(states, beacons, model: RangeModel) -> tuple[np.ndarray, np.ndarray]:
+    """Measurement Jacobians and variances for every (state, beacon) pair.
+
+    Parameters
+    ----------
+    states : array_like, shape (..., 3)
+    beacons : array_like, shape (B, 2)
+    model : RangeModel
+
+    Returns
+    -------
+    H : ndarray, shape (..., B, 3)
+        ``(1 + bias_slope) [cos β, sin β, 0]``; zero where the distance is below
+        :data:`MIN_BEARING_DISTANCE`.
+    Q : ndarray, shape (..., B)
+        ``σ_bias(d)²``.
+    """
+    states = finite_array("states", states, trailing_shape=(3,))
+    beacons = finite_array("beacons", beacons, trailing_shape=(2,))
+    offset = states[..., None, :2] - beacons
+    distance = np.linalg.norm(offset, axis=-1)
+    safe = np.where(distance > MIN_BEARING_DISTANCE, distance, np.inf)
+    H = np.zeros(offset.shape[:-1] + (3,))
+    H[..., :2] = (1.0 + model.bias_slope) * offset / safe[..., None]
+    return H, model.noise_std(distance) ** 2
+
+
+def measurement_information(states, beacons, model: RangeModel, visible=None) -> np.ndarray:
+    """Information added by one reading of every visible beacon: M = Σ Hᵢᵀ Qᵢ⁻¹ Hᵢ.
+
+    Parameters
+    ----------
+    states : array_like, shape (..., 3)
+    beacons : array_like, shape (B, 2)
+    model : RangeModel
+    visible : array_like of bool, shape (..., B), optional
+        Mask from :func:`visible_beacons`; by default all beacons within
+        ``max_range`` (no line-of-sight test).
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        Symmetric PSD; the heading row and column are zero.
+    """
+    states = finite_array("states", states, trailing_shape=(3,))
+    beacons = finite_array("beacons", beacons, trailing_shape=(2,))
+    if visible is None:
+        visible = visible_beacons(states, beacons, model)
+    H, Q = range_jacobians(states, beacons, model)
+    weight = np.where(np.asarray(visible, dtype=bool), 1.0 / Q, 0.0)
+    return np.einsum("...bi,...b,...bj->...ij", H, weight, H)

@@ -1,0 +1,14 @@
+"""Test-wide setup: keep DDS discovery on loopback before anything imports rclpy."""
+import os
+import sys
+
+# DDS discovery must never leave this machine: loopback only, and a private
+# domain so parallel runs do not see each other (1..101 are valid here).
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+# ament_index_python looks for share/ under AMENT_PREFIX_PATH; in a venv that is its root.
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")

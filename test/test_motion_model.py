@@ -1,0 +1,91 @@
+"""Motion model: the formula on known geometry, Jacobians against finite differences."""
+import numpy as np
+import pytest
+
+from brm_ros.core.motion_model import (ControlNoise, control_noise_covariance, control_noise_std,
+                                       motion, motion_jacobians, process_noise, wrap_angle)
+
+
+def test_straight_ahead_moves_along_heading():
+    # Heading 90°: down-range goes +y, cross-range goes -x (to the left is +90° from heading).
+    out = motion([1.0, 2.0, np.pi / 2], [3.0, 0.0, 0.0])
+    np.testing.assert_allclose(out, [1.0, 5.0, np.pi / 2], atol=1e-15)
+    out = motion([0.0, 0.0, np.pi / 2], [0.0, 2.0, 0.0])
+    np.testing.assert_allclose(out, [-2.0, 0.0, np.pi / 2], atol=1e-15)
+
+
+def test_turn_in_place_and_half_turn_translation():
+    np.testing.assert_allclose(motion([0, 0, 0], [0, 0, 1.0]), [0, 0, 1.0])
+    # Translating during a turn T goes along θ + T/2.
+    out = motion([0, 0, 0], [1.0, 0, np.pi / 2])
+    np.testing.assert_allclose(out, [np.cos(np.pi / 4), np.sin(np.pi / 4), np.pi / 2], atol=1e-15)
+
+
+def test_heading_wraps_to_half_open_interval():
+    assert motion([0, 0, 3.0], [0, 0, 0.5])[2] == pytest.approx(3.5 - 2 * np.pi)
+    assert wrap_angle(np.pi) == np.pi
+    assert wrap_angle(-np.pi) == np.pi
+    np.testing.assert_allclose(wrap_angle(np.array([7.0, -7.0])), [7 - 2 * np.pi, -7 + 2 * np.pi])
+
+
+def _numeric_jacobian(function, point, eps=1e-6):
+    columns = []
+    for i in range(point.size):
+        step = np.zeros_like(point)
+        step[i] = eps
+        difference = function(point + step) - function(point - step)
+        difference[2] = wrap_angle(difference[2])
+        columns.append(difference / (2 * eps))
+    return np.stack(columns, axis=-1)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_jacobians_match_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    state = np.array([*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi)])
+    control = np.array([rng.uniform(-1, 1), rng.uniform(-0.5, 0.5), rng.uniform(-np.pi, np.pi)])
+    G, V = motion_jacobians(state, control)
+    np.testing.assert_allclose(G, _numeric_jacobian(lambda s: motion(s, control), state), atol=1e-8)
+    np.testing.assert_allclose(V, _numeric_jacobian(lambda u: motion(state, u), control), atol=1e-8)
+    assert np.linalg.det(G) == pytest.approx(1.0)
+
+
+def test_jacobians_broadcast_over_batches():
+    rng = np.random.default_rng(1)
+    states = rng.normal(size=(4, 5, 3))
+    controls = rng.normal(size=(5, 3))
+    G, V = motion_jacobians(states, controls)
+    assert G.shape == V.shape == (4, 5, 3, 3)
+    G_one, V_one = motion_jacobians(states[2, 3], controls[3])
+    np.testing.assert_array_equal(G[2, 3], G_one)
+    np.testing.assert_array_equal(V[2, 3], V_one)
+
+
+def test_noise_law_and_process_noise():
+    noise = ControlNoise(down_floor=0.01, down_per_meter=0.1, cross_floor=0.02, cross_per_meter=0.05,
+                         turn_floor=0.003, turn_per_meter=0.01, turn_per_radian=0.2)
+    control = np.array([3.0, 4.0, -0.5])  # travels 5 m
+    np.testing.assert_allclose(control_noise_std(control, noise),
+                               [0.01 + 0.5, 0.02 + 0.25, 0.003 + 0.05 + 0.1])
+    W = control_noise_covariance(control, noise)
+    np.testing.assert_allclose(np.diag(W), control_noise_std(control, noise) ** 2)
+    state = np.array([1.0, -1.0, 0.3])
+    _, V = motion_jacobians(state, control)
+    R = process_noise(state, control, noise)
+    np.testing.assert_allclose(R, V @ W @ V.T)
+    assert np.all(np.linalg.eigvalsh(R) > 0)
+
+
+@pytest.mark.parametrize("field", ["down_floor", "cross_per_meter", "turn_per_radian"])
+def test_negative_noise_is_rejected_by_name(field):
+    with pytest.raises(ValueError, match=field):
+        ControlNoise(**{field: -0.1})
+
+
+def test_non_finite_inputs_are_rejected():
+    with pytest.raises(ValueError, match="state"):
+        motion([0, np.nan, 0], [1, 0, 0])
+    with pytest.raises(ValueError, match="control"):
+        motion_jacobians([0, 0, 0], [np.inf, 0, 0])
+    with pytest.raises(ValueError, match="control"):
+        motion([0, 0, 0], [1, 0])

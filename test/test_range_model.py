@@ -1,0 +1,85 @@
+"""UWB range model: formulas at sampled distances, H by finite differences, M by summation."""
+import numpy as np
+import pytest
+
+from brm_ros.core.range_model import (RangeModel, beacon_distances, measurement_information, range_jacobians,
+                                      visible_beacons)
+
+MODEL = RangeModel(bias_slope=0.02, bias_offset=0.1, std_slope=0.015, std_offset=0.04, max_range=10.0)
+
+
+@pytest.mark.parametrize("distance", [0.5, 1.0, 3.7, 7.0, 14.0])
+def test_bias_and_noise_are_the_linear_fits(distance):
+    assert MODEL.bias_mean(distance) == pytest.approx(0.02 * distance + 0.1)
+    assert MODEL.noise_std(distance) == pytest.approx(0.015 * distance + 0.04)
+    assert MODEL.expected_range(distance) == pytest.approx(distance + 0.02 * distance + 0.1)
+    assert MODEL.unbiased_distance(MODEL.expected_range(distance)) == pytest.approx(distance)
+
+
+def _expected_reading(state, beacon):
+    return MODEL.expected_range(np.hypot(state[0] - beacon[0], state[1] - beacon[1]))
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_jacobian_matches_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    beacons = rng.uniform(-5, 5, size=(4, 2))
+    state = np.array([*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi)])
+    H, Q = range_jacobians(state, beacons, MODEL)
+    eps = 1e-6
+    for b, beacon in enumerate(beacons):
+        numeric = [(_expected_reading(state + eps * e, beacon) - _expected_reading(state - eps * e, beacon)) / (2 * eps)
+                   for e in np.eye(3)]
+        np.testing.assert_allclose(H[b], numeric, atol=1e-8)
+        assert H[b, 2] == 0.0  # a range says nothing about heading
+        assert Q[b] == pytest.approx(MODEL.noise_std(np.linalg.norm(state[:2] - beacon)) ** 2)
+
+
+def test_information_is_sum_over_visible_beacons():
+    beacons = np.array([[0.0, 0.0], [3.0, 4.0], [20.0, 0.0], [1.0, 1.0]])
+    state = np.array([1.0, 1.0 + 1e-12, 0.0])
+    visible = visible_beacons(state, beacons, MODEL)
+    # beacon 2 is 19 m away (> max_range); beacon 3 is at the robot (no bearing).
+    np.testing.assert_array_equal(visible, [True, True, False, False])
+    M = measurement_information(state, beacons, MODEL, visible)
+    expected = np.zeros((3, 3))
+    for b in (0, 1):
+        offset = state[:2] - beacons[b]
+        d = np.linalg.norm(offset)
+        h = np.array([*(1 + MODEL.bias_slope) * offset / d, 0.0])
+        expected += np.outer(h, h) / MODEL.noise_std(d) ** 2
+    np.testing.assert_allclose(M, expected, rtol=1e-12)
+    assert np.all(M[2] == 0) and np.all(M[:, 2] == 0)
+
+
+def test_line_of_sight_callable_masks_beacons():
+    beacons = np.array([[0.0, 0.0], [5.0, 0.0]])
+    positions = np.array([[1.0, 0.0], [4.0, 0.0]])
+
+    def east_blocked(points, beacon_xy):  # a wall at x = 2.5 blocks pairs on opposite sides
+        return (points[:, None, 0] < 2.5) == (beacon_xy[None, :, 0] < 2.5)
+
+    visible = visible_beacons(positions, beacons, MODEL, line_of_sight=east_blocked)
+    np.testing.assert_array_equal(visible, [[True, False], [False, True]])
+    no_los = RangeModel(max_range=10.0, line_of_sight=False)
+    assert visible_beacons(positions, beacons, no_los, line_of_sight=east_blocked).all()
+
+
+def test_batched_shapes():
+    rng = np.random.default_rng(0)
+    states = rng.uniform(0, 5, size=(7, 3, 3))
+    beacons = rng.uniform(0, 5, size=(4, 2))
+    assert beacon_distances(states, beacons).shape == (7, 3, 4)
+    assert measurement_information(states, beacons, MODEL).shape == (7, 3, 3, 3)
+
+
+@pytest.mark.parametrize("field,value", [("std_offset", 0.0), ("std_slope", -0.1), ("max_range", -1.0),
+                                         ("bias_slope", -1.5), ("bias_offset", float("nan"))])
+def test_bad_coefficients_are_rejected_by_name(field, value):
+    with pytest.raises(ValueError, match=field):
+        RangeModel(**{field: value})
+
+
+def test_non_finite_beacons_are_rejected():
+    with pytest.raises(ValueError, match="beacons"):
+        measurement_information([0, 0, 0], [[np.nan, 0.0]], MODEL)
