@@ -57,7 +57,8 @@ def test_line_of_sight_callable_masks_beacons():
     positions = np.array([[1.0, 0.0], [4.0, 0.0]])
 
     def east_blocked(points, beacon_xy):  # a wall at x = 2.5 blocks pairs on opposite sides
-        return (points[:, None, 0] < 2.5) == (beacon_xy[None, :, 0] < 2.5)
+        assert points.shape == beacon_xy.shape  # asked pairwise
+        return (points[:, 0] < 2.5) == (beacon_xy[:, 0] < 2.5)
 
     visible = visible_beacons(positions, beacons, MODEL, line_of_sight=east_blocked)
     np.testing.assert_array_equal(visible, [[True, False], [False, True]])

@@ -25,7 +25,8 @@ import numpy as np
 
 from .validation import finite_array, nonnegative, positive
 
-#: ``line_of_sight(points (N, 2), beacons (B, 2)) -> (N, B) bool``.
+#: ``line_of_sight(points (P, 2), beacons (P, 2)) -> (P,) bool``, pairwise: is
+#: beacon ``p`` in sight from point ``p``. Only pairs within range are asked.
 LineOfSight = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 #: Below this distance (metres) the bearing to a beacon is undefined; such a
@@ -115,8 +116,8 @@ def visible_beacons(positions, beacons, model: RangeModel,
     beacons : array_like, shape (B, 2)
     model : RangeModel
     line_of_sight : callable, optional
-        ``(points (N, 2), beacons (B, 2)) -> (N, B) bool``; applied only when
-        ``model.line_of_sight`` is true.
+        Pairwise ``(points (P, 2), beacons (P, 2)) -> (P,) bool``, asked only
+        for pairs within range; applied only when ``model.line_of_sight`` is true.
 
     Returns
     -------
@@ -127,14 +128,13 @@ def visible_beacons(positions, beacons, model: RangeModel,
     beacons = finite_array("beacons", beacons, trailing_shape=(2,))
     distance = beacon_distances(positions, beacons)
     visible = (distance <= model.max_range) & (distance > MIN_BEARING_DISTANCE)
-    if line_of_sight is not None and model.line_of_sight and beacons.shape[0] > 0:
-        flat = positions.reshape(-1, 2)
-        candidates = visible.reshape(-1, beacons.shape[0])
-        rows = np.flatnonzero(candidates.any(axis=1))
-        if rows.size:
-            sight = np.asarray(line_of_sight(flat[rows], beacons), dtype=bool)
-            candidates[rows] &= sight
-        visible = candidates.reshape(visible.shape)
+    if line_of_sight is not None and model.line_of_sight and visible.any():
+        flat = np.broadcast_to(positions[..., None, :], visible.shape + (2,))
+        point_index, beacon_index = np.nonzero(visible.reshape(-1, beacons.shape[0]))
+        sight = np.asarray(line_of_sight(flat.reshape(-1, beacons.shape[0], 2)[point_index, beacon_index],
+                                         beacons[beacon_index]), dtype=bool)
+        visible = visible.copy()
+        visible.reshape(-1, beacons.shape[0])[point_index[~sight], beacon_index[~sight]] = False
     return visible
 
 
