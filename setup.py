@@ -34,7 +34,8 @@ setup(
     ],
     package_data={PACKAGE: ["data/*"]},
     python_requires=">=3.10",
-    install_requires=["numpy>=1.22", "scipy>=1.8", "PyYAML>=5.4", "matplotlib>=3.5", "Pillow>=9"],
+    install_requires=["numpy>=1.22", "scipy>=1.8", "PyYAML>=5.4", "matplotlib>=3.5", "Pillow>=9",
+                      "mcap>=1.1", "mcap-ros2-support>=0.5"],
     extras_require={
         "ros": ROS_WHEELS,
         "test": ["pytest>=7", "hypothesis>=6"],
