@@ -198,6 +198,9 @@ def test_layers_are_the_ekf_half_steps():
     # "Update, then predict" is [[G, R], [-M, Gᵀ]] (notes §4).
     np.testing.assert_allclose(sp.star(sp.update_layer(M), sp.prediction_layer(G, R)),
                                np.block([[G, R], [-M, G.T]]), atol=1e-15)
+    # The closed-form step layer is S^C ⋆ S^M.
+    np.testing.assert_allclose(sp.step_layer(G, R, M), sp.star(sp.prediction_layer(G, R), sp.update_layer(M)),
+                               rtol=1e-12, atol=1e-15)
     # The boundary-layer formula equals the star product with S0.
     S = sp.step_layer(G, R, M)
     np.testing.assert_allclose(sp.apply_scattering(S, initial),

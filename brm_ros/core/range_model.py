@@ -126,8 +126,9 @@ def visible_beacons(positions, beacons, model: RangeModel,
     """
     positions = finite_array("positions", positions)[..., :2]
     beacons = finite_array("beacons", beacons, trailing_shape=(2,))
-    distance = beacon_distances(positions, beacons)
-    visible = (distance <= model.max_range) & (distance > MIN_BEARING_DISTANCE)
+    offset = positions[..., None, :] - beacons
+    squared = offset[..., 0] ** 2 + offset[..., 1] ** 2
+    visible = (squared <= model.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
     if line_of_sight is not None and model.line_of_sight and visible.any():
         flat = np.broadcast_to(positions[..., None, :], visible.shape + (2,))
         point_index, beacon_index = np.nonzero(visible.reshape(-1, beacons.shape[0]))
@@ -186,6 +187,22 @@ def measurement_information(states, beacons, model: RangeModel, visible=None) ->
     beacons = finite_array("beacons", beacons, trailing_shape=(2,))
     if visible is None:
         visible = visible_beacons(states, beacons, model)
-    H, Q = range_jacobians(states, beacons, model)
-    weight = np.where(np.asarray(visible, dtype=bool), 1.0 / Q, 0.0)
-    return np.einsum("...bi,...b,...bj->...ij", H, weight, H)
+    visible = np.broadcast_to(np.asarray(visible, dtype=bool), states.shape[:-1] + (beacons.shape[0],))
+    if beacons.shape[0] == 0:
+        return np.zeros(states.shape[:-1] + (3, 3))
+    # Sum over the visible (state, beacon) pairs only: usually a few of B.
+    flat_states = states.reshape(-1, 3)
+    state_index, beacon_index = np.nonzero(visible.reshape(-1, beacons.shape[0]))
+    offset = flat_states[state_index, :2] - beacons[beacon_index]
+    distance = np.hypot(offset[:, 0], offset[:, 1])
+    bearing_defined = distance > MIN_BEARING_DISTANCE
+    state_index, offset, distance = state_index[bearing_defined], offset[bearing_defined], distance[bearing_defined]
+    # (1 + μ_m)² u uᵀ / σ(d)², u = offset / d.
+    weight = (1.0 + model.bias_slope) ** 2 / (model.noise_std(distance) ** 2 * distance ** 2)
+    count = flat_states.shape[0]
+    information = np.zeros((count, 3, 3))
+    xx = np.bincount(state_index, weight * offset[:, 0] ** 2, minlength=count)
+    xy = np.bincount(state_index, weight * offset[:, 0] * offset[:, 1], minlength=count)
+    yy = np.bincount(state_index, weight * offset[:, 1] ** 2, minlength=count)
+    information[:, 0, 0], information[:, 0, 1], information[:, 1, 0], information[:, 1, 1] = xx, xy, xy, yy
+    return information.reshape(states.shape[:-1] + (3, 3))

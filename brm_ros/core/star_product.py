@@ -30,6 +30,26 @@ def _blocks(S: np.ndarray):
     return S[..., :n, :n], S[..., :n, n:], S[..., n:, :n], S[..., n:, n:]
 
 
+def _inverse(matrix: np.ndarray) -> np.ndarray:
+    """Batched inverse; 3 × 3 by the adjugate (several times faster than LAPACK on tiny batches).
+
+    Only used on matrices of the form I + (PSD)(PSD), whose eigenvalues are
+    ≥ 1 in modulus, where the adjugate formula is as accurate as LU.
+    """
+    if matrix.shape[-1] != 3:
+        return np.linalg.inv(matrix)
+    a, b, c = matrix[..., 0, 0], matrix[..., 0, 1], matrix[..., 0, 2]
+    d, e, f = matrix[..., 1, 0], matrix[..., 1, 1], matrix[..., 1, 2]
+    g, h, i = matrix[..., 2, 0], matrix[..., 2, 1], matrix[..., 2, 2]
+    co_a, co_b, co_c = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co_a + b * co_b + c * co_c
+    out = np.empty(matrix.shape)
+    out[..., 0, 0], out[..., 1, 0], out[..., 2, 0] = co_a, co_b, co_c
+    out[..., 0, 1], out[..., 1, 1], out[..., 2, 1] = c * h - b * i, a * i - c * g, b * g - a * h
+    out[..., 0, 2], out[..., 1, 2], out[..., 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
+    return out / det[..., None, None]
+
+
 def star(first, second) -> np.ndarray:
     """Redheffer star product ``first ⋆ second`` (first is earlier in time).
 
@@ -52,15 +72,15 @@ def star(first, second) -> np.ndarray:
     W, X, Y, Z = _blocks(second)
     n = A.shape[-1]
     identity = np.eye(n)
-    # One solve per factor, several right-hand sides at once.
-    left = np.linalg.solve(identity - B @ Y, np.concatenate([A, B @ Z], axis=-1))
-    right = np.linalg.solve(identity - Y @ B, np.concatenate([Y @ A, Z], axis=-1))
+    # W (I - B Y)⁻¹ and D (I - Y B)⁻¹ once each, shared by two blocks.
+    W_F = W @ _inverse(identity - B @ Y)
+    D_E = D @ _inverse(identity - Y @ B)
     shape = np.broadcast_shapes(first.shape, second.shape)
     out = np.empty(shape)
-    out[..., :n, :n] = W @ left[..., :n]
-    out[..., :n, n:] = X + W @ left[..., n:]
-    out[..., n:, :n] = C + D @ right[..., :n]
-    out[..., n:, n:] = D @ right[..., n:]
+    out[..., :n, :n] = W_F @ A
+    out[..., :n, n:] = X + W_F @ B @ Z
+    out[..., n:, :n] = C + D_E @ Y @ A
+    out[..., n:, n:] = D_E @ Z
     return out
 
 
@@ -113,6 +133,8 @@ def step_layer(G, R, M) -> np.ndarray:
         [[F⁻¹ G,          F⁻¹ R          ],
          [-Gᵀ M F⁻¹ G,    Gᵀ (I + M R)⁻¹ ]]
 
+    with (I + M R)⁻¹ = F⁻ᵀ since R and M are symmetric: one inverse per step.
+
     Parameters
     ----------
     G, R, M : array_like, shape (..., n, n)
@@ -121,7 +143,19 @@ def step_layer(G, R, M) -> np.ndarray:
     -------
     ndarray, shape (..., 2n, 2n)
     """
-    return star(prediction_layer(G, R), update_layer(M))
+    G = np.asarray(G, float)
+    R = np.asarray(R, float)
+    M = np.asarray(M, float)
+    n = G.shape[-1]
+    F_inv = _inverse(np.eye(n) + R @ M)
+    G_T = np.swapaxes(G, -1, -2)
+    G_T_F_inv_T = G_T @ np.swapaxes(F_inv, -1, -2)
+    out = np.empty(np.broadcast_shapes(G.shape, R.shape, M.shape)[:-2] + (2 * n, 2 * n))
+    out[..., :n, :n] = F_inv @ G
+    out[..., :n, n:] = F_inv @ R
+    out[..., n:, :n] = -(G_T_F_inv_T @ M @ G)
+    out[..., n:, n:] = G_T_F_inv_T
+    return out
 
 
 def covariance_boundary(initial) -> np.ndarray:

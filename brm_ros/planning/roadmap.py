@@ -1,0 +1,205 @@
+"""The belief roadmap: sampled mean poses, collision-free edges, one transfer per edge (paper Alg. 1).
+
+Built once per map and beacon set; every later query (any start belief, any
+goal) reuses the stored transfers. Start and goal are attached to the graph
+per query (:func:`attach_query`) without touching what was built.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable, Mapping, Optional
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..core.validation import finite_array, nonnegative, positive
+from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
+from .sampling import SAMPLERS, sample_nodes
+from .world import World
+
+#: ``progress(phase: str, fraction: float)`` callback for long builds.
+Progress = Callable[[str, float], None]
+
+
+class PlanningError(ValueError):
+    """A request that cannot be served; ``code`` is a Nav2-style reason."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(f"{code}: {message}")
+        self.code = code
+        self.detail = message
+
+
+@dataclass(frozen=True)
+class RoadmapParams:
+    """How the roadmap is built (``roadmap.*`` parameters).
+
+    Attributes
+    ----------
+    samples : int
+        Mean poses sampled in free space.
+    sampler : str
+        ``uniform``, ``medial_axis`` or ``beacon_biased``.
+    k : int
+        Connect each node to its k nearest neighbours (when ``connection_radius`` is 0).
+    connection_radius : float
+        If > 0, connect all pairs within this distance (m) instead.
+    seed : int
+        Random seed: same seed, same roadmap.
+    step_length : float
+        EKF step along an edge (m).
+    turn_charge : float
+        Turn charged at each node (rad), see :mod:`brm_ros.planning.edges`.
+    """
+
+    samples: int = 400
+    sampler: str = "uniform"
+    k: int = 10
+    connection_radius: float = 0.0
+    seed: int = 1
+    step_length: float = 0.2
+    turn_charge: float = float(np.pi)
+
+    def __post_init__(self) -> None:
+        if int(self.samples) != self.samples or self.samples < 1:
+            raise ValueError(f"samples: must be a positive integer, got {self.samples!r}")
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"sampler: unknown sampler {self.sampler!r} (choose from {', '.join(SAMPLERS)})")
+        if int(self.k) != self.k or self.k < 1:
+            raise ValueError(f"k: must be a positive integer, got {self.k!r}")
+        nonnegative("connection_radius", self.connection_radius)
+        positive("step_length", self.step_length)
+        nonnegative("turn_charge", self.turn_charge)
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> "RoadmapParams":
+        """From dotted ``roadmap.*`` parameters; world-level keys are ignored here."""
+        known = {f.name for f in fields(cls)}
+        values = {key[len("roadmap."):]: value for key, value in params.items()
+                  if key.startswith("roadmap.") and key[len("roadmap."):] in known}
+        return cls(**values)
+
+
+@dataclass
+class BeliefRoadmap:
+    """Nodes, directed edges (sorted by source) and their transfers.
+
+    Attributes
+    ----------
+    world : World
+    params : RoadmapParams
+    nodes : ndarray, shape (N, 2)
+    edge_source, edge_target : ndarray of int, shape (E,)
+        Directed edges, sorted by source; both directions of every connection.
+    edge_length : ndarray, shape (E,)
+    out_start : ndarray of int, shape (N + 1,)
+        Out-edges of node n are ``out_start[n]:out_start[n + 1]``.
+    transfers : ndarray, shape (E, 6, 6)
+        Scattering matrix of each edge.
+    steps : EdgeSteps
+        The per-step linearisation behind the transfers (the EKF baseline uses it).
+    timing : dict
+        Seconds spent per build phase.
+    """
+
+    world: World
+    params: RoadmapParams
+    nodes: np.ndarray
+    edge_source: np.ndarray
+    edge_target: np.ndarray
+    edge_length: np.ndarray
+    out_start: np.ndarray
+    transfers: np.ndarray
+    steps: EdgeSteps
+    timing: dict = field(default_factory=dict)
+    _tree: Optional[cKDTree] = field(default=None, repr=False)
+
+    @property
+    def node_count(self) -> int:
+        return int(len(self.nodes))
+
+    @property
+    def edge_count(self) -> int:
+        return int(len(self.edge_source))
+
+    @property
+    def tree(self) -> cKDTree:
+        if self._tree is None:
+            self._tree = cKDTree(self.nodes if len(self.nodes) else np.empty((0, 2)))
+        return self._tree
+
+    def mean_steps_per_edge(self) -> float:
+        return float(self.steps.lengths.mean()) if self.edge_count else 0.0
+
+
+def candidate_pairs(nodes: np.ndarray, k: int, radius: float) -> np.ndarray:
+    """Undirected node pairs (i < j) to test for connection. Shape (P, 2).
+
+    k nearest neighbours of every node (symmetrised), or every pair within
+    ``radius`` when it is positive.
+    """
+    if len(nodes) < 2:
+        return np.empty((0, 2), dtype=np.int64)
+    tree = cKDTree(nodes)
+    if radius > 0:
+        pairs = tree.query_pairs(radius, output_type="ndarray")
+    else:
+        count = min(k + 1, len(nodes))
+        _, neighbours = tree.query(nodes, k=count)
+        source = np.repeat(np.arange(len(nodes)), count - 1)
+        pairs = np.column_stack([source, neighbours[:, 1:].reshape(-1)])
+        pairs = np.sort(pairs, axis=1)
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    return np.unique(pairs, axis=0).astype(np.int64)
+
+
+def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
+                  progress: Optional[Progress] = None, nodes: Optional[np.ndarray] = None) -> BeliefRoadmap:
+    """Sample, connect, discretise and compute one transfer per edge (paper Alg. 1).
+
+    Parameters
+    ----------
+    world : World
+    params : RoadmapParams
+    progress : callable, optional
+        ``progress(phase, fraction)`` after each phase.
+    nodes : array_like, shape (N, 2), optional
+        Use these node positions instead of sampling (tests, hand-made graphs).
+
+    Returns
+    -------
+    BeliefRoadmap
+    """
+    report = progress or (lambda phase, fraction: None)
+    timing: dict[str, float] = {}
+    clock = time.perf_counter()
+    if nodes is None:
+        rng = np.random.default_rng(params.seed)
+        nodes = sample_nodes(world, int(params.samples), params.sampler, rng)
+    else:
+        nodes = finite_array("nodes", nodes, trailing_shape=(2,)).reshape(-1, 2)
+    timing["sample"] = time.perf_counter() - clock
+    report("sample", 1 / 3)
+
+    clock = time.perf_counter()
+    pairs = candidate_pairs(nodes, int(params.k), float(params.connection_radius))
+    if len(pairs):
+        pairs = pairs[world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]])]
+    pairs = pairs.reshape(-1, 2)
+    directed = np.concatenate([pairs, pairs[:, ::-1]])
+    order = np.lexsort((directed[:, 1], directed[:, 0]))
+    source, target = directed[order, 0], directed[order, 1]
+    out_start = np.searchsorted(source, np.arange(len(nodes) + 1)).astype(np.int64)
+    timing["connect"] = time.perf_counter() - clock
+    report("connect", 2 / 3)
+
+    clock = time.perf_counter()
+    steps = discretise_edge_pairs(world, nodes[pairs[:, 0]], nodes[pairs[:, 1]],
+                                  params.step_length, params.turn_charge)
+    steps = select_edges(steps, order)
+    transfers = edge_transfers(steps)
+    timing["transfers"] = time.perf_counter() - clock
+    report("transfers", 1.0)
+    length = np.linalg.norm(nodes[target] - nodes[source], axis=1) if len(source) else np.empty(0)
+    return BeliefRoadmap(world, params, nodes, source, target, length, out_start, transfers, steps, timing)
