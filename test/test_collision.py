@@ -219,6 +219,34 @@ def test_resolution_origin_and_yaw_are_honoured():
     assert segments_free(grid, blocked, to_world(uv0), to_world(uv1)).tolist() == want
 
 
+def test_segments_free_sees_exactly_the_supercover():
+    # Block one cell at a time: a segment inside the grid is free exactly when
+    # that cell is not in its exact supercover. Includes diagonals through
+    # corners, where a single column slab touches three cells.
+    h, w = 6, 7
+    grid = unit_grid(h, w)
+    rng = np.random.default_rng(8)
+    lattice_pts = rng.integers(1, 8 * 6, size=(300, 4)) / 8  # strictly inside
+    hand = [(0.5, 0.5, 2.5, 2.5), (0.5, 2.5, 2.5, 0.5), (1.0, 1.0, 4.0, 4.0), (0.5, 0.5, 3.5, 1.5),
+            (0.5, 2.0, 3.5, 2.0), (2.0, 3.0, 2.0, 3.0), (1.5, 1.5, 3.0, 1.5), (5.5, 0.5, 0.5, 5.5)]
+    ends = np.vstack([lattice_pts, hand])
+    touched = [exact_touched(e[:2], e[2:]) for e in ends]
+    for r in range(h):
+        for c in range(w):
+            blocked = np.zeros((h, w), bool)
+            blocked[r, c] = True
+            got = segments_free(grid, blocked, ends[:, :2], ends[:, 2:])
+            assert got.tolist() == [(r, c) not in t for t in touched], (r, c)
+
+
+def test_supercover_cells_refuses_far_away_points():
+    grid = unit_grid(3, 3)
+    with pytest.raises(MapError, match="^p1:"):
+        supercover_cells(grid, [[1.0, 1.0]], [[1e300, 1.0]])
+    seg, rc = supercover_cells(grid, [[0.5, 0.5], [2.5, 0.5]], [[1.5, 0.5], [2.5, 0.5]])
+    assert seg.tolist() == [0, 0, 1] and rc.tolist() == [[0, 0], [0, 1], [0, 2]]
+
+
 # ------------------------------------------------------------ segments_free
 
 class TestSegmentsFree:

@@ -180,6 +180,7 @@ def test_top_image_row_becomes_last_grid_row(tmp_path):
     write_pgm(tmp_path / "map.pgm", [[0, 0], [255, 255], [255, 0]])  # top, middle, bottom
     grid = load_map_yaml(write_yaml(tmp_path, resolution="1.0"))
     assert grid.data.tolist() == [[0, 100], [0, 0], [100, 100]]
+    assert grid.data.flags["C_CONTIGUOUS"]
     assert (grid.height, grid.width) == (3, 2)
     # world (0.5, 2.5) is in the top-left of the picture
     row, col = grid.world_to_cell([0.5, 2.5])
@@ -239,6 +240,8 @@ class TestGeometry:
             self.grid.world_to_cell([1.0, 2.0, 3.0])
         with pytest.raises(MapError, match="^xy:"):
             self.grid.world_to_cell([np.nan, 2.0])
+        with pytest.raises(MapError, match="^xy:"):
+            self.grid.world_to_cell([1e300, 2.0])
         with pytest.raises(MapError, match="^rc:"):
             self.grid.cell_to_world([[1, 2, 3]])
 

@@ -15,9 +15,10 @@ units (see :meth:`OccupancyMap.world_to_local`), with squares grown by
 passing within 1e-9 cells of a cell counts as touching it.
 
 The traversal is exact (not sampled) and vectorised: each segment is swept
-along its major axis one unit slab at a time; within a slab the segment's
-extent along the minor axis spans at most three cells, so the candidate cells
-are an array of shape (slabs, 3).
+along its major axis one unit slab (a column or a row of cells) at a time;
+within a slab the segment's extent along the minor axis covers at most three
+cells, so all segments' slabs are processed as flat arrays with no Python
+loop per segment.
 """
 from __future__ import annotations
 
@@ -90,10 +91,11 @@ def supercover_cells(
         cell appears once per segment.
     """
     uv0, uv1 = _segment_endpoints_local(grid, p0, p1)
-    span = np.maximum(np.abs(uv1 - uv0).max(axis=1, initial=0.0), 0.0)
+    # Cells outside the grid are listed too, so bound the work explicitly.
     limit = 4 * (grid.width + grid.height) + 8
-    if np.any(span > limit):
-        raise MapError(f"p1: segment spans more than {limit} cells; too long to rasterise")
+    for field, uv in (("p0", uv0), ("p1", uv1)):
+        if np.any(np.abs(uv) > limit):
+            raise MapError(f"{field}: more than {limit} cells away from the map; too far to rasterise")
     segments, rows, cols = [], [], []
     for chunk in _chunks_by_slab_count(uv0, uv1):
         seg, row, col = _supercover(uv0[chunk], uv1[chunk])
@@ -140,15 +142,21 @@ def segments_free(
     # the grid (the segment is their convex hull); this also bounds the work.
     inside = _strictly_inside(grid, uv0) & _strictly_inside(grid, uv1)
     free = inside.copy()
+    blocked_flat = blocked.ravel()
     candidates = np.flatnonzero(inside)
     for chunk in _chunks_by_slab_count(uv0[candidates], uv1[candidates]):
         seg_ids = candidates[chunk]
-        seg, row, col = _supercover(uv0[seg_ids], uv1[seg_ids])
-        hit = blocked[row, col]
-        if ignore_endpoint_cells:
-            hit &= ~(_cell_holds_point(row, col, uv0[seg_ids][seg])
-                     | _cell_holds_point(row, col, uv1[seg_ids][seg]))
-        free[seg_ids] &= np.bincount(seg[hit], minlength=len(seg_ids)) == 0
+        seg, flat = _slab_flat_cells(uv0[seg_ids], uv1[seg_ids], grid.width)
+        for cells in flat:
+            hit = np.flatnonzero(blocked_flat[cells])
+            hit_seg = seg[hit]
+            if ignore_endpoint_cells and len(hit):
+                # Only the (few) blocked cells need the endpoint test.
+                r, c = np.divmod(cells[hit], grid.width)
+                at_end = (_cell_holds_point(r, c, uv0[seg_ids[hit_seg]])
+                          | _cell_holds_point(r, c, uv1[seg_ids[hit_seg]]))
+                hit_seg = hit_seg[~at_end]
+            free[seg_ids[hit_seg]] = False
     return free
 
 
@@ -306,8 +314,8 @@ def _chunks_by_slab_count(uv0: np.ndarray, uv1: np.ndarray) -> Iterator[np.ndarr
         start = stop
 
 
-def _supercover(uv0: np.ndarray, uv1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Touched cells of segments given in cell units.
+def _slab_geometry(uv0: np.ndarray, uv1: np.ndarray):
+    """Slab-by-slab sweep of segments given in cell units.
 
     Parameters
     ----------
@@ -316,7 +324,15 @@ def _supercover(uv0: np.ndarray, uv1: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
     Returns
     -------
-    segment, row, col : ndarray, shape (M,), int64
+    segment : ndarray, shape (S,), int64
+        Segment of each slab (non-decreasing).
+    k : ndarray, shape (S,), int64
+        Major-axis index of the slab (a column if ``u_major`` else a row).
+    j_first, j_last : ndarray, shape (S,), int64
+        Minor-axis indices of the cells touched in the slab: ``j_first`` ..
+        ``j_last``, one to three cells.
+    u_major : ndarray, shape (S,), bool
+        Whether the slab is a column (the segment's major axis is u).
     """
     a0, a1, b0, b1, u_major = _major_axis_view(uv0, uv1)
     k_min, k_max = _slab_range(a0, a1)
@@ -341,13 +357,34 @@ def _supercover(uv0: np.ndarray, uv1: np.ndarray) -> tuple[np.ndarray, np.ndarra
     # since b_hi - b_lo <= 1 + 2 eps.
     j_first = np.ceil(b_lo - 1 - TOUCH_EPS).astype(np.int64)
     j_last = np.floor(b_hi + TOUCH_EPS).astype(np.int64)
-    j = j_first[:, None] + np.arange(3)
-    valid = j <= j_last[:, None]
+    return segment, k, j_first, j_last, u_major[segment]
 
-    slab_of_cell = np.broadcast_to(np.arange(len(k))[:, None], j.shape)[valid]
-    j = j[valid]
-    k = k[slab_of_cell]
-    major_is_u = u_major[segment][slab_of_cell]
-    row = np.where(major_is_u, j, k)
-    col = np.where(major_is_u, k, j)
-    return segment[slab_of_cell], row, col
+
+def _slab_flat_cells(uv0: np.ndarray, uv1: np.ndarray, width: int):
+    """Touched cells as flat indices ``row * width + col`` (cells must be in the grid).
+
+    Returns
+    -------
+    segment : ndarray, shape (S,), int64
+    flat : list of 3 ndarrays, shape (S,), int64
+        The first, second and third cell of each slab; slabs touching fewer
+        cells repeat their last one, so every entry is a touched cell.
+    """
+    segment, k, j_first, j_last, u_major = _slab_geometry(uv0, uv1)
+    # A column slab walks rows (stride width); a row slab walks columns (stride 1).
+    base = np.where(u_major, k, k * width)
+    stride = np.where(u_major, width, 1)
+    flat = [base + np.minimum(j_first + step, j_last) * stride for step in range(3)]
+    return segment, flat
+
+
+def _supercover(uv0: np.ndarray, uv1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Touched cells of segments in cell units, each once: (segment, row, col), each (M,)."""
+    segment, k, j_first, j_last, u_major = _slab_geometry(uv0, uv1)
+    j = j_first[:, None] + np.arange(3)
+    used = j <= j_last[:, None]
+    k = np.broadcast_to(k[:, None], j.shape)[used]
+    u_major = np.broadcast_to(u_major[:, None], j.shape)[used]
+    j = j[used]
+    segment = np.broadcast_to(segment[:, None], used.shape)[used]
+    return segment, np.where(u_major, j, k), np.where(u_major, k, j)

@@ -116,8 +116,9 @@ class OccupancyMap:
             ``(row, col)``; may lie outside the grid (check with :meth:`contains`).
         """
         uv = np.floor(self.world_to_local(xy))
-        if not np.all(np.isfinite(uv)):
-            raise MapError("xy: world coordinates must be finite")
+        # Beyond 2**62 cells the int64 index would overflow silently.
+        if not np.all(np.abs(uv) < 2.0**62):
+            raise MapError("xy: world coordinates must be finite (and within 2**62 cells of the map)")
         return np.stack([uv[..., 1], uv[..., 0]], axis=-1).astype(np.int64)
 
     def cell_to_world(self, rc: np.ndarray) -> np.ndarray:
@@ -294,7 +295,7 @@ def load_map_yaml(path: str | os.PathLike) -> OccupancyMap:
     rgb, alpha = _read_image(image_path, fail)
     cells = pixels_to_occupancy(rgb, alpha, mode.lower(), negate_flag, occupied, free)
     # Image row 0 is the top of the picture; OccupancyGrid row 0 is the bottom.
-    return OccupancyMap(np.flipud(cells), resolution, origin_xyt, "map")
+    return OccupancyMap(np.ascontiguousarray(np.flipud(cells)), resolution, origin_xyt, "map")
 
 
 def pixels_to_occupancy(
