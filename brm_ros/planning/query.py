@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.validation import finite_array
-from .edges import EdgeSteps, concatenate_steps, discretise_edges, edge_transfers
+from .edges import EdgeSteps, discretise_edges, edge_transfers
 from .roadmap import BeliefRoadmap, PlanningError
 
 
@@ -20,7 +20,8 @@ class Query:
     """Roadmap plus start (node id N) and goal (node id N + 1).
 
     Edge ids below ``roadmap.edge_count`` are roadmap edges; the rest are this
-    query's extra edges (start → nodes, nodes → goal, start → goal).
+    query's extra edges (start → its k nearest connectable nodes, the goal's k
+    nearest connectable nodes → goal).
     """
 
     roadmap: BeliefRoadmap
@@ -181,11 +182,11 @@ def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy) -> Query:
     start, goal = n, n + 1
     from_start = _nearest_connectable(roadmap, start_pose[:2], towards=False)
     to_goal = _nearest_connectable(roadmap, goal_xy, towards=True)
+    # No direct start → goal edge: like every roadmap edge, the query's edges
+    # are short hops to nearby nodes, so that the search sees the belief at
+    # node resolution (a long direct edge would hide an uncertainty peak).
     source = [np.full(len(from_start), start), to_goal]
     target = [from_start, np.full(len(to_goal), goal)]
-    if roadmap.world.segments_free(start_pose[None, :2], goal_xy[None])[0]:
-        source.append(np.array([start]))
-        target.append(np.array([goal]))
     source = np.concatenate(source).astype(np.int64)
     target = np.concatenate(target).astype(np.int64)
     if not np.any(source == start):
@@ -208,4 +209,4 @@ def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy) -> Query:
                  edge_transfers(steps), steps)
 
 
-__all__ = ["Query", "attach_query", "check_position", "concatenate_steps"]
+__all__ = ["Query", "attach_query", "check_position"]

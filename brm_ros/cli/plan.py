@@ -1,0 +1,169 @@
+"""``brm-plan``: plan offline on a map and beacon file, no ROS graph needed.
+
+Examples
+--------
+    brm-plan --map config/maps/office.yaml --beacons config/maps/office_beacons.yaml \\
+             --start 3 12 0 --goal 37 12 --compare shortest --plot plan.png
+    brm-plan ... --json --trace > plan.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..config import default_params_file, load_parameters
+from ..planning.beacons import load_beacons_yaml
+from ..planning.occupancy_map import load_map_yaml
+from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance,
+                                plan_steps, world_from_parameters)
+from ..planning.roadmap import RoadmapParams
+from ..planning.search import METHODS, Plan
+
+#: The bundled default scenario.
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent.parent
+DEFAULT_MAP = PACKAGE_ROOT / "config" / "maps" / "office.yaml"
+DEFAULT_BEACONS = PACKAGE_ROOT / "config" / "maps" / "office_beacons.yaml"
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="brm-plan", description="Belief Roadmap planning on an occupancy map with UWB range beacons.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--map", default=str(DEFAULT_MAP), help="Nav2 map_server YAML")
+    parser.add_argument("--beacons", default=str(DEFAULT_BEACONS), help="beacons YAML (list of x, y, optional id)")
+    parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "THETA"), default=[3.0, 12.0, 0.0],
+                        help="start mean pose [m m rad]")
+    parser.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), default=[37.0, 12.0],
+                        help="goal position [m]")
+    parser.add_argument("--start-cov", nargs="+", type=float, metavar="V",
+                        help="start covariance: 3 variances (xx yy θθ) or 9 numbers row-major "
+                             "(default: default_start_covariance of the params file)")
+    parser.add_argument("--method", choices=METHODS, help="search method (default: search.method)")
+    parser.add_argument("--measure", choices=("trace", "determinant", "max_eigenvalue"),
+                        help="uncertainty measure (default: search.measure)")
+    parser.add_argument("--block", choices=("full", "position"), help="measure on the full or x-y covariance")
+    parser.add_argument("--compare", nargs="+", choices=METHODS, default=[], metavar="METHOD",
+                        help="also run these methods on the same roadmap and query")
+    parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
+    parser.add_argument("--samples", type=int, help="roadmap nodes (default: roadmap.samples)")
+    parser.add_argument("--sampler", choices=("uniform", "medial_axis", "beacon_biased"))
+    parser.add_argument("--k", type=int, help="nearest neighbours to connect (default: roadmap.k)")
+    parser.add_argument("--seed", type=int, help="random seed (default: roadmap.seed)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--trace", action="store_true", help="with --json: add every EKF step along the plan")
+    parser.add_argument("--plot", metavar="OUT.png", help="write a figure of map, roadmap, plans and ellipses")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return parser
+
+
+def _start_covariance(values: Optional[Sequence[float]], params) -> np.ndarray:
+    if values is None:
+        return default_start_covariance(params)
+    values = np.asarray(values, float)
+    if values.size == 3:
+        return np.diag(values)
+    if values.size == 9:
+        return values.reshape(3, 3)
+    raise ValueError(f"--start-cov: expected 3 variances or 9 numbers, got {values.size}")
+
+
+def plan_summary(plan: Plan) -> dict:
+    """The JSON fields describing one plan."""
+    return {
+        "method": plan.method,
+        "waypoints": plan.waypoints.tolist(),
+        "covariances": plan.covariances.tolist(),
+        "uncertainty": plan.uncertainty.tolist(),
+        "goal_covariance": plan.goal_covariance.tolist(),
+        "uncertainty_at_goal": plan.goal_uncertainty,
+        "path_length_m": plan.length_m,
+        "expansions": plan.expansions,
+        "search_s": plan.search_s,
+    }
+
+
+def run(argv: Optional[Sequence[str]] = None) -> int:
+    """Parse arguments, build, plan, report. Returns the exit status."""
+    args = _parser().parse_args(argv)
+    say = (lambda text: None) if (args.quiet or args.json) else (lambda text: print(text, file=sys.stderr))
+    clock = time.perf_counter()
+    params = load_parameters(args.params)
+    for name, value in (("roadmap.samples", args.samples), ("roadmap.k", args.k), ("roadmap.seed", args.seed),
+                        ("roadmap.sampler", args.sampler), ("search.method", args.method),
+                        ("search.measure", args.measure), ("search.measure_block", args.block)):
+        if value is not None:
+            params[name] = value
+    occupancy_map = load_map_yaml(args.map)
+    ids, beacons = load_beacons_yaml(args.beacons)
+    world = world_from_parameters(occupancy_map, beacons, params, beacon_ids=ids)
+    roadmap_params = RoadmapParams.from_parameters(params)
+    search = SearchParams.from_parameters(params)
+    start_covariance = _start_covariance(args.start_cov, params)
+    say(f"map {occupancy_map.width}x{occupancy_map.height} cells at {occupancy_map.resolution} m, "
+        f"{len(beacons)} beacons; building roadmap of {roadmap_params.samples} nodes ...")
+
+    def progress(phase: str, fraction: float) -> None:
+        say(f"  [{fraction:4.0%}] {phase} done")
+
+    planner = BeliefPlanner.build(world, roadmap_params, search, progress)
+    roadmap = planner.roadmap
+    say(f"  {roadmap.node_count} nodes, {roadmap.edge_count} directed edges, "
+        f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
+    query = planner.attach(args.start, args.goal)
+    plan = planner.plan(args.start, start_covariance, args.goal, query=query)
+    others = [planner.plan(args.start, start_covariance, args.goal, method=m, query=query)
+              for m in args.compare if m != plan.method]
+    total = time.perf_counter() - clock
+
+    if args.plot:
+        from ..planning.plotting import plot_plans
+
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+        plot_plans(args.plot, query, [plan, *others],
+                   title=f"{Path(args.map).stem}: {plan.method} vs {', '.join(o.method for o in others) or '-'}")
+        say(f"figure written to {args.plot}")
+
+    if args.json:
+        document = plan_summary(plan)
+        document["roadmap"] = {"nodes": roadmap.node_count, "edges": roadmap.edge_count,
+                               "mean_steps_per_edge": roadmap.mean_steps_per_edge()}
+        document["timing_s"] = {**{k: roadmap.timing.get(k, 0.0) for k in ("sample", "connect", "transfers")},
+                                "search": plan.search_s, "total": total}
+        document["model"] = {key: value for key, value in sorted(params.items())}
+        document["start_covariance"] = np.asarray(start_covariance).tolist()
+        if others:
+            document["comparison"] = [plan_summary(o) for o in others]
+        if args.trace:
+            document["steps"] = plan_steps(query, plan)
+        print(json.dumps(document))
+    else:
+        print(f"{'method':<10} {'goal uncertainty':>17} {'goal σx [m]':>11} {'goal σy [m]':>11} "
+              f"{'length [m]':>10} {'waypoints':>9} {'search [ms]':>11}")
+        for p in [plan, *others]:
+            sx, sy = np.sqrt(np.diag(p.goal_covariance)[:2])
+            print(f"{p.method:<10} {p.goal_uncertainty:>17.5g} {sx:>11.4f} {sy:>11.4f} {p.length_m:>10.2f} "
+                  f"{len(p.waypoints):>9d} {p.search_s * 1e3:>11.2f}")
+        print(f"roadmap: {roadmap.node_count} nodes, {roadmap.edge_count} edges; total {total:.2f} s")
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Console entry point: clear one-line errors, no tracebacks."""
+    try:
+        return run(argv)
+    except PlanningError as error:
+        print(f"brm-plan: error: {error}", file=sys.stderr)
+        return 1
+    except (ValueError, OSError) as error:
+        print(f"brm-plan: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

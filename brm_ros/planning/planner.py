@@ -1,0 +1,186 @@
+"""The planner as one object: world + persistent roadmap + queries.
+
+What the offline CLI and the ROS node share. A :class:`BeliefPlanner` is built
+once per map and beacon set; :meth:`plan` answers any number of queries (any
+start belief, any goal, any method) from the same transfers.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from ..config import control_noise_from, range_model_from
+from .measures import make_measure
+from .occupancy_map import OccupancyMap
+from .query import Query, attach_query
+from .roadmap import BeliefRoadmap, PlanningError, Progress, RoadmapParams, build_roadmap
+from .search import METHODS, Plan, plan_query
+from .world import World
+
+
+@dataclass(frozen=True)
+class SearchParams:
+    """``search.*`` parameters: which search and which uncertainty measure."""
+
+    method: str = "brm"
+    measure: str = "trace"
+    measure_block: str = "full"
+    max_planning_time: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"search.method: unknown method {self.method!r} (choose from {', '.join(METHODS)})")
+        make_measure(self.measure, self.measure_block)
+        if not np.isfinite(self.max_planning_time) or self.max_planning_time < 0:
+            raise ValueError(f"search.max_planning_time: must be >= 0 s, got {self.max_planning_time!r}")
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> "SearchParams":
+        values = {key[len("search."):]: value for key, value in params.items() if key.startswith("search.")}
+        if "max_planning_time" in params:
+            values["max_planning_time"] = float(params["max_planning_time"])
+        unknown = set(values) - {"method", "measure", "measure_block", "max_planning_time"}
+        if unknown:
+            raise ValueError(f"search.{sorted(unknown)[0]}: unknown parameter")
+        return cls(**values)
+
+
+def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[str, Any],
+                          beacon_ids=None) -> World:
+    """A :class:`World` with the models and obstacle settings of a parameter set."""
+    return World(occupancy_map, np.asarray(beacons, float).reshape(-1, 2),
+                 noise=control_noise_from(params), range_model=range_model_from(params),
+                 robot_radius=float(params.get("roadmap.robot_radius", 0.2)),
+                 unknown_is_occupied=bool(params.get("roadmap.unknown_is_occupied", True)),
+                 occupied_min=int(params.get("roadmap.occupied_min", 65)),
+                 beacon_ids=beacon_ids)
+
+
+def default_start_covariance(params: Mapping[str, Any]) -> np.ndarray:
+    """``default_start_covariance`` as a 3 × 3 matrix (3 variances or 9 numbers)."""
+    values = np.asarray(params.get("default_start_covariance", [0.01, 0.01, 0.0025]), float).reshape(-1)
+    if values.size == 3:
+        return np.diag(values)
+    if values.size == 9:
+        return values.reshape(3, 3)
+    raise ValueError("default_start_covariance: expected 3 variances or 9 numbers")
+
+
+@dataclass
+class BeliefPlanner:
+    """A built roadmap and the default search settings.
+
+    Attributes
+    ----------
+    roadmap : BeliefRoadmap
+    search : SearchParams
+    build_s : float
+        Wall time of the roadmap build.
+    """
+
+    roadmap: BeliefRoadmap
+    search: SearchParams = field(default_factory=SearchParams)
+    build_s: float = 0.0
+
+    @classmethod
+    def build(cls, world: World, roadmap_params: RoadmapParams = RoadmapParams(),
+              search: SearchParams = SearchParams(), progress: Optional[Progress] = None) -> "BeliefPlanner":
+        """Sample and connect the roadmap and compute every edge transfer."""
+        clock = time.perf_counter()
+        roadmap = build_roadmap(world, roadmap_params, progress)
+        return cls(roadmap, search, time.perf_counter() - clock)
+
+    @property
+    def world(self) -> World:
+        return self.roadmap.world
+
+    def attach(self, start_pose, goal_xy) -> Query:
+        """Attach start and goal (see :func:`attach_query`)."""
+        return attach_query(self.roadmap, start_pose, goal_xy)
+
+    def plan(self, start_pose, start_covariance, goal_xy, method: Optional[str] = None,
+             measure: Optional[str] = None, block: Optional[str] = None,
+             max_planning_time: Optional[float] = None, query: Optional[Query] = None) -> Plan:
+        """Plan from a start belief N(start_pose, start_covariance) to a goal position.
+
+        Parameters
+        ----------
+        start_pose : array_like, shape (3,)
+        start_covariance : array_like, shape (3, 3)
+        goal_xy : array_like, shape (2,)
+        method, measure, block : str, optional
+            Override the defaults in :attr:`search`.
+        max_planning_time : float, optional
+            Seconds (0 or None: the default; the default 0 means no limit).
+        query : Query, optional
+            Reuse an attached query (same start and goal, e.g. to compare methods).
+
+        Returns
+        -------
+        Plan
+
+        Raises
+        ------
+        PlanningError
+            With a Nav2-style ``code``.
+        """
+        query = query or self.attach(start_pose, goal_xy)
+        limit = self.search.max_planning_time if max_planning_time is None else max_planning_time
+        return plan_query(query, start_covariance, method or self.search.method,
+                          measure or self.search.measure, block or self.search.measure_block,
+                          max_planning_time=limit or None)
+
+
+def plan_steps(query: Query, plan: Plan) -> list[dict]:
+    """Every EKF step along a plan with everything needed to re-run the filter.
+
+    Returns
+    -------
+    list of dict
+        Per step: ``leg`` (index into the plan's edges), ``pose_before``,
+        ``control`` (D, C, T), ``pose_after``, ``G``, ``R``, ``M``,
+        ``visible_beacons`` (ids) and ``covariance`` (after the step), as lists.
+    """
+    from ..core import ekf
+
+    ids = query.roadmap.world.beacon_ids
+    covariance = plan.covariances[0]
+    steps: list[dict] = []
+    for leg, edge in enumerate(plan.edges):
+        store, run = query.edge_steps(edge)
+        for t in range(run.start, run.stop):
+            covariance = ekf.covariance_step(covariance, store.G[t], store.R[t], store.M[t])
+            steps.append({
+                "leg": leg,
+                "pose_before": store.states_before[t].tolist(),
+                "control": store.controls[t].tolist(),
+                "pose_after": store.states_after[t].tolist(),
+                "G": store.G[t].tolist(),
+                "R": store.R[t].tolist(),
+                "M": store.M[t].tolist(),
+                "visible_beacons": [ids[i] for i in np.flatnonzero(store.visible[t])],
+                "covariance": covariance.tolist(),
+            })
+    return steps
+
+
+def step_covariances(query: Query, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+    """Mean positions (T, 2) and covariances (T, 3, 3) after every EKF step of a plan."""
+    from ..core import ekf
+
+    covariance = plan.covariances[0]
+    positions, covariances = [], []
+    for edge in plan.edges:
+        store, run = query.edge_steps(edge)
+        for t in range(run.start, run.stop):
+            covariance = ekf.covariance_step(covariance, store.G[t], store.R[t], store.M[t])
+            positions.append(store.states_after[t, :2])
+            covariances.append(covariance)
+    return np.array(positions).reshape(-1, 2), np.array(covariances).reshape(-1, 3, 3)
+
+
+__all__ = ["BeliefPlanner", "PlanningError", "SearchParams", "default_start_covariance", "plan_steps",
+           "step_covariances", "world_from_parameters"]

@@ -1,0 +1,45 @@
+"""Small hand-made worlds for the planning tests."""
+from __future__ import annotations
+
+import numpy as np
+
+from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world import World
+from brm_ros.core.range_model import RangeModel
+
+
+def empty_grid(width_m: float = 20.0, height_m: float = 10.0, resolution: float = 0.1) -> np.ndarray:
+    """Free grid with a one-cell border wall (int8, OccupancyGrid convention)."""
+    data = np.zeros((int(round(height_m / resolution)), int(round(width_m / resolution))), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    return data
+
+
+def two_corridor_world(beacons_on_detour: bool = True) -> World:
+    """A 30 m × 14 m floor split by a wall block: a short southern corridor
+    (y ≈ 2..5 m) without beacons and a longer northern loop (y ≈ 9..13 m)
+    with beacons; start in the west, goal in the east, neither seen by a beacon
+    that the short route passes."""
+    resolution = 0.1
+    data = empty_grid(30.0, 14.0, resolution)
+    # Central wall block between the corridors: x 4..26 m, y 5..9 m.
+    data[int(5 / resolution):int(9 / resolution), int(4 / resolution):int(26 / resolution)] = 100
+    beacons = np.array([[8.0, 12.5], [15.0, 12.5], [22.0, 12.5], [26.5, 11.0]]) if beacons_on_detour \
+        else np.empty((0, 2))
+    model = RangeModel(max_range=6.0)
+    return World(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), beacons, range_model=model, robot_radius=0.2)
+
+
+def random_world(seed: int, beacons: int = 6, obstacles: int = 6) -> World:
+    """20 m × 12 m with random rectangles and beacons."""
+    rng = np.random.default_rng(seed)
+    resolution = 0.1
+    data = empty_grid(20.0, 12.0, resolution)
+    for _ in range(obstacles):
+        w, h = rng.uniform(1.0, 3.0, 2)
+        x, y = rng.uniform(1.0, 19.0 - w), rng.uniform(1.0, 11.0 - h)
+        data[int(y / resolution):int((y + h) / resolution), int(x / resolution):int((x + w) / resolution)] = 100
+    free = np.argwhere(data == 0)
+    cells = free[rng.choice(len(free), beacons, replace=False)]
+    xy = (cells[:, ::-1] + 0.5) * resolution
+    return World(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), xy, range_model=RangeModel(max_range=8.0))

@@ -1,0 +1,206 @@
+"""Searches against independent references: a plain re-implementation of Alg. 2/3, brute force."""
+from collections import deque
+import itertools
+
+import numpy as np
+import pytest
+
+from brm_ros.planning.measures import make_measure
+from brm_ros.planning.planner import BeliefPlanner, plan_steps, step_covariances
+from brm_ros.planning.query import attach_query
+from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search import plan_query
+from planning_fixtures import random_world, two_corridor_world
+
+START_COV = np.diag([0.02, 0.02, 0.005])
+
+
+def _ekf_along(query, edge, covariance):
+    """Reference propagation: inverse-form EKF, one step at a time."""
+    store, run = query.edge_steps(edge)
+    for t in range(run.start, run.stop):
+        predicted = store.G[t] @ covariance @ store.G[t].T + store.R[t]
+        covariance = np.linalg.inv(np.linalg.inv(predicted) + store.M[t])
+    return covariance
+
+
+def _all_edges(query):
+    edges = {}
+    for node in range(query.node_count):
+        ids, targets = query.out_edges(node)
+        edges[node] = list(zip(ids.tolist(), targets.tolist()))
+    return edges
+
+
+def reference_alg2(query, start_cov, minmax=False):
+    """Prentice & Roy Alg. 2 / 3 written plainly: FIFO, one label per node, no revisits."""
+    edges = _all_edges(query)
+    trace = lambda c: float(np.trace(c))
+    label = {query.start: (start_cov, (query.start,), trace(start_cov))}
+    queue = deque([query.start])
+    while queue:
+        node = queue.popleft()
+        covariance, path, worst = label[node]
+        for edge, target in edges[node]:
+            if target in path:
+                continue
+            new = _ekf_along(query, edge, covariance)
+            value = trace(new)
+            if minmax:
+                key = (max(value, worst), value)
+                old = (label[target][2], trace(label[target][0])) if target in label else (np.inf, np.inf)
+            else:
+                key, old = value, trace(label[target][0]) if target in label else np.inf
+            if key < old:
+                label[target] = (new, path + (target,), max(value, worst))
+                if target != query.goal and target not in queue:
+                    queue.append(target)
+    return label[query.goal]
+
+
+def _query(world, samples, seed, k=5):
+    roadmap = build_roadmap(world, RoadmapParams(samples=samples, k=k, seed=seed))
+    rng = np.random.default_rng(seed)
+    start, goal = rng.choice(roadmap.node_count, 2, replace=False)
+    return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
+
+
+@pytest.mark.parametrize("minmax", [False, True], ids=["alg2-brm", "alg3-minmax"])
+def test_searches_reproduce_a_plain_implementation_of_the_paper(minmax):
+    method = "minmax" if minmax else "brm"
+    reached = 0
+    for seed in range(12):
+        query = _query(random_world(seed), samples=12, seed=seed, k=4)
+        try:
+            covariance, path, worst = reference_alg2(query, START_COV, minmax=minmax)
+        except KeyError:  # the reference never labelled the goal: unreachable
+            with pytest.raises(PlanningError, match="NO_VALID_PATH"):
+                plan_query(query, START_COV, method)
+            continue
+        reached += 1
+        plan = plan_query(query, START_COV, method)
+        assert tuple(plan.nodes) == path
+        np.testing.assert_allclose(plan.goal_covariance, covariance, rtol=1e-9)
+        if minmax:
+            assert plan.uncertainty.max() == pytest.approx(worst, rel=1e-9)
+    assert reached >= 6  # the comparison was made on most graphs, not skipped
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_brm_and_brm_ekf_give_identical_answers(seed):
+    query = _query(random_world(20 + seed, beacons=8), samples=120, seed=seed, k=8)
+    fast = plan_query(query, START_COV, "brm")
+    slow = plan_query(query, START_COV, "brm-ekf")
+    assert fast.nodes == slow.nodes
+    np.testing.assert_allclose(fast.covariances, slow.covariances, rtol=1e-9)
+
+
+def test_minmax_is_no_worse_than_brm_on_its_own_criterion():
+    query = _query(random_world(31, beacons=8), samples=150, seed=2, k=8)
+    assert plan_query(query, START_COV, "minmax").uncertainty.max() <= \
+        plan_query(query, START_COV, "brm").uncertainty.max() + 1e-12
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_shortest_is_the_shortest_by_brute_force(seed):
+    query = _query(random_world(40 + seed), samples=9, seed=seed, k=3)
+    edges = _all_edges(query)
+    best = np.inf
+    inner = [n for n in range(query.node_count) if n not in (query.start, query.goal)]
+    for size in range(len(inner) + 1):          # every simple path, by enumeration
+        for middle in itertools.permutations(inner, size):
+            nodes = (query.start, *middle, query.goal)
+            length = 0.0
+            for a, b in zip(nodes[:-1], nodes[1:]):
+                hop = [e for e, t in edges[a] if t == b]
+                if not hop:
+                    break
+                length += query.edge_length(hop[0])
+            else:
+                best = min(best, length)
+    if not np.isfinite(best):
+        with pytest.raises(PlanningError, match="NO_VALID_PATH"):
+            plan_query(query, START_COV, "shortest")
+        return
+    plan = plan_query(query, START_COV, "shortest")
+    assert plan.length_m == pytest.approx(best, rel=1e-12)
+    # Its covariance is propagated along the path afterwards.
+    covariance = START_COV
+    for edge in plan.edges:
+        covariance = _ekf_along(query, edge, covariance)
+    np.testing.assert_allclose(plan.goal_covariance, covariance, rtol=1e-9)
+
+
+def test_brm_detours_through_beacon_coverage():
+    world = two_corridor_world()
+    planner = BeliefPlanner.build(world, RoadmapParams(samples=300, k=10, seed=3))
+    query = planner.attach([2.0, 3.5, 0.0], [28.0, 3.5])
+    brm = planner.plan(None, START_COV, None, method="brm", query=query)
+    shortest = planner.plan(None, START_COV, None, method="shortest", query=query)
+    assert shortest.waypoints[:, 1].max() < 5.0                 # the southern corridor
+    assert brm.waypoints[:, 1].max() > 9.0                      # the northern, beacon-covered loop
+    assert brm.length_m > 1.2 * shortest.length_m
+    assert brm.goal_uncertainty < 0.5 * shortest.goal_uncertainty
+
+
+def test_without_beacons_brm_takes_the_short_way():
+    planner = BeliefPlanner.build(two_corridor_world(beacons_on_detour=False),
+                                  RoadmapParams(samples=300, k=10, seed=3))
+    query = planner.attach([2.0, 3.5, 0.0], [28.0, 3.5])
+    assert planner.plan(None, START_COV, None, method="brm", query=query).waypoints[:, 1].max() < 5.0
+
+
+def test_trace_steps_re_propagate_to_the_reported_covariances():
+    world = random_world(50, beacons=8)
+    roadmap = build_roadmap(world, RoadmapParams(samples=100, k=8, seed=5))
+    query = attach_query(roadmap, [*roadmap.nodes[0], 0.0], roadmap.nodes[1])
+    plan = plan_query(query, START_COV, "brm")
+    steps = plan_steps(query, plan)
+    covariance, leg_end = START_COV, []
+    for i, step in enumerate(steps):
+        G, R, M = (np.array(step[k]) for k in ("G", "R", "M"))
+        covariance = np.linalg.inv(np.linalg.inv(G @ covariance @ G.T + R) + M)
+        if i + 1 == len(steps) or steps[i + 1]["leg"] != step["leg"]:
+            leg_end.append(covariance)
+    np.testing.assert_allclose(np.array(leg_end), plan.covariances[1:], rtol=1e-9)
+    positions, covariances = step_covariances(query, plan)
+    assert len(positions) == len(steps)
+
+
+@pytest.mark.parametrize("measure", ["trace", "determinant", "max_eigenvalue"])
+@pytest.mark.parametrize("block", ["full", "position"])
+def test_measures(measure, block):
+    rng = np.random.default_rng(0)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    covariance = (q * [0.3, 0.2, 0.1]) @ q.T
+    size = 3 if block == "full" else 2
+    sub = covariance[:size, :size]
+    expected = {"trace": np.trace(sub), "determinant": np.linalg.det(sub),
+                "max_eigenvalue": np.linalg.eigvalsh(sub).max()}[measure]
+    assert make_measure(measure, block)(covariance) == pytest.approx(expected)
+    query = _query(random_world(60), samples=60, seed=1, k=6)
+    plan = plan_query(query, START_COV, "brm", measure=measure, block=block)
+    np.testing.assert_allclose(plan.uncertainty, make_measure(measure, block)(plan.covariances))
+
+
+def test_search_failures_have_reasons():
+    world = two_corridor_world()
+    # Wall off the east end completely: the goal side is unreachable.
+    data = world.occupancy_map.data.copy()
+    data[:, 250:253] = 100
+    from brm_ros.planning.occupancy_map import OccupancyMap
+    from brm_ros.planning.world import World
+    cut = World(OccupancyMap(data, 0.1), world.beacons, range_model=world.range_model)
+    roadmap = build_roadmap(cut, RoadmapParams(samples=200, seed=1))
+    query = attach_query(roadmap, [2.0, 3.5, 0.0], [28.0, 3.5])
+    for method in ("brm", "minmax", "shortest"):
+        with pytest.raises(PlanningError, match="NO_VALID_PATH"):
+            plan_query(query, START_COV, method)
+    with pytest.raises(PlanningError, match="INVALID_START_COVARIANCE"):
+        plan_query(query, -START_COV, "brm")
+    with pytest.raises(PlanningError, match="INVALID_START_COVARIANCE"):
+        plan_query(query, np.full((3, 3), np.nan), "brm")
+    big = build_roadmap(random_world(70), RoadmapParams(samples=400, k=12, seed=1))
+    q = attach_query(big, [*big.nodes[0], 0.0], big.nodes[1])
+    with pytest.raises(PlanningError, match="TIMEOUT"):
+        plan_query(q, START_COV, "brm-ekf", max_planning_time=1e-6)
