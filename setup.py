@@ -48,7 +48,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "brm-bench-transfer = brm_ros.cli.bench_transfer:main",
+            "brm-plan = brm_ros.cli.plan:main",
         ],
     },
 )
