@@ -1,0 +1,120 @@
+"""Simulated robot: ground truth and dead-reckoned odometry (notes §2).
+
+The planner's motion model is taken as the truth. Each control period the
+robot is *commanded* ``u = (D, C, T)``; it *executes* ``u + w`` with
+``w ~ N(0, W(u))`` drawn from the same control-noise law the planner and the
+localizer use, so the true pose is ``g(s, u + w)``. Its odometry reports the
+commanded increment: the dead-reckoned pose is ``g(s_odom, u)``, which drifts
+from the truth by exactly the noise the filter expects. The odometry
+covariance grows by the same law, ``Σ' = G Σ Gᵀ + V W(u) Vᵀ`` at the
+dead-reckoned pose.
+
+A zero command means the robot stands still: it neither moves nor collects
+noise (the per-step floors of the law describe steps of motion).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from brm_ros.core.ekf import predict_covariance
+from brm_ros.core.motion_model import ControlNoise, control_noise_std, linearize_motion, motion, wrap_angle
+from brm_ros.core.validation import covariance_array, finite_array
+
+
+def perturb_control(control, noise: ControlNoise, rng: np.random.Generator) -> np.ndarray:
+    """Draw the executed control ``u + w``, ``w ~ N(0, W(u))``.
+
+    Parameters
+    ----------
+    control : array_like, shape (..., 3)
+        Commanded controls (D, C, T), metres and radians.
+    noise : ControlNoise
+        Control-noise law; ``W(u)`` is diagonal, so the three components are
+        drawn independently with the standard deviations of
+        :func:`~brm_ros.core.motion_model.control_noise_std`.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
+    control = finite_array("control", control, trailing_shape=(3,))
+    std = control_noise_std(control, noise)
+    return control + std * rng.standard_normal(std.shape)
+
+
+class SimulatedRobot:
+    """Ground-truth pose and odometry of one simulated robot.
+
+    Parameters
+    ----------
+    true_pose : array_like, shape (3,)
+        Initial true pose (x, y, θ), metres and radians.
+    noise : ControlNoise
+        Control-noise law for both the executed noise and the odometry covariance.
+    rng : numpy.random.Generator
+        Source of the motion noise (the only randomness of the robot).
+    odometry_pose : array_like, shape (3,), optional
+        Initial dead-reckoned pose; the true pose when omitted (the odometry
+        frame then coincides with the map frame at the start).
+    odometry_covariance : array_like, shape (3, 3), optional
+        Initial odometry covariance; zero when omitted.
+    """
+
+    def __init__(self, true_pose, noise: ControlNoise, rng: np.random.Generator,
+                 odometry_pose=None, odometry_covariance=None) -> None:
+        self._true = _pose("true_pose", true_pose)
+        self._odometry = self._true.copy() if odometry_pose is None else _pose("odometry_pose", odometry_pose)
+        self._odometry_covariance = (np.zeros((3, 3)) if odometry_covariance is None
+                                     else covariance_array("odometry_covariance", odometry_covariance))
+        self._noise = noise
+        self._rng = rng
+
+    @property
+    def true_pose(self) -> np.ndarray:
+        """True pose (x, y, θ), shape (3,) (a copy)."""
+        return self._true.copy()
+
+    @property
+    def odometry_pose(self) -> np.ndarray:
+        """Dead-reckoned pose (x, y, θ) in the odometry frame, shape (3,) (a copy)."""
+        return self._odometry.copy()
+
+    @property
+    def odometry_covariance(self) -> np.ndarray:
+        """Covariance of the dead-reckoned pose, shape (3, 3) (a copy)."""
+        return self._odometry_covariance.copy()
+
+    def step(self, control) -> np.ndarray:
+        """Execute one commanded control.
+
+        Parameters
+        ----------
+        control : array_like, shape (3,)
+            Commanded (D, C, T). All zeros: stand still (no motion, no noise).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The control actually executed, ``u + w`` (zeros when standing still).
+        """
+        control = finite_array("control", control, trailing_shape=(3,))
+        if control.shape != (3,):
+            raise ValueError(f"control: expected shape (3,), got {control.shape}")
+        if not control.any():
+            return np.zeros(3)
+        executed = perturb_control(control, self._noise, self._rng)
+        self._true = motion(self._true, executed)
+        next_odometry, G, R = linearize_motion(self._odometry, control, self._noise)
+        self._odometry_covariance = predict_covariance(self._odometry_covariance, G, R)
+        self._odometry = next_odometry
+        return executed
+
+
+def _pose(name: str, value) -> np.ndarray:
+    pose = finite_array(name, value)
+    if pose.shape != (3,):
+        raise ValueError(f"{name}: expected a pose (x, y, θ) of shape (3,), got {pose.shape}")
+    pose = pose.copy()
+    pose[2] = wrap_angle(pose[2])
+    return pose

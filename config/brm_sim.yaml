@@ -1,0 +1,67 @@
+# Parameters of the brm_sim node: a simulated UWB/odometry robot that follows
+# the planner's path. ROS 2 parameter-file layout:
+#   ros2 run brm_ros brm_sim --ros-args --params-file config/brm_sim.yaml
+# Units in brackets. Relative file names are relative to this config/ folder
+# (share/brm_ros/config when installed).
+brm_sim:
+  ros__parameters:
+    seed: 1                       # same seed, same run (initial pose, motion and range noise)
+    frame_id: map                 # frame of the map, beacons, plan and ground truth
+    odom_frame_id: odom           # frame of /odom; coincides with map at the start
+    base_frame_id: base_link      # child frame of /odom and /ground_truth
+
+    # Topics
+    plan_topic: /brm_planner/plan # nav_msgs/Path to follow (reliable, transient local)
+    odom_topic: /odom
+    ground_truth_topic: /ground_truth
+    range_topic: /uwb/range       # one sensor_msgs/Range per reading, frame_id <prefix><beacon index>
+    beacons_topic: /beacons
+    map_topic: /map
+    belief_topic: belief          # read only when steer_on = belief
+    range_frame_prefix: uwb_
+
+    # World
+    map_yaml: maps/office.yaml            # "" = open space, no walls, no /map
+    beacons_yaml: maps/office_beacons.yaml  # "" = no beacons; topics use the list index as id
+    map_unknown_is_occupied: true # unknown cells (-1) block the radio
+    map_occupied_min: 65          # [%] a cell at or above this blocks the radio
+
+    # Start: the true pose is drawn from N(initial_pose, diag(initial_pose_variance))
+    initial_pose: [3.0, 12.0, 0.0]          # [m, m, rad]
+    initial_pose_variance: [0.01, 0.01, 0.0025]  # [m², m², rad²] (the planner's default start covariance)
+
+    # Rates [Hz]; odometry_rate and range_rate must divide control_rate.
+    # Keep odometry_rate = control_rate for a consistent localizer: the noise
+    # law (with per-step floors) is per control period.
+    control_rate: 10.0
+    odometry_rate: 10.0
+    range_rate: 5.0
+
+    simulated_time: true          # stamp with simulated time and publish /clock (others: use_sim_time:=true)
+    step_mode: false              # true: no timer; the simulation advances only through SimNode.step()
+    real_time_factor: 1.0         # timer mode: simulated seconds per wall second
+    steer_on: ground_truth        # ground_truth | odometry | belief (latest belief_topic, else odometry)
+
+    # Waypoint follower: turn toward the next waypoint, then drive straight
+    controller:
+      speed: 0.5                  # [m/s]
+      max_turn_rate: 1.0          # [rad/s]
+      waypoint_tolerance: 0.1     # [m]   a waypoint this close is reached
+      heading_tolerance: 0.05     # [rad] turn in place while the heading error exceeds this
+
+    # Model parameters: MUST equal config/brm_planner.yaml (checked by the tests).
+    motion:
+      down_floor: 0.002           # [m]
+      down_per_meter: 0.05        # [m/m]
+      cross_floor: 0.002          # [m]
+      cross_per_meter: 0.02       # [m/m]
+      turn_floor: 0.001           # [rad]
+      turn_per_meter: 0.02        # [rad/m]
+      turn_per_radian: 0.05       # [rad/rad]
+    range:
+      bias_slope: 0.01            # [m/m]
+      bias_offset: 0.05           # [m]
+      std_slope: 0.01             # [m/m]
+      std_offset: 0.05            # [m]
+      max_range: 12.0             # [m]
+      line_of_sight: true         # occupied cells block a beacon
