@@ -248,8 +248,8 @@ def apply_scattering(S, initial, *, validate: bool = True) -> np.ndarray:
         initial = covariance_array("initial", initial, dim=S.shape[-1] // 2)
     W, X, Y, Z = _blocks(S)
     n = W.shape[-1]
-    # (I - Σ0 Y)⁻¹ Σ0 is symmetric; solve once with Σ0 as right-hand side.
-    inner = np.linalg.solve(np.eye(n) - initial @ Y, initial)
+    # I - Σ0 Y = I + Σ0 (-Y) with both PSD: eigenvalues ≥ 1, safe for the adjugate inverse.
+    inner = _inverse(np.eye(n) - initial @ Y) @ initial
     covariance = X + W @ inner @ Z
     return 0.5 * (covariance + np.swapaxes(covariance, -1, -2))
 

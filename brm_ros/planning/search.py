@@ -32,8 +32,9 @@ from .roadmap import PlanningError
 
 METHODS = ("brm", "brm-ekf", "minmax", "shortest")
 
-#: ``propagate(query, node, covariance (3, 3)) -> (targets (d,), covariances (d, 3, 3))``.
-Propagate = Callable[[Query, int, np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: ``propagate(query, nodes (w,), covariances (w, 3, 3)) -> [(targets (d,), covariances (d, 3, 3)), ...]``:
+#: the beliefs after every out-edge of each node, for a batch of nodes at once.
+Propagate = Callable[[Query, list, np.ndarray], list]
 
 
 @dataclass
@@ -79,24 +80,62 @@ class Plan:
         return float(self.uncertainty[-1])
 
 
-def propagate_by_transfer(query: Query, node: int, covariance: np.ndarray):
-    """Covariances after every out-edge of ``node``: one transfer application each."""
-    ids, targets = query.out_edges(node)
-    if ids.size == 0:
-        return targets, np.empty((0, 3, 3))
-    return targets, apply_scattering(query.transfers(ids), covariance, validate=False)
+def _split(targets_per_node: list, counts: list, covariances: np.ndarray) -> list:
+    bounds = np.cumsum([0] + counts)
+    return [(targets, covariances[bounds[i]:bounds[i + 1]]) for i, targets in enumerate(targets_per_node)]
 
 
-def propagate_by_ekf(query: Query, node: int, covariance: np.ndarray):
-    """Covariances after every out-edge of ``node``: sequential EKF steps (batched over edges)."""
-    ids, targets = query.out_edges(node)
-    if ids.size == 0:
-        return targets, np.empty((0, 3, 3))
-    G, R, M = query.padded_steps(node)
-    current = np.broadcast_to(covariance, (len(ids), 3, 3))
-    for t in range(G.shape[1]):
-        current = ekf.covariance_step(current, G[:, t], R[:, t], M[:, t])
-    return targets, current
+def _out_edges_of(query: Query, nodes: list):
+    pairs = [query.out_edges(node) for node in nodes]
+    counts = [len(ids) for ids, _ in pairs]
+    return [ids for ids, _ in pairs], [targets for _, targets in pairs], counts
+
+
+def propagate_by_transfer(query: Query, nodes: list, covariances: np.ndarray) -> list:
+    """Beliefs after every out-edge of each node: one transfer application per edge, all in one call."""
+    ids, targets, counts = _out_edges_of(query, nodes)
+    edge_ids = np.concatenate(ids) if ids else np.empty(0, np.int64)
+    if edge_ids.size == 0:
+        return _split(targets, counts, np.empty((0, 3, 3)))
+    starts = np.repeat(np.asarray(covariances), counts, axis=0)
+    return _split(targets, counts, apply_scattering(query.transfers(edge_ids), starts, validate=False))
+
+
+def _sequential_ekf(store, edges: np.ndarray, covariances: np.ndarray) -> np.ndarray:
+    """Run each edge's EKF steps from its start covariance, all edges advanced together."""
+    lengths = store.lengths[edges]
+    order = np.argsort(-lengths, kind="stable")           # longest first: active edges are a prefix
+    offsets = store.offsets[edges][order]
+    lengths = lengths[order]
+    current = covariances[order].copy()
+    for t in range(int(lengths[0]) if lengths.size else 0):
+        active = int(np.count_nonzero(lengths > t))
+        index = offsets[:active] + t
+        current[:active] = ekf.covariance_step(current[:active], store.G[index], store.R[index], store.M[index])
+    out = np.empty_like(current)
+    out[order] = current
+    return out
+
+
+def propagate_by_ekf(query: Query, nodes: list, covariances: np.ndarray) -> list:
+    """Beliefs after every out-edge of each node by sequential EKF steps (the paper's baseline).
+
+    Batched exactly like :func:`propagate_by_transfer` (all out-edges of all
+    nodes advance together, step by step), so that the two differ only in how
+    an edge is propagated.
+    """
+    ids, targets, counts = _out_edges_of(query, nodes)
+    edge_ids = np.concatenate(ids) if ids else np.empty(0, np.int64)
+    out = np.empty((edge_ids.size, 3, 3))
+    if edge_ids.size == 0:
+        return _split(targets, counts, out)
+    starts = np.repeat(np.asarray(covariances), counts, axis=0)
+    base = edge_ids < query.roadmap.edge_count
+    if base.any():
+        out[base] = _sequential_ekf(query.roadmap.steps, edge_ids[base], starts[base])
+    if (~base).any():
+        out[~base] = _sequential_ekf(query.extra_steps, edge_ids[~base] - query.roadmap.edge_count, starts[~base])
+    return _split(targets, counts, out)
 
 
 def _edge_between(query: Query, source: int, target: int) -> int:
@@ -114,6 +153,12 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
                  deadline: Optional[float] = None) -> tuple[tuple[int, ...], int]:
     """Paper Alg. 2 (``minmax=False``) or Alg. 3 (``minmax=True``).
 
+    The FIFO order of the paper is kept exactly. For speed, the beliefs after
+    the out-edges of every node waiting in the queue are computed in one
+    vectorised batch ("wave"); a node whose label improves while it waits is
+    recomputed at its turn, so every expansion uses the node's label at the
+    moment it is popped, as in the sequential algorithm.
+
     Returns
     -------
     path : tuple of int
@@ -129,40 +174,85 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
     count = query.node_count
     value = np.full(count, np.inf)       # measure of each node's label
     worst = np.full(count, np.inf)       # Alg. 3: largest measure along the label's path
-    covariance: dict[int, np.ndarray] = {start: start_covariance}
+    version = np.zeros(count, np.int64)  # bumped whenever a node's label changes
+    covariance = np.zeros((count, 3, 3))
     path: dict[int, tuple[int, ...]] = {start: (start,)}
+    covariance[start] = start_covariance
     value[start] = worst[start] = float(measure(start_covariance))
     queue = deque([start])
-    queued = {start}
+    queued = np.zeros(count, dtype=bool)
+    queued[start] = True
     expansions = 0
-    while queue:
-        node = queue.popleft()
-        queued.discard(node)
-        expansions += 1
-        if expansions % 64 == 0:
-            _deadline_check(deadline)
-        targets, covariances = propagate(query, node, covariance[node])
-        if targets.size == 0:
-            continue
-        values = measure(covariances)
+
+    def improves(values, new_worst, targets):
+        """Mask of candidate labels better than the targets' current ones."""
+        if minmax:
+            return (new_worst < worst[targets]) | ((new_worst == worst[targets]) & (values < value[targets]))
+        return values < value[targets]
+
+    def relax(node: int, targets: list, values: list, new_worst: list, covariances: np.ndarray,
+              candidates) -> None:
+        """Give each improving target its new label (Alg. 2 / 3 inner loop)."""
         own_path = path[node]
-        for target, new_value, new_covariance in zip(targets.tolist(), values.tolist(), covariances):
-            if target in own_path:
+        for i in candidates:
+            target = targets[i]
+            if target in own_path:                      # no node twice on a path
                 continue
             if minmax:
-                new_worst = max(new_value, worst[node])
-                better = (new_worst, new_value) < (worst[target], value[target])
-            else:
-                new_worst = 0.0
-                better = new_value < value[target]
-            if better:
-                value[target] = new_value
-                worst[target] = new_worst
-                covariance[target] = new_covariance
-                path[target] = own_path + (target,)
-                if target != goal and target not in queued:
-                    queue.append(target)
-                    queued.add(target)
+                if not (new_worst[i], values[i]) < (worst[target], value[target]):
+                    continue
+            elif not values[i] < value[target]:
+                continue
+            value[target] = values[i]
+            worst[target] = new_worst[i]
+            covariance[target] = covariances[i]
+            version[target] += 1
+            path[target] = own_path + (target,)
+            if target != goal and not queued[target]:
+                queue.append(target)
+                queued[target] = True
+
+    while queue:
+        _deadline_check(deadline)
+        wave = list(queue)
+        wave_versions = version[wave].copy()
+        results = propagate(query, wave, covariance[wave])
+        counts = [len(t) for t, _ in results]
+        bounds = np.cumsum([0] + counts)
+        flat_targets = np.concatenate([t for t, _ in results]).astype(np.int64) if results else np.empty(0, int)
+        flat_covariances = np.concatenate([c for _, c in results]) if results else np.empty((0, 3, 3))
+        flat_values = measure(flat_covariances)
+        flat_worst = np.maximum(flat_values, np.repeat(worst[wave], counts)) if minmax else np.zeros_like(flat_values)
+        # Labels only improve, so what does not beat a target's label now never
+        # will during this wave: only these candidates are looked at below.
+        candidates = np.flatnonzero(improves(flat_values, flat_worst, flat_targets))
+        first = np.searchsorted(candidates, bounds[:-1]).tolist()
+        last = np.searchsorted(candidates, bounds[1:]).tolist()
+        candidates = candidates.tolist()
+        refreshed: dict[int, tuple] = {}
+        targets_list, values_list, worst_list = flat_targets.tolist(), flat_values.tolist(), flat_worst.tolist()
+        for position, node in enumerate(wave):
+            queue.popleft()
+            queued[node] = False
+            expansions += 1
+            if position in refreshed and version[node] == wave_versions[position]:
+                relax(node, *refreshed.pop(position))
+                continue
+            if version[node] == wave_versions[position]:
+                relax(node, targets_list, values_list, worst_list, flat_covariances,
+                      candidates[first[position]:last[position]])
+                continue
+            # Improved while waiting in the queue: expand from the new label. Every
+            # later node of the wave that is stale by now is recomputed in the same batch.
+            stale = [p for p in range(position, len(wave)) if version[wave[p]] != wave_versions[p]]
+            stale_nodes = [wave[p] for p in stale]
+            for p, (targets, covariances) in zip(stale, propagate(query, stale_nodes, covariance[stale_nodes])):
+                wave_versions[p] = version[wave[p]]
+                values = measure(covariances)
+                node_worst = np.maximum(values, worst[wave[p]]) if minmax else np.zeros_like(values)
+                refreshed[p] = (targets.tolist(), values.tolist(), node_worst.tolist(), covariances,
+                                np.flatnonzero(improves(values, node_worst, targets)).tolist())
+            relax(node, *refreshed.pop(position))
     if goal not in path:
         raise PlanningError("NO_VALID_PATH", "the goal is not reachable on the roadmap")
     return path[goal], expansions
@@ -193,7 +283,7 @@ def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarr
     covariances = [start_covariance]
     waypoints = [query.start_pose.copy()]
     for a, b, edge in zip(nodes[:-1], nodes[1:], edges):
-        targets, after = propagate(query, a, covariances[-1])
+        targets, after = propagate(query, [a], covariances[-1][None])[0]
         covariances.append(after[np.flatnonzero(targets == b)[0]])
         delta = query.position(b) - query.position(a)
         heading = np.arctan2(delta[1], delta[0]) if np.any(delta) else waypoints[-1][2]
