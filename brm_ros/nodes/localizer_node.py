@@ -92,6 +92,7 @@ class LocalizerNode(Node):
         self.fusion = StreamFusion(localizer, warn=self._warn, skip_stationary=settings.skip_stationary,
                                    max_pending=settings.max_pending)
         self.discarded_ranges = 0
+        self.beliefs_published = 0
         self._warned: set = set()
         self._belief_stamp: Time = self.get_clock().now().to_msg()
 
@@ -116,6 +117,7 @@ class LocalizerNode(Node):
                         frame_id=self.settings.frame_id)
         self._belief_pub.publish(gaussian_to_pose_with_covariance_stamped(
             header, self.localizer.mean, self.localizer.covariance))
+        self.beliefs_published += 1
 
     # ------------------------------------------------------------- callbacks
     def _on_odometry(self, msg: Odometry) -> None:

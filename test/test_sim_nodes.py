@@ -1,0 +1,189 @@
+"""In-process ROS test: brm_sim follows a hand-made Path on the office map, brm_localizer tracks it.
+
+The simulator runs in step mode (no timers): the test advances it one control
+period at a time and spins the executor until the localizer has consumed
+everything published, so the run is deterministic. The belief is checked
+against the ground truth the simulator publishes: each coordinate within
+3σ of its own variance.
+"""
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Range
+from std_msgs.msg import Header
+
+from brm_ros.core.motion_model import wrap_angle
+from brm_ros.nodes.localizer_node import LocalizerNode, beacon_index_from_frame
+from brm_ros.nodes.sim_node import SimNode
+from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.sim.settings import config_directory
+from msg_adapters import (gaussian_to_pose_with_covariance_stamped, pose_to_xytheta,
+                          pose_with_covariance_stamped_to_gaussian, poses_to_path, time_to_seconds)
+
+ROUTE = np.array([[3.0, 12.0, 0.0], [3.0, 22.4, 0.0], [12.0, 22.4, 0.0]])
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+DISCOVERY_TIMEOUT = 15.0
+
+
+@pytest.fixture
+def ros_context():
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+class Probe:
+    """A helper node that records what the simulator and the localizer publish."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node("brm_test_probe", context=context)
+        self.truth, self.odometry, self.ranges, self.beliefs, self.clock = {}, [], [], [], []
+        self.beacons = self.grid = None
+        node = self.node
+        node.create_subscription(Odometry, "/ground_truth", lambda m: self.truth.__setitem__(
+            time_to_seconds(m.header.stamp), pose_to_xytheta(m.pose.pose)), DEEP)
+        node.create_subscription(Odometry, "/odom", self.odometry.append, DEEP)
+        node.create_subscription(Range, "/uwb/range", self.ranges.append, DEEP)
+        node.create_subscription(PoseWithCovarianceStamped, "belief", self.beliefs.append, DEEP)
+        node.create_subscription(Clock, "/clock", self.clock.append, DEEP)
+        node.create_subscription(PoseArray, "/beacons", lambda m: setattr(self, "beacons", m), LATCHED)
+        node.create_subscription(OccupancyGrid, "/map", lambda m: setattr(self, "grid", m), LATCHED)
+        self.plan_pub = node.create_publisher(Path, "/brm_planner/plan", LATCHED)
+        self.initialpose_pub = node.create_publisher(PoseWithCovarianceStamped, "/initialpose", 10)
+        self.range_pub = node.create_publisher(Range, "/uwb/range", 10)
+        self.odom_pub = node.create_publisher(Odometry, "/odom", 10)
+
+
+@pytest.fixture
+def system(ros_context):
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter("step_mode", value=True), Parameter("seed", value=5)])
+    localizer = LocalizerNode(context=ros_context)
+    probe = Probe(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in (sim, localizer, probe.node):
+        executor.add_node(node)
+    yield sim, localizer, probe, executor
+    executor.shutdown()
+    for node in (sim, localizer, probe.node):
+        node.destroy_node()
+
+
+def spin_until(executor, condition, timeout=DISCOVERY_TIMEOUT):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not met in time")
+        executor.spin_once(timeout_sec=0.01)
+
+
+def connect(sim, localizer, probe, executor):
+    """Wait for discovery, the latched world and the plan."""
+    probe.plan_pub.publish(poses_to_path(Header(frame_id="map"), ROUTE))
+    spin_until(executor, lambda: (
+        sim.simulation.follower.has_path and localizer.fusion.beacons is not None
+        and probe.beacons is not None and probe.grid is not None
+        and sim._odom_pub.get_subscription_count() >= 2 and sim._range_pub.get_subscription_count() >= 2
+        and sim._truth_pub.get_subscription_count() >= 1 and probe.initialpose_pub.get_subscription_count() >= 1
+        and localizer._belief_pub.get_subscription_count() >= 1))
+    # The probe's belief subscription is volatile: it counts beliefs published from now on.
+    probe.beliefs_before = localizer.beliefs_published - len(probe.beliefs)
+
+
+def step_and_settle(sim, localizer, probe, executor):
+    result = sim.step()
+    spin_until(executor, lambda: (
+        localizer.fusion.counters.odometry == sim.odometry_published
+        and localizer.fusion.counters.ranges_processed + localizer.discarded_ranges
+        + localizer.fusion.pending >= sim.ranges_published
+        and localizer.fusion.pending == 0
+        and len(probe.truth) >= sim.odometry_published
+        and len(probe.beliefs) == localizer.beliefs_published - probe.beliefs_before))
+    return result
+
+
+def test_belief_follows_ground_truth_while_the_sim_follows_a_path(system):
+    sim, localizer, probe, executor = system
+    connect(sim, localizer, probe, executor)
+    # The latched world is the configured one.
+    _, beacons = load_beacons_yaml(config_directory() / "maps" / "office_beacons.yaml")
+    assert len(probe.beacons.poses) == beacons.shape[0]
+    assert (probe.grid.info.width, probe.grid.info.height) == (800, 480)
+    violations = checked = 0
+    for _ in range(900):
+        result = step_and_settle(sim, localizer, probe, executor)
+        mean, covariance = pose_with_covariance_stamped_to_gaussian(probe.beliefs[-1])
+        truth = probe.truth[time_to_seconds(probe.beliefs[-1].header.stamp)]
+        error = truth - mean
+        error[2] = wrap_angle(error[2])
+        violations += int(np.any(np.abs(error) > 3 * np.sqrt(np.diag(covariance))))
+        checked += 1
+        if result.arrived:
+            break
+    assert result.arrived, "the simulator did not reach the end of the path"
+    assert np.hypot(*(result.true_pose[:2] - ROUTE[-1, :2])) < sim.settings.follower.waypoint_tolerance + 1e-9
+    # Each coordinate within 3σ: 0.27 % of checks may fail for a consistent filter; allow 2 %.
+    assert violations <= 0.02 * checked, (violations, checked)
+    assert not np.any(np.abs(error) > 3 * np.sqrt(np.diag(covariance))), "final belief outside 3σ"
+    # What was published: one odometry per step (+ the start), ranges with the right frames and limits.
+    assert len(probe.odometry) == sim.odometry_published == result.index + 1
+    assert len(probe.ranges) == sim.ranges_published > 0
+    assert all(beacon_index_from_frame(r.header.frame_id, "uwb_") is not None for r in probe.ranges)
+    assert all(r.min_range <= r.range <= r.max_range and r.radiation_type == Range.ULTRASOUND for r in probe.ranges)
+    assert localizer.fusion.counters.ranges_applied > 0.9 * sim.ranges_published
+    assert time_to_seconds(probe.clock[-1].clock) == pytest.approx(result.index * 0.1)
+    # Odometry covariance uses the 6x6 layout, yaw at index 35, and grew.
+    last = probe.odometry[-1].pose.covariance
+    assert last[35] > 0 and last[0] > 0 and last[14] == 0
+    # The belief message carries the localizer's state.
+    np.testing.assert_allclose(mean, localizer.localizer.mean, atol=1e-12)
+
+
+def test_nodes_survive_bad_input_and_initialpose_resets(system):
+    sim, localizer, probe, executor = system
+    connect(sim, localizer, probe, executor)
+    for _ in range(5):
+        step_and_settle(sim, localizer, probe, executor)
+    # A broken plan is ignored: the simulator keeps its path.
+    bad_path = poses_to_path(Header(frame_id="map"), ROUTE)
+    bad_path.poses[1].pose.orientation.w = 0.0
+    bad_path.poses[1].pose.orientation.z = 0.0
+    probe.plan_pub.publish(bad_path)
+    # Ranges with a foreign frame, an unknown beacon, a non-finite value.
+    stamp = probe.odometry[-1].header.stamp
+    for frame, value in (("lidar", 3.0), ("uwb_99", 3.0), ("uwb_0", math.nan)):
+        probe.range_pub.publish(Range(header=Header(stamp=stamp, frame_id=frame), range=value,
+                                      min_range=0.0, max_range=20.0))
+    # Odometry with a degenerate quaternion.
+    broken = Odometry(header=Header(stamp=stamp, frame_id="odom"))
+    broken.pose.pose.orientation.w = 0.0
+    probe.odom_pub.publish(broken)
+    ignored_before = localizer.discarded_ranges + localizer.fusion.counters.ranges_ignored
+    spin_until(executor, lambda: localizer.discarded_ranges + localizer.fusion.counters.ranges_ignored
+               >= ignored_before + 3)
+    assert sim.simulation.follower.has_path and sim.simulation.follower.next_index >= 1
+    # A reset in the wrong frame is ignored, a good one replaces the belief.
+    reset = gaussian_to_pose_with_covariance_stamped(Header(stamp=stamp, frame_id="odom"),
+                                                     np.array([9.0, 9.0, 0.0]), np.eye(3) * 0.2)
+    probe.initialpose_pub.publish(reset)
+    reset.header.frame_id = "map"
+    probe.initialpose_pub.publish(reset)
+    spin_until(executor, lambda: np.allclose(localizer.localizer.mean, [9.0, 9.0, 0.0]))
+    np.testing.assert_allclose(localizer.localizer.covariance, np.eye(3) * 0.2)
+    # Both nodes keep working.
+    before = len(probe.beliefs)
+    step_and_settle(sim, localizer, probe, executor)
+    assert len(probe.beliefs) > before
