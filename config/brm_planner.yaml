@@ -19,7 +19,7 @@ brm_planner:
       cross_per_meter: 0.02       # [m/m]
       turn_floor: 0.001           # [rad]
       turn_per_meter: 0.02        # [rad/m] heading drift while driving
-      turn_per_radian: 0.05       # [rad/rad] 5 % of each turn
+      turn_per_radian: 0.01       # [rad/rad] 1 % of each turn
 
     # UWB ranges: r = d + (bias_slope d + bias_offset) + N(0, (std_slope d + std_offset)²)
     # Linear fits as in the paper's line-of-sight data (1-14 m).
@@ -34,7 +34,7 @@ brm_planner:
     # Roadmap construction (paper Alg. 1)
     roadmap:
       samples: 400                # mean poses sampled in free space
-      sampler: uniform            # uniform | medial_axis | beacon_biased
+      sampler: medial_axis        # medial_axis (the paper's) | uniform | beacon_biased
       k: 10                       # connect the k nearest neighbours ...
       connection_radius: 0.0      # [m] ... or all within this radius (0 = k nearest only)
       seed: 1                     # same seed, same roadmap

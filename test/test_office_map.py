@@ -187,12 +187,17 @@ def test_no_beacon_is_seen_from_the_middle_of_the_short_route(office, beacons, s
 def test_beacons_cover_the_long_route(office, beacons, long_route):
     _, xy = beacons
     _, path = long_route
-    visible = line_of_sight(office, office.obstacle_mask(), path, xy)
-    in_range = np.linalg.norm(path[:, None, :] - xy[None, :, :], axis=2) <= BEACON_RANGE
+    before_goal_room = path[path[:, 0] < 34.0]
+    visible = line_of_sight(office, office.obstacle_mask(), before_goal_room, xy)
+    in_range = np.linalg.norm(before_goal_room[:, None, :] - xy[None, :, :], axis=2) <= BEACON_RANGE
     assert (visible & in_range).sum(axis=1).min() >= 2
 
 
-def test_beacons_cluster_near_start_and_goal(beacons):
+def test_beacons_cluster_near_start_and_none_sees_the_goal(office, beacons):
     _, xy = beacons
     near = lambda p: int((np.linalg.norm(xy - p, axis=1) <= 9.0).sum())  # noqa: E731
-    assert near(START) >= 3 and near(GOAL) >= 3
+    assert near(START) >= 3
+    # The goal room is dark: arrival uncertainty depends on the route taken.
+    sight = line_of_sight(office, office.obstacle_mask(), np.array([GOAL]), xy)[0]
+    in_range = np.linalg.norm(xy - GOAL, axis=1) <= BEACON_RANGE
+    assert not (sight & in_range).any()

@@ -112,9 +112,12 @@ DOORS = [
     (30.3, 31.7, 10.8, 11.0),
 ]
 
-# (x, y): clustered near start and goal and along the long route; none can be
-# seen from the central corridor. Those at x = 0.175 and x = 39.825 sit in
-# the innermost cell of an outer wall (wall-mounted anchors).
+# (x, y): clustered near the start and along the long route; none can be
+# seen from the central corridor, and none from the goal room, so that the
+# uncertainty on arrival depends on the route taken (the last beacon contact
+# of the short route is 26 m before the goal, that of the long route about
+# 10 m). The one at x = 0.175 sits in the innermost cell of the outer wall (a
+# wall-mounted anchor).
 BEACONS = [
     (0.175, 16.0),   # lobby, west wall
     (5.0, 7.0),      # lobby, south-east
@@ -125,9 +128,6 @@ BEACONS = [
     (20.5, 23.6),    # hall, by the east door
     (26.0, 23.6),    # north corridor, east part
     (31.5, 21.2),    # north corridor, by office C
-    (35.6, 19.8),    # east room, by the north door
-    (39.825, 16.0),  # east room, east wall
-    (35.0, 7.0),     # east room, south-west
 ]
 
 

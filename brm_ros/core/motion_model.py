@@ -74,7 +74,7 @@ class ControlNoise:
     cross_per_meter: float = 0.02
     turn_floor: float = 0.001
     turn_per_meter: float = 0.02
-    turn_per_radian: float = 0.05
+    turn_per_radian: float = 0.01
 
     def __post_init__(self) -> None:
         for field in fields(self):

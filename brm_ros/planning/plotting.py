@@ -46,12 +46,15 @@ def draw_world(ax, world, roadmap=None, show_roadmap: bool = True) -> None:
 
 def draw_plan(ax, plan: Plan, label: Optional[str] = None, colour: Optional[str] = None,
               step_positions: Optional[np.ndarray] = None, step_covariances: Optional[np.ndarray] = None,
-              sigmas: Sequence[float] = (1.0, 3.0), every: int = 4) -> None:
-    """A plan's path and its 1σ / 3σ position ellipses (at waypoints, or every few EKF steps)."""
+              sigmas: Sequence[float] = (1.0, 3.0), every: int = 4, main: bool = True) -> None:
+    """A plan's path and its 1σ / 3σ position ellipses (at waypoints, or every few EKF steps).
+
+    ``main=False`` draws a comparison: dashed, thinner, beneath the main plan.
+    """
     colour = colour or METHOD_COLOURS.get(plan.method, "k")
-    label = label or f"{plan.method}: tr Σ_goal = {plan.goal_uncertainty:.3g}, {plan.length_m:.1f} m"
-    ax.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "-o", color=colour, markersize=3, linewidth=1.8,
-            label=label, zorder=4)
+    label = label or f"{plan.method}: uncertainty at goal {plan.goal_uncertainty:.3g}, {plan.length_m:.1f} m"
+    ax.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "-o" if main else "--.", color=colour,
+            markersize=3, linewidth=2.2 if main else 1.3, label=label, zorder=4.5 if main else 4)
     if step_positions is not None and len(step_positions):
         centres, covariances = step_positions[::every], step_covariances[::every]
     else:
@@ -76,9 +79,9 @@ def plot_plans(path: str, query: Query, plans: Sequence[Plan], title: str = "",
     width, height = world.occupancy_map.size_m
     figure, ax = plt.subplots(figsize=(10, max(4.0, 10 * height / max(width, 1e-9)) + 0.8))
     draw_world(ax, world, query.roadmap, show_roadmap)
-    for plan in plans:
+    for index, plan in enumerate(plans):
         positions, covariances = step_covariances(query, plan)
-        draw_plan(ax, plan, step_positions=positions, step_covariances=covariances)
+        draw_plan(ax, plan, step_positions=positions, step_covariances=covariances, main=index == 0)
     ax.plot(*query.start_pose[:2], "s", color="k", markersize=8, label="start", zorder=6)
     ax.plot(*query.goal_xy, "*", color="gold", markeredgecolor="k", markersize=14, label="goal", zorder=6)
     ax.set_xlim(_axes_extent(world)[:2])
