@@ -164,13 +164,19 @@ class Player:
         self._clock_publisher.publish(message)
         self.stats.clock_messages += 1
 
-    def _wait_until(self, wall_target_ns: int, wall_start_ns: int, bag_start_ns: int) -> bool:
-        """Sleep until ``wall_target_ns`` (monotonic), ticking /clock; False if stopped."""
+    def _wait_until(self, wall_target_ns: int, wall_start_ns: int, bag_start_ns: int,
+                    next_stamp_ns: int) -> bool:
+        """Sleep until ``wall_target_ns`` (monotonic), ticking /clock; False if stopped.
+
+        The clock never runs ahead of the next message's stamp, even when
+        playback falls behind.
+        """
         while True:
             now = time.monotonic_ns()
             remaining = wall_target_ns - now
             if self._clock_publisher is not None and now - self._last_clock_ns >= self._clock_period_ns:
-                self._publish_clock(bag_start_ns + int((now - wall_start_ns) * self._rate))
+                bag_now = bag_start_ns + int((now - wall_start_ns) * self._rate)
+                self._publish_clock(min(bag_now, next_stamp_ns))
                 self._last_clock_ns = now
             if remaining <= 0:
                 return not self._stop.is_set()
@@ -215,7 +221,7 @@ class Player:
                 bag_start_ns = item.stamp_ns
             offset_ns = max(item.stamp_ns - bag_start_ns, 0)
             target_ns = wall_start_ns + int(offset_ns / self._rate)
-            if not self._wait_until(target_ns, wall_start_ns, bag_start_ns):
+            if not self._wait_until(target_ns, wall_start_ns, bag_start_ns, item.stamp_ns):
                 return
             self._publishers[item.topic].publish(item.data)
             self.stats.published[item.topic] += 1
