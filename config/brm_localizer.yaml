@@ -30,7 +30,7 @@ brm_localizer:
       cross_per_meter: 0.02       # [m/m]
       turn_floor: 0.001           # [rad]
       turn_per_meter: 0.02        # [rad/m]
-      turn_per_radian: 0.05       # [rad/rad]
+      turn_per_radian: 0.01       # [rad/rad] 1 % of each turn
     range:
       bias_slope: 0.01            # [m/m]
       bias_offset: 0.05           # [m]

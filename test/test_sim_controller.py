@@ -103,3 +103,30 @@ def test_bad_waypoints_are_a_clear_error(bad):
 def test_bad_parameters_are_a_clear_error():
     with pytest.raises(ValueError, match="speed"):
         FollowerParameters(speed=0.0)
+
+
+def test_steering_on_odometry_brings_the_odometry_to_the_goal_while_the_truth_drifts():
+    motion_rng, range_rng, _ = seeded_generators(8)
+    sim = Simulation([0.0, 0.0, 0.0], ControlNoise(), RangeModel(), np.zeros((0, 2)), FollowerParameters(), 0.1,
+                     motion_rng, range_rng, steer_on="odometry")
+    sim.set_path([[6.0, 0.0], [6.0, 6.0]])
+    for _ in range(1000):
+        result = sim.step()
+        if result.arrived:
+            break
+    assert result.arrived
+    assert np.hypot(*(result.odometry_pose[:2] - [6.0, 6.0])) < 0.1
+    # The truth is off by the accumulated noise, of the size the odometry covariance predicts.
+    error = result.true_pose[:2] - result.odometry_pose[:2]
+    assert 0 < error @ np.linalg.solve(result.odometry_covariance[:2, :2], error) < 13.8  # χ²(2) 99.9 %
+
+
+def test_steering_on_a_passed_belief_uses_it():
+    motion_rng, range_rng, _ = seeded_generators(0)
+    sim = Simulation([0.0, 0.0, 0.0], NO_NOISE, RangeModel(), np.zeros((0, 2)), FollowerParameters(), 0.1,
+                     motion_rng, range_rng, steer_on="belief")
+    sim.set_path([[5.0, 0.0]])
+    # A belief claiming the robot faces +y makes it turn right (negative T) although it faces +x.
+    assert sim.step(steer_pose=[0.0, 0.0, np.pi / 2]).control[2] < 0
+    # Without a belief it falls back to odometry, which says it now faces -0.1 rad: it turns back left.
+    assert sim.step().control[2] == pytest.approx(0.1)

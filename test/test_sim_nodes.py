@@ -27,6 +27,7 @@ from brm_ros.core.motion_model import wrap_angle
 from brm_ros.nodes.localizer_node import LocalizerNode, beacon_index_from_frame
 from brm_ros.nodes.sim_node import SimNode
 from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.planning.occupancy_map import load_map_yaml
 from brm_ros.sim.settings import config_directory
 from msg_adapters import (gaussian_to_pose_with_covariance_stamped, pose_to_xytheta,
                           pose_with_covariance_stamped_to_gaussian, poses_to_path, time_to_seconds)
@@ -121,7 +122,9 @@ def test_belief_follows_ground_truth_while_the_sim_follows_a_path(system):
     # The latched world is the configured one.
     _, beacons = load_beacons_yaml(config_directory() / "maps" / "office_beacons.yaml")
     assert len(probe.beacons.poses) == beacons.shape[0]
-    assert (probe.grid.info.width, probe.grid.info.height) == (800, 480)
+    office = load_map_yaml(config_directory() / "maps" / "office.yaml")
+    assert (probe.grid.info.width, probe.grid.info.height) == (office.width, office.height)
+    assert bytes(probe.grid.data) == office.data.tobytes()
     violations = checked = 0
     for _ in range(900):
         result = step_and_settle(sim, localizer, probe, executor)
@@ -187,3 +190,64 @@ def test_nodes_survive_bad_input_and_initialpose_resets(system):
     before = len(probe.beliefs)
     step_and_settle(sim, localizer, probe, executor)
     assert len(probe.beliefs) > before
+
+
+@pytest.fixture
+def params_file_context():
+    context = Context()
+    rclpy.init(context=context, args=[
+        "--ros-args", "--params-file", str(config_directory() / "brm_sim.yaml"),
+        "--params-file", str(config_directory() / "brm_localizer.yaml"),
+        "-p", "brm_sim:step_mode:=true"])
+    yield context
+    rclpy.shutdown(context=context)
+
+
+def test_shipped_params_files_load_through_ros(params_file_context):
+    from brm_ros.config import load_parameters
+    from brm_ros.localization.settings import localizer_settings_from
+    from brm_ros.sim.settings import sim_settings_from
+    sim = SimNode(context=params_file_context)
+    localizer = LocalizerNode(context=params_file_context)
+    try:
+        expected_sim = sim_settings_from({**load_parameters(config_directory() / "brm_sim.yaml", "brm_sim"),
+                                          "step_mode": True})
+        expected_localizer = localizer_settings_from(
+            load_parameters(config_directory() / "brm_localizer.yaml", "brm_localizer"))
+        for got, expected in ((sim.settings, expected_sim), (localizer.settings, expected_localizer)):
+            for field in type(got).__dataclass_fields__:
+                assert np.array_equal(np.asarray(getattr(got, field), dtype=object),
+                                      np.asarray(getattr(expected, field), dtype=object)), field
+    finally:
+        sim.destroy_node()
+        localizer.destroy_node()
+
+
+def test_timer_mode_steps_on_its_own_and_publishes_the_clock(ros_context):
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=20.0),
+                                                            Parameter("map_yaml", value="")])
+    probe = rclpy.create_node("brm_test_clock", context=ros_context)
+    clocks = []
+    probe.create_subscription(Clock, "/clock", clocks.append, DEEP)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    try:
+        spin_until(executor, lambda: sim.simulation.index >= 20 and clocks)
+        spin_until(executor, lambda: time_to_seconds(clocks[-1].clock) >= 1.0)
+        assert sim.world.grid is None                   # no map: open space
+    finally:
+        executor.shutdown()
+        sim.destroy_node()
+        probe.destroy_node()
+
+
+@pytest.mark.parametrize("main, argument", [
+    ("brm_ros.nodes.sim_node", "control_rate:=0.0"),
+    ("brm_ros.nodes.localizer_node", "gate:=-1.0"),
+])
+def test_main_reports_bad_parameters_and_exits_nonzero(main, argument, capsys):
+    import importlib
+    module = importlib.import_module(main)
+    assert module.main(["prog", "--ros-args", "-p", argument]) == 1
+    assert argument.split(":=")[0] in capsys.readouterr().err
