@@ -36,7 +36,7 @@ def _inverse(matrix: np.ndarray) -> np.ndarray:
     Only used on matrices of the form I + (PSD)(PSD), whose eigenvalues are
     ≥ 1 in modulus, where the adjugate formula is as accurate as LU.
     """
-    if matrix.shape[-1] != 3:
+    if matrix.shape[-1] != 3 or matrix.size < 9 * 16:  # LAPACK is quicker for a few matrices
         return np.linalg.inv(matrix)
     a, b, c = matrix[..., 0, 0], matrix[..., 0, 1], matrix[..., 0, 2]
     d, e, f = matrix[..., 1, 0], matrix[..., 1, 1], matrix[..., 1, 2]
