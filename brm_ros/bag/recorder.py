@@ -52,12 +52,16 @@ class Recorder:
     discovery_period_s : float
         How often the graph is checked for new topics and publishers.
     depth : int
-        Minimum subscription queue depth.
+        Subscription history depth (at least the publishers' depths).  The
+        rclpy executor takes a few thousand messages per second; a burst
+        larger than the history is lost, as with any keep-last subscriber, so
+        the default is generous.  Memory is only used by messages waiting to
+        be taken.
     """
 
     def __init__(self, node: Node, writer: BagWriter, topics: Iterable[str] | None = None, *,
                  include_hidden: bool = False, exclude: Iterable[str] = (),
-                 discovery_period_s: float = 0.5, depth: int = 10) -> None:
+                 discovery_period_s: float = 0.5, depth: int = 1000) -> None:
         if not discovery_period_s > 0:
             raise BagError(f"discovery_period_s must be positive, got {discovery_period_s!r}")
         if isinstance(topics, str):

@@ -65,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--include-hidden", action="store_true",
                         help="with --all, also record hidden topics (a name part starting with _)")
     record.add_argument("--exclude", nargs="+", default=[], metavar="TOPIC", help="topics not to record")
+    record.add_argument("--depth", type=int, default=1000, metavar="N",
+                        help="subscription history depth; bursts larger than this are lost (default 1000)")
     record.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none",
                         help="MCAP chunk compression (default: none, as rosbag2)")
     record.set_defaults(handler=_record)
@@ -148,6 +150,8 @@ def _record(args: argparse.Namespace) -> int:
         raise BagError("give topics or --all, not both")
     if not args.all and not args.topics:
         raise BagError("name the topics to record, or use --all")
+    if args.depth < 1:
+        raise BagError(f"--depth must be at least 1, got {args.depth}")
     output = args.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
     writer = BagWriter(output, compression=args.compression)
     try:
@@ -160,7 +164,7 @@ def _record(args: argparse.Namespace) -> int:
     recorder = None
     try:
         recorder = Recorder(ros.node, writer, None if args.all else args.topics,
-                            include_hidden=args.include_hidden, exclude=args.exclude)
+                            include_hidden=args.include_hidden, exclude=args.exclude, depth=args.depth)
         print(f"Recording to {writer.path} (Ctrl-C to stop)", file=sys.stderr)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         with _TerminationFlag() as terminated:
