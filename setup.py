@@ -20,6 +20,7 @@ ROS_WHEELS = [
     "ros-sensor-msgs==5.5.1",
     "ros-visualization-msgs==5.5.1",
     "ros-diagnostic-msgs==5.5.1",
+    "ros-rosgraph-msgs==2.3.0",  # /clock; versioned with rcl_interfaces, already a dependency of rclpy 9.1.2
 ]
 
 setup(
@@ -49,6 +50,8 @@ setup(
     entry_points={
         "console_scripts": [
             "brm-plan = brm_ros.cli.plan:main",
+            "brm_sim = brm_ros.nodes.sim_node:main",
+            "brm_localizer = brm_ros.nodes.localizer_node:main",
         ],
     },
 )
