@@ -474,8 +474,6 @@ def test_a_writer_left_open_still_leaves_a_readable_file(tmp_path):
     (tmp_path / "copy" / "copy_0.mcap").write_bytes(snapshot)
     reader = BagReader(tmp_path / "copy")
     assert 0 < reader.message_count < 100 and reader.problems
-    with pytest.raises(BagError):
-        got = [m.message.data[:3] for m in reader.read_messages()]
     got = []
     with pytest.raises(BagError):
         for m in reader.read_messages():

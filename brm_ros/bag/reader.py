@@ -32,6 +32,7 @@ from . import codec
 from .errors import BagError, MessageTypeError
 from .metadata import METADATA_FILENAME, BagMetadata, TopicMetadata, load_metadata_text, read_metadata_file
 from .qos import parse_qos_profiles
+from .schema import type_description_hash
 from .typenames import import_message_class, normalize_type_name
 
 _LOG = logging.getLogger(__name__)
@@ -444,7 +445,6 @@ class BagReader:
     def _check_type_hash(self, info: TopicMetadata, cls: type) -> None:
         if not info.type_description_hash:
             return
-        from .schema import type_description_hash
         installed = type_description_hash(info.type)
         if installed and installed != info.type_description_hash:
             _LOG.warning("topic %s: the installed %s differs from the recorded one (type hash %s, "
