@@ -288,7 +288,7 @@ class BagWriter:
         return count
 
     # -- closing ---------------------------------------------------------
-    def metadata(self) -> BagMetadata:
+    def build_metadata(self) -> BagMetadata:
         """The bag metadata as it stands (what :meth:`close` writes)."""
         start = self._first_ns or 0
         duration = (self._last_ns - self._first_ns) if self._first_ns is not None else 0
@@ -312,7 +312,7 @@ class BagWriter:
             if self._closed:
                 return
             self._closed = True
-            metadata = self.metadata()
+            metadata = self.build_metadata()
             try:
                 self._mcap.add_metadata("rosbag2", {
                     "serialized_metadata": metadata.dump(top_level=False),

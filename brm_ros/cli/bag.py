@@ -202,13 +202,16 @@ def _play(args: argparse.Namespace) -> int:
         player = Player(ros.node, reader, rate=args.rate, topics=args.topics,
                         publish_clock=args.clock is not None, clock_frequency_hz=args.clock or 40.0,
                         loop=args.loop)
-        print(f"Playing {reader.path}: {reader.message_count} messages on {len(player.topics)} topics, "
+        selected = sum(reader.topic(t).message_count for t in player.topics)
+        print(f"Playing {reader.path}: {selected} messages on {len(player.topics)} topics, "
               f"{reader.duration_ns / 1e9:.3f} s at rate {args.rate:g}", file=sys.stderr)
         with _TerminationFlag() as terminated:
             watcher = threading.Thread(target=lambda: terminated.event.wait() and player.stop(), daemon=True)
             watcher.start()
             if args.delay:
                 terminated.event.wait(args.delay)
+            if terminated.event.is_set():
+                return 0
             stats = player.run()
             print(f"Published {stats.messages} messages in {stats.wall_time_s:.3f} s", file=sys.stderr)
             if args.keep_alive and not terminated.event.is_set():
