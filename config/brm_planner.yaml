@@ -7,19 +7,21 @@ brm_planner:
   ros__parameters:
     frame_id: map                 # frame of maps, beacons, poses and plans
 
-    # Control-noise law W(u) = diag(σ_D², σ_C², σ_T²), per EKF step, with
-    # ρ = distance travelled in the step [m] and |T| the turn [rad]:
-    #   σ_D = down_floor  + down_per_meter  ρ
-    #   σ_C = cross_floor + cross_per_meter ρ
-    #   σ_T = turn_floor  + turn_per_meter  ρ + turn_per_radian |T|
+    # Control-noise law W(u) = diag(σ_D², σ_C², σ_T²) of one step, with
+    # ρ = distance travelled in the step [m] and |T| the turn [rad]. Variances
+    # grow linearly with ρ and |T| (a random walk), so predictions do not
+    # depend on the EKF step length:
+    #   σ_D² = down_floor² + down_per_sqrt_meter² ρ
+    #   σ_C² = cross_floor² + cross_per_sqrt_meter² ρ
+    #   σ_T² = turn_floor² + turn_per_sqrt_meter² ρ + turn_per_sqrt_radian² |T|
     motion:
-      down_floor: 0.002           # [m]
-      down_per_meter: 0.05        # [m/m]   5 % of distance (1σ)
-      cross_floor: 0.002          # [m]
-      cross_per_meter: 0.02       # [m/m]
-      turn_floor: 0.001           # [rad]
-      turn_per_meter: 0.02        # [rad/m] heading drift while driving
-      turn_per_radian: 0.01       # [rad/rad] 1 % of each turn
+      down_floor: 0.0001          # [m]      per step (only keeps R positive definite)
+      down_per_sqrt_meter: 0.02   # [m/√m]   down-range std after 1 m (6.3 cm after 10 m)
+      cross_floor: 0.0001         # [m]
+      cross_per_sqrt_meter: 0.01  # [m/√m]
+      turn_floor: 0.0001          # [rad]
+      turn_per_sqrt_meter: 0.01   # [rad/√m] heading drift while driving (1.8° after 10 m)
+      turn_per_sqrt_radian: 0.02  # [rad/√rad] 1.4° per 90° turn
 
     # UWB ranges: r = d + (bias_slope d + bias_offset) + N(0, (std_slope d + std_offset)²)
     # Linear fits as in the paper's line-of-sight data (1-14 m).
@@ -52,3 +54,25 @@ brm_planner:
 
     # Start covariance when no belief is known: variances [m², m², rad²]
     default_start_covariance: [0.01, 0.01, 0.0025]
+
+    # ---- brm_planner node only (brm-plan reads max_planning_time, ignores the rest) ----
+    max_planning_time: 5.0        # [s] attach + search longer than this fails with TIMEOUT (0 = no limit)
+    start_tolerance: 0.5          # [m] a ~/plan start this close to the latest belief uses its covariance
+    nominal_speed: 0.5            # [m/s] expected arrival stamps of the ~/plan poses
+    nominal_turn_rate: 1.0        # [rad/s] turning time in those stamps (0 = turns take no time)
+    replan_on_belief: false       # replan the active goal on every new belief ...
+    replan_min_interval: 1.0      # [s] ... at most once per this interval
+    publish_markers: true         # ~/plan_markers: 1σ and 3σ ellipses
+    # World sources loaded at start-up (relative names: relative to this config/ folder).
+    # Later /map and /beacons messages replace them (the latest wins).
+    map_yaml: ""                  # Nav2 map_server YAML ("" = wait for /map)
+    beacons_yaml: ""              # beacons YAML ("" = /beacons, or the beacons parameter)
+    # beacons: [8.0, 12.5, 15.0, 12.5]  # fallback [x0, y0, x1, y1, ...] [m]; not set here (a ROS
+    #                                   # params file cannot hold an empty list)
+    # Input topics (read-only; outputs are ~/plan, ~/plan_covariance, ~/goal_belief, ~/plan_markers)
+    map_topic: /map
+    beacons_topic: /beacons
+    initialpose_topic: /initialpose
+    belief_topic: belief
+    goal_topic: /goal_pose
+    diagnostics_topic: /diagnostics
