@@ -39,7 +39,8 @@ setup(
                       "mcap>=1.1", "mcap-ros2-support>=0.5"],
     extras_require={
         "ros": ROS_WHEELS,
-        "test": ["pytest>=7", "hypothesis>=6"],
+        # rosbags: an independent rosbag2 reader/writer to cross-check our bags.
+        "test": ["pytest>=7", "hypothesis>=6", "rosbags>=0.11"],
     },
     zip_safe=True,
     maintainer="brm_ros developers",
@@ -50,6 +51,7 @@ setup(
     entry_points={
         "console_scripts": [
             "brm-plan = brm_ros.cli.plan:main",
+            "brm-bag = brm_ros.cli.bag:main",
             "brm_sim = brm_ros.nodes.sim_node:main",
             "brm_localizer = brm_ros.nodes.localizer_node:main",
         ],

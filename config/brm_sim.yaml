@@ -51,13 +51,13 @@ brm_sim:
 
     # Model parameters: MUST equal config/brm_planner.yaml (checked by the tests).
     motion:
-      down_floor: 0.002           # [m]
-      down_per_meter: 0.05        # [m/m]
-      cross_floor: 0.002          # [m]
-      cross_per_meter: 0.02       # [m/m]
-      turn_floor: 0.001           # [rad]
-      turn_per_meter: 0.02        # [rad/m]
-      turn_per_radian: 0.01       # [rad/rad] 1 % of each turn
+      down_floor: 0.0001          # [m]      per step (only keeps R positive definite)
+      down_per_sqrt_meter: 0.02   # [m/√m]   down-range std after 1 m (6.3 cm after 10 m)
+      cross_floor: 0.0001         # [m]
+      cross_per_sqrt_meter: 0.01  # [m/√m]
+      turn_floor: 0.0001          # [rad]
+      turn_per_sqrt_meter: 0.01   # [rad/√m] heading drift while driving (1.8° after 10 m)
+      turn_per_sqrt_radian: 0.02  # [rad/√rad] 1.4° per 90° turn
     range:
       bias_slope: 0.01            # [m/m]
       bias_offset: 0.05           # [m]

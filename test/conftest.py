@@ -6,6 +6,9 @@ import sys
 # domain so parallel runs do not see each other (1..101 are valid here).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+# Make the message classes check field types (an int in a float64 field is
+# otherwise serialised as garbage by these wheels).
+os.environ.setdefault("ROS_PYTHON_CHECK_FIELDS", "1")
 # ament_index_python looks for share/ under AMENT_PREFIX_PATH; in a venv that is its root.
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 

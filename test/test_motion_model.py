@@ -62,11 +62,12 @@ def test_jacobians_broadcast_over_batches():
 
 
 def test_noise_law_and_process_noise():
-    noise = ControlNoise(down_floor=0.01, down_per_meter=0.1, cross_floor=0.02, cross_per_meter=0.05,
-                         turn_floor=0.003, turn_per_meter=0.01, turn_per_radian=0.2)
-    control = np.array([3.0, 4.0, -0.5])  # travels 5 m
-    np.testing.assert_allclose(control_noise_std(control, noise),
-                               [0.01 + 0.5, 0.02 + 0.25, 0.003 + 0.05 + 0.1])
+    noise = ControlNoise(down_floor=0.01, down_per_sqrt_meter=0.1, cross_floor=0.02, cross_per_sqrt_meter=0.05,
+                         turn_floor=0.003, turn_per_sqrt_meter=0.01, turn_per_sqrt_radian=0.2)
+    control = np.array([3.0, 4.0, -0.5])  # travels 5 m, turns 0.5 rad
+    np.testing.assert_allclose(control_noise_std(control, noise) ** 2,
+                               [0.01 ** 2 + 0.1 ** 2 * 5, 0.02 ** 2 + 0.05 ** 2 * 5,
+                                0.003 ** 2 + 0.01 ** 2 * 5 + 0.2 ** 2 * 0.5])
     W = control_noise_covariance(control, noise)
     np.testing.assert_allclose(np.diag(W), control_noise_std(control, noise) ** 2)
     state = np.array([1.0, -1.0, 0.3])
@@ -76,7 +77,27 @@ def test_noise_law_and_process_noise():
     assert np.all(np.linalg.eigvalsh(R) > 0)
 
 
-@pytest.mark.parametrize("field", ["down_floor", "cross_per_meter", "turn_per_radian"])
+def test_spread_does_not_depend_on_step_length():
+    """Random-walk law: 1 m in 1, 5 or 50 straight steps gives the same covariance (floors aside)."""
+    from brm_ros.core.ekf import propagate_covariance
+    noise = ControlNoise(down_floor=0.0, cross_floor=0.0, turn_floor=0.0)
+    results = []
+    for steps in (1, 5, 50):
+        state, G, R = np.array([0.0, 0.0, 0.4]), [], []
+        for _ in range(steps):
+            control = np.array([1.0 / steps, 0.0, 0.0])
+            G.append(motion_jacobians(state, control)[0])
+            R.append(process_noise(state, control, noise))
+            state = motion(state, control)
+        results.append(propagate_covariance(np.zeros((3, 3)), np.array(G), np.array(R), np.zeros((steps, 3, 3))))
+    # Translation variances add up exactly; the heading-to-position coupling
+    # converges as the steps shrink (first-order in the step).
+    np.testing.assert_allclose(results[1][2, 2], results[0][2, 2], rtol=1e-12)
+    np.testing.assert_allclose(results[2], results[1], rtol=0.25, atol=1e-12)
+    np.testing.assert_allclose(np.trace(results[2][:2, :2]), np.trace(results[1][:2, :2]), rtol=0.02)
+
+
+@pytest.mark.parametrize("field", ["down_floor", "cross_per_sqrt_meter", "turn_per_sqrt_radian"])
 def test_negative_noise_is_rejected_by_name(field):
     with pytest.raises(ValueError, match=field):
         ControlNoise(**{field: -0.1})

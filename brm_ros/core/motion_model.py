@@ -39,42 +39,47 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ControlNoise:
-    """Control-noise law ``W(u) = diag(σ_D², σ_C², σ_T²)`` (standard deviations).
+    """Control-noise law ``W(u) = diag(σ_D², σ_C², σ_T²)`` of one step.
 
-    Each standard deviation is a floor plus terms proportional to the size of
-    the motion, with ``ρ = hypot(D, C)`` the distance travelled in the step::
+    Variances grow linearly with the distance travelled ``ρ = hypot(D, C)``
+    and the angle turned ``|T|`` (independent increments, a random walk), so
+    the covariance after a path does not depend on how finely it is cut into
+    EKF steps — the planner's 0.2 m steps and the simulator's control period
+    predict the same spread::
 
-        σ_D = down_floor  + down_per_meter  · ρ
-        σ_C = cross_floor + cross_per_meter · ρ
-        σ_T = turn_floor  + turn_per_meter  · ρ + turn_per_radian · |T|
+        σ_D² = down_floor² + down_per_sqrt_meter²  · ρ
+        σ_C² = cross_floor² + cross_per_sqrt_meter² · ρ
+        σ_T² = turn_floor² + turn_per_sqrt_meter²  · ρ + turn_per_sqrt_radian² · |T|
 
-    The floors are per step, so they also keep ``R`` positive definite.
+    The floors are per step: tiny, they only keep ``R`` positive definite.
+    (A law with σ proportional to ρ, the other usual choice, would make the
+    prediction shrink as the step gets shorter.)
 
     Attributes
     ----------
     down_floor : float
-        Down-range std per step, metres.
-    down_per_meter : float
-        Down-range std per metre travelled (dimensionless, m/m).
+        Down-range std per step, m.
+    down_per_sqrt_meter : float
+        Down-range std after 1 m, m/√m.
     cross_floor : float
-        Cross-range std per step, metres.
-    cross_per_meter : float
-        Cross-range std per metre travelled (m/m).
+        Cross-range std per step, m.
+    cross_per_sqrt_meter : float
+        Cross-range std after 1 m, m/√m.
     turn_floor : float
-        Heading std per step, radians.
-    turn_per_meter : float
-        Heading std per metre travelled (rad/m).
-    turn_per_radian : float
-        Heading std per radian turned (rad/rad).
+        Heading std per step, rad.
+    turn_per_sqrt_meter : float
+        Heading std after driving 1 m, rad/√m.
+    turn_per_sqrt_radian : float
+        Heading std after turning 1 rad, rad/√rad.
     """
 
-    down_floor: float = 0.002
-    down_per_meter: float = 0.05
-    cross_floor: float = 0.002
-    cross_per_meter: float = 0.02
-    turn_floor: float = 0.001
-    turn_per_meter: float = 0.02
-    turn_per_radian: float = 0.01
+    down_floor: float = 1e-4
+    down_per_sqrt_meter: float = 0.02
+    cross_floor: float = 1e-4
+    cross_per_sqrt_meter: float = 0.01
+    turn_floor: float = 1e-4
+    turn_per_sqrt_meter: float = 0.01
+    turn_per_sqrt_radian: float = 0.02
 
     def __post_init__(self) -> None:
         for field in fields(self):
@@ -168,11 +173,11 @@ def control_noise_std(control, noise: ControlNoise) -> np.ndarray:
     control = finite_array("control", control, trailing_shape=(3,))
     travelled = np.hypot(control[..., 0], control[..., 1])
     turned = np.abs(control[..., 2])
-    return np.stack([
-        noise.down_floor + noise.down_per_meter * travelled,
-        noise.cross_floor + noise.cross_per_meter * travelled,
-        noise.turn_floor + noise.turn_per_meter * travelled + noise.turn_per_radian * turned,
-    ], axis=-1)
+    return np.sqrt(np.stack([
+        noise.down_floor ** 2 + noise.down_per_sqrt_meter ** 2 * travelled,
+        noise.cross_floor ** 2 + noise.cross_per_sqrt_meter ** 2 * travelled,
+        noise.turn_floor ** 2 + noise.turn_per_sqrt_meter ** 2 * travelled + noise.turn_per_sqrt_radian ** 2 * turned,
+    ], axis=-1))
 
 
 def control_noise_covariance(control, noise: ControlNoise) -> np.ndarray:
