@@ -1,0 +1,328 @@
+"""The closed-loop demo: planner, simulated robot and EKF localizer as ROS 2 nodes in one process.
+
+For each planning method (BRM first, then the PRM shortest path for
+comparison) on the same persistent roadmap:
+
+1. a fresh localizer publishes its initial belief;
+2. the plan is requested from the current belief through the planner's
+   ``~/plan`` service (``nav_msgs/GetPlan``, empty start frame = "from the
+   current belief"); the planner also latches it on ``/brm_planner/plan``;
+3. a fresh simulator (same seed, so both methods face the same noise
+   streams) picks up the latched plan and drives it, stepped one control
+   period at a time while the executor delivers odometry and ranges to the
+   localizer, until the robot arrives or the simulated time runs out.
+
+Everything stays inside this process and on loopback DDS.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+#: Topics recorded into the demo's bag.
+RECORDED_TOPICS = ["/map", "/beacons", "/odom", "/uwb/range", "/ground_truth", "/belief",
+                   "/brm_planner/plan", "/brm_planner/plan_covariance", "/brm_planner/goal_belief",
+                   "/diagnostics", "/clock"]
+
+
+@dataclass
+class RunResult:
+    """One executed plan.
+
+    Attributes
+    ----------
+    method : str
+    plan_poses : ndarray, shape (K, 3)
+    plan_covariances : ndarray, shape (K, 3, 3)
+        Predicted covariance on arrival at each waypoint.
+    plan_uncertainty : ndarray, shape (K,)
+    truth : ndarray, shape (T, 3)
+        Ground-truth poses, one per control period.
+    belief : ndarray, shape (T, 3)
+        Localizer means at the same periods.
+    belief_covariance : ndarray, shape (T, 3, 3)
+    arrived : bool
+    sim_time_s : float
+    wall_time_s : float
+    planning_s : float
+        Service round trip of the plan request.
+    """
+
+    method: str
+    plan_poses: np.ndarray
+    plan_covariances: np.ndarray
+    plan_uncertainty: np.ndarray
+    truth: np.ndarray
+    belief: np.ndarray
+    belief_covariance: np.ndarray
+    arrived: bool
+    sim_time_s: float
+    wall_time_s: float
+    planning_s: float
+    bag: Optional[str] = None
+
+    @property
+    def final_estimation_error(self) -> float:
+        """|true position − believed position| at the end (m): what the robot does not know."""
+        return float(np.linalg.norm(self.truth[-1, :2] - self.belief[-1, :2]))
+
+    @property
+    def final_goal_error(self) -> float:
+        """|true position − goal| at the end (m): where the robot really stopped."""
+        return float(np.linalg.norm(self.truth[-1, :2] - self.plan_poses[-1, :2]))
+
+    @property
+    def predicted_goal_sigma(self) -> float:
+        """sqrt(tr Σ_xy) of the predicted goal covariance (m)."""
+        return float(np.sqrt(np.trace(self.plan_covariances[-1][:2, :2])))
+
+
+def _ensure_local_discovery(say: Callable[[str], None]) -> None:
+    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        say("ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (DDS discovery stays on this machine)")
+    if "ROS_DOMAIN_ID" not in os.environ:
+        os.environ["ROS_DOMAIN_ID"] = str(1 + (os.getpid() % 100))
+        say(f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} (private domain)")
+
+
+def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("brm", "shortest"),
+             seed: int = 1, out_dir: str | Path = "out/demo", record_bag: bool = True,
+             max_sim_time_s: float = 400.0, planner_overrides: Optional[dict] = None,
+             say: Callable[[str], None] = print) -> list[RunResult]:
+    """Run the closed loop once per method; returns one :class:`RunResult` each.
+
+    Parameters
+    ----------
+    goal : (x, y)
+        Goal position in the map frame (m).
+    methods : sequence of str
+        Planner ``search.method`` of each run, in order.
+    seed : int
+        Simulator seed (the same for every run).
+    out_dir : path
+        Where the bag(s) go.
+    record_bag : bool
+        Record the first run into ``out_dir/bag_<method>``.
+    max_sim_time_s : float
+        Simulated-time limit per run.
+    planner_overrides : dict, optional
+        Extra planner parameters (name → value).
+    say : callable
+        Progress output.
+    """
+    _ensure_local_discovery(say)
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    from nav_msgs.srv import GetPlan
+    from rclpy.context import Context
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import PointCloud2
+
+    from msg_adapters import cloud_to_covariances, path_to_poses, pose_with_covariance_stamped_to_gaussian
+
+    from ..nodes.localizer_node import LocalizerNode
+    from ..nodes.planner_node import PlannerNode
+    from ..nodes.sim_node import SimNode
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    context = Context()
+    rclpy.init(context=context)
+    results: list[RunResult] = []
+    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    try:
+        overrides = [Parameter(k, value=v) for k, v in (planner_overrides or {}).items()]
+        planner = PlannerNode(context=context, parameter_overrides=overrides)
+        driver = rclpy.create_node("brm_demo_driver", context=context)
+        executor.add_node(planner)
+        executor.add_node(driver)
+        client = driver.create_client(GetPlan, "/brm_planner/plan")
+        latest: dict = {}
+        truth_log: list = []
+
+        def keep(name):
+            def store(msg):
+                latest[name] = msg
+            return store
+
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        driver.create_subscription(PointCloud2, "/brm_planner/plan_covariance", keep("cloud"), latched)
+        driver.create_subscription(PoseWithCovarianceStamped, "/belief", keep("belief"), latched)
+        driver.create_subscription(Odometry, "/ground_truth", lambda m: truth_log.append(m), 50)
+
+        def spin_until(condition: Callable[[], bool], timeout_s: float) -> bool:
+            deadline = time.monotonic() + timeout_s
+            while not condition():
+                if time.monotonic() > deadline:
+                    return False
+                executor.spin_once(timeout_sec=0.05)
+            return True
+
+        if not spin_until(lambda: client.service_is_ready(), 30.0):
+            raise RuntimeError("the planner's ~/plan service did not appear within 30 s")
+
+        for run_index, method in enumerate(methods):
+            wall = time.perf_counter()
+            planner.set_parameters([Parameter("search.method", value=method)])
+            # The localizer runs on the simulator's /clock, so that its initial
+            # belief is not stamped in wall time, after every simulated message.
+            localizer = LocalizerNode(context=context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+            executor.add_node(localizer)
+            latest.pop("belief", None)
+            spin_until(lambda: "belief" in latest, 15.0)
+            start_mean, _ = pose_with_covariance_stamped_to_gaussian(latest["belief"])
+
+            # Plan from the current belief (empty start frame); the planner is
+            # still building its roadmap for the first request, so retry.
+            request = GetPlan.Request()
+            request.goal.header.frame_id = "map"
+            request.goal.pose.position.x, request.goal.pose.position.y = float(goal[0]), float(goal[1])
+            request.goal.pose.orientation.w = 1.0
+            path = None
+            asked = time.perf_counter()
+            deadline = time.monotonic() + 120.0
+            while time.monotonic() < deadline:
+                latest.pop("cloud", None)
+                future = client.call_async(request)
+                spin_until(lambda: future.done(), 60.0)
+                if future.done() and future.result() is not None and len(future.result().plan.poses):
+                    path = future.result().plan
+                    break
+                spin_until(lambda: False, 0.5)
+            planning_s = time.perf_counter() - asked
+            if path is None:
+                raise RuntimeError(f"{method}: the planner returned no plan (see /diagnostics)")
+            spin_until(lambda: "cloud" in latest and latest["cloud"].width == len(path.poses), 10.0)
+            plan_poses = path_to_poses(path)
+            _, plan_covariances, plan_uncertainty = cloud_to_covariances(latest["cloud"])
+            say(f"[{method}] plan of {len(plan_poses)} waypoints from "
+                f"({start_mean[0]:.2f}, {start_mean[1]:.2f}); predicted goal σ = "
+                f"{np.sqrt(np.trace(plan_covariances[-1][:2, :2])):.3f} m")
+
+            recorder = writer = None
+            bag_path = None
+            if record_bag and run_index == 0:
+                from ..bag import BagWriter, record
+                bag_path = out_dir / f"bag_{method}"
+                if bag_path.exists():
+                    import shutil
+                    shutil.rmtree(bag_path)
+                writer = BagWriter(bag_path)
+                recorder = record(driver, RECORDED_TOPICS, writer)
+
+            sim = SimNode(context=context, parameter_overrides=[
+                Parameter("step_mode", value=True), Parameter("seed", value=int(seed))])
+            executor.add_node(sim)
+            spin_until(lambda: sim.simulation.follower.has_path, 10.0)
+            truth, belief, belief_cov = [], [], []
+            arrived = False
+            steps = int(max_sim_time_s / sim.settings.control_period)
+            counters = localizer.fusion.counters
+
+            def localizer_caught_up() -> bool:
+                taken = counters.ranges_applied + counters.ranges_rejected + counters.ranges_ignored \
+                    + len(localizer.fusion._pending)
+                return counters.odometry >= sim.odometry_published and taken >= sim.ranges_published
+
+            for index in range(steps):
+                result = sim.step()
+                stamp = result.time
+                # Deliver all of this period's odometry and ranges to the localizer
+                # before the next period, so that none is applied late.
+                spin_until(localizer_caught_up, 5.0)
+                spin_until(lambda: "belief" in latest and _stamp_s(latest["belief"]) >= stamp - 1e-9, 2.0)
+                mean, covariance = pose_with_covariance_stamped_to_gaussian(latest["belief"])
+                truth.append(result.true_pose)
+                belief.append(mean)
+                belief_cov.append(covariance)
+                if index % 200 == 0:
+                    say(f"[{method}] t = {stamp:6.1f} s, at ({result.true_pose[0]:5.1f}, "
+                        f"{result.true_pose[1]:5.1f}), belief error "
+                        f"{np.linalg.norm(result.true_pose[:2] - mean[:2]):.3f} m")
+                if result.arrived:
+                    arrived = True
+                    break
+            spin_until(lambda: False, 0.2)
+            if recorder is not None:
+                recorder.stop()
+                writer.close()
+            results.append(RunResult(method, plan_poses, plan_covariances, plan_uncertainty, np.array(truth),
+                                     np.array(belief), np.array(belief_cov), arrived, float(result.time),
+                                     time.perf_counter() - wall, planning_s,
+                                     str(bag_path) if bag_path else None))
+            say(f"[{method}] {'arrived' if arrived else 'TIMEOUT'} after {result.time:.1f} s simulated; "
+                f"true final error {results[-1].final_estimation_error:.3f} m; localizer {localizer.fusion.counters}")
+            for node in (sim, localizer):
+                executor.remove_node(node)
+                node.destroy_node()
+    finally:
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+    return results
+
+
+def _stamp_s(message) -> float:
+    return message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
+
+
+def plot_demo(path: str | Path, results: Sequence[RunResult], map_yaml: str | Path,
+              beacons_yaml: str | Path) -> None:
+    """Map, beacons, each plan with predicted 1σ/3σ ellipses, true and estimated trajectories."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..core.ellipse import ellipse_polygon
+    from ..planning.beacons import load_beacons_yaml
+    from ..planning.occupancy_map import load_map_yaml
+    from ..planning.plotting import METHOD_COLOURS, draw_world
+    from ..planning.world import World
+
+    occupancy_map = load_map_yaml(map_yaml)
+    _, beacons = load_beacons_yaml(beacons_yaml)
+    world = World(occupancy_map, beacons)
+    width, height = occupancy_map.size_m
+    figure, ax = plt.subplots(figsize=(11, 11 * height / width + 1.2))
+    draw_world(ax, world)
+    for result in results:
+        colour = METHOD_COLOURS.get(result.method, "k")
+        ax.plot(result.plan_poses[:, 0], result.plan_poses[:, 1], "--", color=colour, linewidth=1.2,
+                label=f"{result.method} plan: predicted goal σ {result.predicted_goal_sigma:.2f} m")
+        for centre, covariance in zip(result.plan_poses, result.plan_covariances):
+            for sigma, alpha in ((1.0, 0.9), (3.0, 0.4)):
+                outline = ellipse_polygon(centre[:2], covariance[:2, :2], sigma)
+                ax.plot(outline[:, 0], outline[:, 1], color=colour, linewidth=0.6, alpha=alpha)
+        ax.plot(result.truth[:, 0], result.truth[:, 1], "-", color=colour, linewidth=2.0,
+                label=f"{result.method} true path: final error {result.final_estimation_error:.2f} m")
+        ax.plot(result.belief[:, 0], result.belief[:, 1], ":", color="k", linewidth=1.0)
+    ax.plot([], [], ":", color="k", label="estimated (EKF) paths")
+    ax.set_xlim(occupancy_map.origin[0], occupancy_map.origin[0] + width)
+    ax.set_ylim(occupancy_map.origin[1], occupancy_map.origin[1] + height)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8, frameon=False)
+    ax.set_title("Closed loop: plan (dashed, predicted ellipses), truth (solid), EKF estimate (dotted)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def summary_table(results: Sequence[RunResult]) -> str:
+    """The demo's table as text."""
+    lines = [f"{'method':<9} {'plan [m]':>9} {'pred. σ goal [m]':>17} {'true final error [m]':>21} "
+             f"{'dist. to goal [m]':>18} {'sim time [s]':>12} {'arrived':>8}"]
+    for r in results:
+        length = float(np.sum(np.linalg.norm(np.diff(r.plan_poses[:, :2], axis=0), axis=1)))
+        lines.append(f"{r.method:<9} {length:>9.1f} {r.predicted_goal_sigma:>17.3f} "
+                     f"{r.final_estimation_error:>21.3f} {r.final_goal_error:>18.3f} {r.sim_time_s:>12.1f} "
+                     f"{str(r.arrived):>8}")
+    return "\n".join(lines)
