@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.motion_model import linearize_motion, wrap_angle
-from ..core.star_product import edge_scattering_ragged
+from ..core.composition import tree_reduce
+from ..core.star_product import star, step_layer
 from ..core.validation import finite_array, positive
 from .world import World
 
@@ -176,11 +177,65 @@ def discretise_edge_pairs(world: World, a, b, step_length: float, turn_charge: f
                      information_at[after_index], visible_at[after_index])
 
 
-def edge_transfers(steps: EdgeSteps) -> np.ndarray:
-    """Scattering transfer of every edge. Shape (E, 6, 6)."""
-    if len(steps.lengths) == 0:
+#: Fewest matrices per batched star product / step layer. Below 16 matrices the star
+#: product's 3 × 3 inverse switches from the adjugate formula to LAPACK, which
+#: rounds differently; keeping every batch at least this large makes an edge's
+#: transfer independent of which other edges it is computed with.
+MIN_BATCH = 16
+#: Padded steps per vectorised batch of :func:`edge_transfers` (memory bound).
+CHUNK_STEPS = 200_000
+
+
+def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.ndarray:
+    """Scattering transfer of every edge. Shape (E, 6, 6).
+
+    Bit-reproducible per edge: the transfer of an edge depends only on its
+    own steps (G, R, M), not on the other edges of ``steps`` nor on their
+    number. Edges are composed as balanced trees of star products
+    (:func:`~brm_ros.core.composition.tree_reduce`), batched by length; a
+    shorter edge is padded at its end with identity layers, which the star
+    product passes through exactly (S ⋆ I = S bit for bit: every product with
+    the identity's 0 and 1 entries is exact), so the padded tree equals the
+    unpadded one. Every batch holds at least :data:`MIN_BATCH` matrices (dummy
+    identity edges are added to small batches), so every 3 × 3 inverse uses
+    the same (adjugate) formula. This is what lets an incremental roadmap
+    update recompute a few transfers and still match a full build exactly.
+    """
+    E = len(steps.lengths)
+    if E == 0:
         return np.empty((0, 6, 6))
-    return edge_scattering_ragged(steps.G, steps.R, steps.M, steps.lengths)
+    layers = _step_layers(steps.G, steps.R, steps.M)
+    identity = np.eye(layers.shape[-1])
+    lengths = np.asarray(steps.lengths, dtype=np.int64)
+    starts = np.asarray(steps.offsets[:-1], dtype=np.int64)
+    out = np.empty((E, 6, 6))
+    order = np.argsort(lengths, kind="stable")
+    begin = 0
+    while begin < E:
+        end = begin + 1
+        while end < E and (end + 1 - begin) * int(lengths[order[end]]) <= chunk_steps:
+            end += 1
+        chunk = order[begin:end]
+        longest = int(lengths[chunk[-1]])
+        index = starts[chunk][:, None] + np.arange(longest)
+        valid = np.arange(longest) < lengths[chunk][:, None]
+        block = np.where(valid[..., None, None], layers[np.minimum(index, len(layers) - 1)], identity)
+        if len(chunk) < MIN_BATCH:
+            pad = np.broadcast_to(identity, (MIN_BATCH - len(chunk), longest) + identity.shape)
+            block = np.concatenate([block, pad])
+        out[chunk] = tree_reduce(block, star)[:len(chunk)]
+        begin = end
+    return out
+
+
+def _step_layers(G: np.ndarray, R: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """:func:`step_layer` of every step, in batches of at least :data:`MIN_BATCH` steps."""
+    count = len(G)
+    if count >= MIN_BATCH:
+        return step_layer(G, R, M)
+    pad = MIN_BATCH - count
+    eye, zero = np.broadcast_to(np.eye(3), (pad, 3, 3)), np.zeros((pad, 3, 3))
+    return step_layer(np.concatenate([G, eye]), np.concatenate([R, zero]), np.concatenate([M, zero]))[:count]
 
 
 def select_edges(steps: EdgeSteps, order: np.ndarray) -> EdgeSteps:

@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from ..core.validation import finite_array, nonnegative, positive
 from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
-from .sampling import SAMPLERS, sample_nodes
+from .sampling import DEFAULT_TILE_SIZE, SAMPLERS, TileSampling, sample_tiles
 from .world import World
 
 #: ``progress(phase: str, fraction: float)`` callback for long builds.
@@ -38,7 +38,9 @@ class RoadmapParams:
     Attributes
     ----------
     samples : int
-        Mean poses sampled in free space.
+        Mean poses sampled in free space (exactly this many on a first build;
+        it fixes the node density, nodes per m² of free area, that
+        incremental updates keep: see :mod:`brm_ros.planning.sampling`).
     sampler : str
         ``uniform``, ``medial_axis`` or ``beacon_biased``.
     k : int
@@ -51,6 +53,9 @@ class RoadmapParams:
         EKF step along an edge (m).
     turn_charge : float
         Turn charged at each node (rad), see :mod:`brm_ros.planning.edges`.
+    tile_size : float
+        Side (m) of the sampling tiles: each tile has its own random generator
+        and node count, so a map change resamples only the tiles it touches.
     """
 
     samples: int = 400
@@ -60,6 +65,7 @@ class RoadmapParams:
     seed: int = 1
     step_length: float = 0.2
     turn_charge: float = float(np.pi)
+    tile_size: float = DEFAULT_TILE_SIZE
 
     def __post_init__(self) -> None:
         if int(self.samples) != self.samples or self.samples < 1:
@@ -71,6 +77,7 @@ class RoadmapParams:
         nonnegative("connection_radius", self.connection_radius)
         positive("step_length", self.step_length)
         nonnegative("turn_charge", self.turn_charge)
+        positive("tile_size", self.tile_size)
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any]) -> "RoadmapParams":
@@ -101,6 +108,9 @@ class BeliefRoadmap:
         The per-step linearisation behind the transfers (the EKF baseline uses it).
     timing : dict
         Seconds spent per build phase.
+    sampling : TileSampling or None
+        How the nodes were sampled (tiles, density, counts); None when the
+        nodes were given (``build_roadmap(..., nodes=...)``).
     """
 
     world: World
@@ -114,6 +124,7 @@ class BeliefRoadmap:
     steps: EdgeSteps
     timing: dict = field(default_factory=dict)
     _tree: Optional[cKDTree] = field(default=None, repr=False)
+    sampling: Optional[TileSampling] = field(default=None, repr=False)
 
     @property
     def node_count(self) -> int:
@@ -128,6 +139,11 @@ class BeliefRoadmap:
         if self._tree is None:
             self._tree = cKDTree(self.nodes if len(self.nodes) else np.empty((0, 2)))
         return self._tree
+
+    @property
+    def density(self) -> Optional[float]:
+        """Nodes per m² of free area the nodes were sampled with (None for given nodes)."""
+        return None if self.sampling is None else self.sampling.density
 
     def mean_steps_per_edge(self) -> float:
         return float(self.steps.lengths.mean()) if self.edge_count else 0.0
@@ -154,8 +170,26 @@ def candidate_pairs(nodes: np.ndarray, k: int, radius: float) -> np.ndarray:
     return np.unique(pairs, axis=0).astype(np.int64)
 
 
+def directed_order(pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Directed edges of undirected pairs (i < j) in roadmap order: sorted by source, then target.
+
+    Returns
+    -------
+    order : ndarray of int, shape (2P,)
+        Position of each roadmap edge in ``[pairs, pairs reversed]`` (edge e is
+        the forward direction of pair ``order[e]`` when ``order[e] < P``, else
+        the reverse of pair ``order[e] - P``).
+    source, target : ndarray of int, shape (2P,)
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    directed = np.concatenate([pairs, pairs[:, ::-1]])
+    order = np.lexsort((directed[:, 1], directed[:, 0]))
+    return order, directed[order, 0], directed[order, 1]
+
+
 def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
-                  progress: Optional[Progress] = None, nodes: Optional[np.ndarray] = None) -> BeliefRoadmap:
+                  progress: Optional[Progress] = None, nodes: Optional[np.ndarray] = None,
+                  *, density: Optional[float] = None) -> BeliefRoadmap:
     """Sample, connect, discretise and compute one transfer per edge (paper Alg. 1).
 
     Parameters
@@ -166,6 +200,10 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
         ``progress(phase, fraction)`` after each phase.
     nodes : array_like, shape (N, 2), optional
         Use these node positions instead of sampling (tests, hand-made graphs).
+    density : float, optional
+        Sample at this node density (nodes per m² of free area) instead of the
+        one that gives ``params.samples`` nodes: the density of an earlier
+        build, kept by incremental updates (:mod:`brm_ros.planning.incremental`).
 
     Returns
     -------
@@ -174,9 +212,10 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     report = progress or (lambda phase, fraction: None)
     timing: dict[str, float] = {}
     clock = time.perf_counter()
+    sampling = None
     if nodes is None:
-        rng = np.random.default_rng(params.seed)
-        nodes = sample_nodes(world, int(params.samples), params.sampler, rng)
+        nodes, sampling = sample_tiles(world, int(params.samples), params.sampler, int(params.seed),
+                                       float(params.tile_size), density)
     else:
         nodes = finite_array("nodes", nodes, trailing_shape=(2,)).reshape(-1, 2)
     timing["sample"] = time.perf_counter() - clock
@@ -187,9 +226,7 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     if len(pairs):
         pairs = pairs[world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]])]
     pairs = pairs.reshape(-1, 2)
-    directed = np.concatenate([pairs, pairs[:, ::-1]])
-    order = np.lexsort((directed[:, 1], directed[:, 0]))
-    source, target = directed[order, 0], directed[order, 1]
+    order, source, target = directed_order(pairs)
     out_start = np.searchsorted(source, np.arange(len(nodes) + 1)).astype(np.int64)
     timing["connect"] = time.perf_counter() - clock
     report("connect", 2 / 3)
@@ -201,5 +238,11 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     transfers = edge_transfers(steps)
     timing["transfers"] = time.perf_counter() - clock
     report("transfers", 1.0)
-    length = np.linalg.norm(nodes[target] - nodes[source], axis=1) if len(source) else np.empty(0)
-    return BeliefRoadmap(world, params, nodes, source, target, length, out_start, transfers, steps, timing)
+    length = edge_lengths(nodes, source, target)
+    return BeliefRoadmap(world, params, nodes, source, target, length, out_start, transfers, steps, timing,
+                         sampling=sampling)
+
+
+def edge_lengths(nodes: np.ndarray, source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """|nodes[target] - nodes[source]| per edge. Shape (E,)."""
+    return np.linalg.norm(nodes[target] - nodes[source], axis=1) if len(source) else np.empty(0)

@@ -18,18 +18,29 @@ from . import collision
 from .occupancy_map import OccupancyMap
 
 
-def sight_clearance(occupancy_map: OccupancyMap, obstacles: np.ndarray) -> np.ndarray:
+def obstacle_distance(obstacles: np.ndarray) -> np.ndarray:
+    """Distance (cells) from every cell centre to the nearest obstacle cell centre (EDT). Shape (H, W).
+
+    ``inf`` everywhere when there is no obstacle.
+    """
+    if not obstacles.any():
+        return np.full(obstacles.shape, np.inf)
+    return ndimage.distance_transform_edt(~obstacles)
+
+
+def sight_clearance(occupancy_map: OccupancyMap, obstacles: np.ndarray,
+                    distance_cells: np.ndarray | None = None) -> np.ndarray:
     """Radius (m) of a disc around any point of each cell that touches no obstacle cell. Shape (H, W).
 
     The distance between cell centres (EDT) minus one cell diagonal: the point
     may sit anywhere in its cell and the obstacle is a whole square. Never
     negative; 0 on and next to obstacles, and outside the map.
+    ``distance_cells`` is :func:`obstacle_distance` of ``obstacles`` if known.
     """
     resolution = occupancy_map.resolution
-    if not obstacles.any():
-        distance = np.full(obstacles.shape, np.inf)
-    else:
-        distance = ndimage.distance_transform_edt(~obstacles) * resolution
+    if distance_cells is None:
+        distance_cells = obstacle_distance(obstacles)
+    distance = distance_cells * resolution
     # 1e-6 cells of margin on top of the diagonal keeps the disc strictly clear.
     return np.maximum(distance - resolution * (np.sqrt(2.0) + 1e-6), 0.0)
 
@@ -110,6 +121,8 @@ class World:
     obstacles: np.ndarray = field(init=False, repr=False)
     inflated: np.ndarray = field(init=False, repr=False)
     clearance: np.ndarray = field(init=False, repr=False)
+    #: :func:`obstacle_distance` of ``obstacles`` (cells), shared by the clearance and the medial axis.
+    distance: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         beacons = finite_array("beacons", np.reshape(self.beacons, (-1, 2)) if np.size(self.beacons) == 0
@@ -126,13 +139,15 @@ class World:
         object.__setattr__(self, "obstacles", obstacles)
         object.__setattr__(self, "inflated",
                            collision.inflate(obstacles, self.robot_radius, self.occupancy_map.resolution))
-        object.__setattr__(self, "clearance", sight_clearance(self.occupancy_map, obstacles))
+        distance = obstacle_distance(obstacles)
+        object.__setattr__(self, "distance", distance)
+        object.__setattr__(self, "clearance", sight_clearance(self.occupancy_map, obstacles, distance))
 
     def with_beacons(self, beacons, beacon_ids=None) -> "World":
         """The same world with other beacons (masks are reused, not recomputed)."""
         clone = object.__new__(World)
         for name in ("occupancy_map", "noise", "range_model", "robot_radius", "unknown_is_occupied",
-                     "occupied_min", "obstacles", "inflated", "clearance"):
+                     "occupied_min", "obstacles", "inflated", "clearance", "distance"):
             object.__setattr__(clone, name, getattr(self, name))
         beacons = finite_array("beacons", np.reshape(beacons, (-1, 2)), trailing_shape=(2,))
         object.__setattr__(clone, "beacons", beacons)
@@ -140,6 +155,40 @@ class World:
         if len(ids) != len(beacons):
             raise ValueError(f"beacon_ids: {len(ids)} ids for {len(beacons)} beacons")
         object.__setattr__(clone, "beacon_ids", ids)
+        return clone
+
+    def with_map(self, occupancy_map: OccupancyMap) -> "World":
+        """The same beacons and models on another grid: masks equal to ``World(occupancy_map, ...)``'s.
+
+        For a grid of the same shape, the inflated mask is recomputed only
+        around the cells whose obstacle state changed. That is exact: a cell
+        is inflated iff an obstacle cell centre lies within ``robot_radius``
+        of its centre, and every such obstacle lies in the window (the
+        window's distance transform then finds the same nearest distance,
+        the same ``sqrt`` of the same integer). The distance transform behind
+        the clearance map is global and is recomputed in full.
+        """
+        if occupancy_map.data.shape != self.occupancy_map.data.shape:
+            return World(occupancy_map, self.beacons, self.noise, self.range_model, self.robot_radius,
+                         self.unknown_is_occupied, self.occupied_min, self.beacon_ids)
+        clone = object.__new__(World)
+        for name in ("beacons", "noise", "range_model", "robot_radius", "unknown_is_occupied",
+                     "occupied_min", "beacon_ids"):
+            object.__setattr__(clone, name, getattr(self, name))
+        object.__setattr__(clone, "occupancy_map", occupancy_map)
+        obstacles = occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
+        changed = obstacles != self.obstacles
+        object.__setattr__(clone, "obstacles", obstacles)
+        if not changed.any():
+            for name in ("inflated", "clearance", "distance"):
+                object.__setattr__(clone, name, getattr(self, name))
+            return clone
+        resolution = occupancy_map.resolution
+        object.__setattr__(clone, "inflated", _reinflate(self.inflated, obstacles, changed, self.robot_radius,
+                                                         resolution))
+        distance = obstacle_distance(obstacles)
+        object.__setattr__(clone, "distance", distance)
+        object.__setattr__(clone, "clearance", sight_clearance(occupancy_map, obstacles, distance))
         return clone
 
     # --- free space -------------------------------------------------------------------------
@@ -184,3 +233,33 @@ class World:
         if visible is None:
             visible = self.visible(states)
         return measurement_information(states, self.beacons, self.range_model, visible)
+
+
+def _reinflate(inflated: np.ndarray, obstacles: np.ndarray, changed: np.ndarray, radius_m: float,
+               resolution: float, block: int = 128) -> np.ndarray:
+    """``collision.inflate(obstacles, ...)``, recomputed only around the ``changed`` cells.
+
+    Changed cells are grouped by ``block`` × ``block`` blocks; for each group
+    the cells within the radius of its bounding box are recomputed from a
+    window grown by the radius once more (which holds every obstacle that can
+    reach them).
+    """
+    if radius_m == 0:
+        return obstacles.copy()
+    out = inflated.copy()
+    reach = int(np.ceil(radius_m / resolution + 1e-9)) + 1
+    height, width = obstacles.shape
+    rc = np.argwhere(changed)
+    group = (rc[:, 0] // block) * (width // block + 1) + rc[:, 1] // block
+    order = np.argsort(group, kind="stable")
+    rc, group = rc[order], group[order]
+    starts = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
+    for r0, r1, c0, c1 in zip(np.minimum.reduceat(rc[:, 0], starts), np.maximum.reduceat(rc[:, 0], starts),
+                              np.minimum.reduceat(rc[:, 1], starts), np.maximum.reduceat(rc[:, 1], starts)):
+        ir0, ir1 = max(r0 - reach, 0), min(r1 + reach + 1, height)
+        ic0, ic1 = max(c0 - reach, 0), min(c1 + reach + 1, width)
+        or0, or1 = max(ir0 - reach, 0), min(ir1 + reach, height)
+        oc0, oc1 = max(ic0 - reach, 0), min(ic1 + reach, width)
+        window = collision.inflate(obstacles[or0:or1, oc0:oc1], radius_m, resolution)
+        out[ir0:ir1, ic0:ic1] = window[ir0 - or0:ir1 - or0, ic0 - oc0:ic1 - oc0]
+    return out

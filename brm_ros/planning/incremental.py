@@ -1,0 +1,676 @@
+"""Incremental roadmap updates after a beacon or map change (issue #8, part 3).
+
+:func:`update_beacons` and :func:`update_map` return a **new** roadmap equal to
+what a full build would give on the changed world — same nodes, same edges in
+the same order, bit-identical steps and transfers (``np.array_equal``) — while
+recomputing only what the change can affect. The old roadmap is left intact
+(readers holding it keep a consistent graph; the ROS node swaps the reference).
+Unchanged arrays are shared between the two roadmaps, so treat both as
+read-only.
+
+"Full build" means ``build_roadmap(new_world, roadmap.params,
+density=roadmap.density)``: the node density (nodes per m² of free area) of
+the first build is kept across updates (:mod:`brm_ros.planning.sampling`), so
+after a map change the node count follows the free area instead of staying at
+``params.samples``.
+
+Beacon change (add, move, remove; a move is a removal plus an addition)
+    Nodes and edges do not change. A step's readings change only if a
+    changed beacon was visible from it before (its column says so) or is
+    visible after: the latter is evaluated only on edges passing within
+    ``max_range`` of the new position. Those steps get new visibility and
+    information; only their edges get new transfers.
+
+Map change (same size, resolution and origin)
+    * Nodes: the tiles whose candidate cells or node count changed are
+      resampled from their own generators; the other tiles keep their nodes
+      bit for bit (and their relative order, so kept edges keep their
+      orientation).
+    * Edges: the k-nearest candidate pairs of the new nodes are diffed against
+      the old ones. New pairs are collision-checked, discretised and get
+      transfers; dropped pairs disappear; kept pairs are re-checked only if
+      their segment touches changed cells of the inflated grid (a pair that
+      becomes free is treated as new).
+    * Readings along kept edges: line of sight to a beacon can only change if
+      the sight line crosses a changed raw-obstacle cell. Such (step, beacon)
+      pairs are found geometrically (the triangle spanned by the edge and the
+      beacon, then each sight line, against boxes around the changed cells)
+      and re-evaluated; steps whose visibility changed get new information,
+      their edges new transfers.
+    * A map of another size, resolution or origin is a full rebuild (with the
+      density recomputed for the new map).
+
+Why the result is bit-identical
+    Every quantity of a full build is a function of its own inputs only, not
+    of the batch it is computed in: sampling per tile; collision and line of
+    sight per segment (the exact supercover test; sphere tracing only
+    certifies segments that the exact test passes); step geometry per pair
+    (a kept pair has the same end points in the same orientation, because
+    kept nodes keep their relative order); information per step (the sum runs
+    over the visible beacons in beacon order); transfers per edge
+    (:func:`~brm_ros.planning.edges.edge_transfers` pads with exact identity
+    layers and keeps every batch large enough that the same inverse formula
+    is always used). Whatever the update does not recompute has unchanged
+    inputs; whatever it recomputes goes through the same functions. The
+    geometric filters only decide what to *re-evaluate*; they are conservative
+    (one cell of margin) and the re-evaluation itself is exact.
+
+Samplers: ``uniform`` and ``medial_axis`` update incrementally (the ridge is
+a global distance transform, recomputed after a map change: every tile whose
+ridge ∩ free changed is resampled). ``beacon_biased`` weighs cells by beacon
+coverage normalised over the whole map, so any update of a roadmap built with
+it is a full rebuild (``UpdateStats.full_rebuild``). A roadmap built from
+given nodes (``build_roadmap(..., nodes=...)``) keeps those nodes.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from ..core.range_model import MIN_BEARING_DISTANCE
+from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
+from .occupancy_map import OccupancyMap
+from .roadmap import BeliefRoadmap, build_roadmap, candidate_pairs, directed_order, edge_lengths
+from .sampling import TileGrid, TileSampling, candidates, draw_tiles, nominal_counts, tile_grid
+from .world import World
+
+#: Per-step arrays of :class:`EdgeSteps`.
+STEP_FIELDS = ("states_before", "controls", "states_after", "G", "R", "M", "visible")
+#: Margin (cells) around changed cells in the geometric filters.
+MARGIN_CELLS = 1.0
+#: Above this fraction of tiles resampled, :func:`update_map` rebuilds instead (same result).
+REBUILD_ABOVE = 0.5
+
+
+@dataclass(frozen=True)
+class UpdateStats:
+    """What an update recomputed.
+
+    Attributes
+    ----------
+    kind : str
+        ``beacons`` or ``map``.
+    full_rebuild : bool
+        The update fell back to a full build (``reason`` says why).
+    reason : str
+    beacons_changed : int
+        Beacons removed plus beacons added (a move counts 2).
+    cells_changed, inflated_cells_changed : int
+        Changed cells of the raw and of the inflated obstacle grid.
+    tiles_resampled, nodes_resampled, nodes_removed : int
+        Tiles drawn again, nodes drawn in them, old nodes dropped with them.
+    pairs_checked : int
+        Collision checks run (new candidate pairs plus re-checks).
+    edges_rechecked : int
+        Kept pairs re-checked because their segment touches changed inflated cells.
+    sight_lines_rechecked : int
+        (step, beacon) visibilities re-evaluated.
+    steps_updated : int
+        Steps whose visibility and information were recomputed (kept edges).
+    edges_added, edges_removed : int
+        Directed edges.
+    transfers_recomputed : int
+    edge_count : int
+        Directed edges of the new roadmap.
+    seconds : float
+    """
+
+    kind: str
+    full_rebuild: bool = False
+    reason: str = ""
+    beacons_changed: int = 0
+    cells_changed: int = 0
+    inflated_cells_changed: int = 0
+    tiles_resampled: int = 0
+    nodes_resampled: int = 0
+    nodes_removed: int = 0
+    pairs_checked: int = 0
+    edges_rechecked: int = 0
+    sight_lines_rechecked: int = 0
+    steps_updated: int = 0
+    edges_added: int = 0
+    edges_removed: int = 0
+    transfers_recomputed: int = 0
+    edge_count: int = 0
+    seconds: float = 0.0
+
+    @property
+    def transfer_fraction(self) -> float:
+        """Transfers recomputed / edges of the new roadmap."""
+        return self.transfers_recomputed / self.edge_count if self.edge_count else 0.0
+
+
+# --- beacons ---------------------------------------------------------------------------------
+
+def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tuple[BeliefRoadmap, UpdateStats]:
+    """The roadmap with the beacon set replaced by ``new_beacons``.
+
+    Parameters
+    ----------
+    roadmap : BeliefRoadmap
+    new_beacons : array_like, shape (B, 2)
+        The complete new beacon set (m, map frame).
+    beacon_ids : sequence of int, optional
+        Their identifiers. Given: a beacon is unchanged when an old beacon has
+        the same id and the same position. Omitted: the new world numbers the
+        beacons 0..B-1 and a beacon is unchanged when an old beacon sits at
+        exactly the same position.
+
+    Returns
+    -------
+    BeliefRoadmap
+        Equal to ``build_roadmap(roadmap.world.with_beacons(new_beacons,
+        beacon_ids), roadmap.params, density=roadmap.density)``.
+    UpdateStats
+    """
+    clock = time.perf_counter()
+    old_world = roadmap.world
+    world = old_world.with_beacons(new_beacons, beacon_ids)
+    kept_old, kept_new = _match_beacons(old_world, world, by_id=beacon_ids is not None)
+    removed = np.setdiff1d(np.arange(len(old_world.beacons)), kept_old)
+    added = np.setdiff1d(np.arange(len(world.beacons)), kept_new)
+    changed = len(removed) + len(added)
+    if changed and roadmap.sampling is not None and roadmap.sampling.sampler == "beacon_biased":
+        rebuilt = build_roadmap(world, roadmap.params, density=roadmap.density)
+        return rebuilt, _rebuild_stats("beacons", rebuilt, clock, beacons_changed=changed,
+                                       reason="beacon_biased sampler: node weights depend on the beacons")
+
+    steps = roadmap.steps
+    total = len(steps.states_after)
+    if len(kept_old) == len(old_world.beacons) == len(world.beacons) and np.array_equal(kept_old, kept_new):
+        visible = steps.visible.copy()
+    else:
+        visible = np.zeros((total, len(world.beacons)), dtype=bool)
+        if len(kept_new):
+            visible[:, kept_new] = steps.visible[:, kept_old]
+    affected = np.zeros(total, dtype=bool)
+    if len(removed):
+        affected |= steps.visible[:, removed].any(axis=1)
+    rechecked = 0
+    if len(added) and total:
+        forward, reverse = _forward_and_reverse(roadmap)
+        a, b = roadmap.nodes[roadmap.edge_source[forward]], roadmap.nodes[roadmap.edge_target[forward]]
+        max_range = world.range_model.max_range
+        reach = max_range * (1 + 1e-9) + 1e-9
+        near = _point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
+        pair, which = np.nonzero(near)
+        if len(pair):
+            step, local = _edge_steps(steps, forward[pair])
+            beacon = np.repeat(added[which], steps.lengths[forward[pair]])
+            seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
+            mirror = _mirror_steps(steps, np.repeat(reverse[pair], steps.lengths[forward[pair]]), local)
+            visible[step, beacon] = seen
+            visible[mirror, beacon] = seen
+            affected[step[seen]] = True
+            affected[mirror[seen]] = True
+            rechecked = len(step)
+    if len(kept_old) > 1 and np.any(np.diff(kept_old) < 0):
+        # Kept beacons changed order: information sums them in beacon order.
+        affected |= visible.sum(axis=1) >= 2
+
+    rows = np.flatnonzero(affected)
+    M = steps.M
+    if len(rows):
+        M = steps.M.copy()
+        M[rows] = world.information(steps.states_after[rows], visible[rows])
+    new_steps = EdgeSteps(steps.lengths, steps.offsets, steps.states_before, steps.controls, steps.states_after,
+                          steps.G, steps.R, M, visible)
+    edges = np.unique(np.searchsorted(steps.offsets, rows, side="right") - 1)
+    transfers = roadmap.transfers
+    if len(edges):
+        transfers = roadmap.transfers.copy()
+        transfers[edges] = edge_transfers(select_edges(new_steps, edges))
+    seconds = time.perf_counter() - clock
+    updated = BeliefRoadmap(world, roadmap.params, roadmap.nodes, roadmap.edge_source, roadmap.edge_target,
+                            roadmap.edge_length, roadmap.out_start, transfers, new_steps,
+                            {"update": seconds}, roadmap._tree, sampling=roadmap.sampling)
+    return updated, UpdateStats("beacons", beacons_changed=changed, sight_lines_rechecked=rechecked,
+                                steps_updated=len(rows), transfers_recomputed=len(edges),
+                                edge_count=updated.edge_count, seconds=seconds)
+
+
+def _match_beacons(old: World, new: World, by_id: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (old, new) of unchanged beacons, ``new`` ascending."""
+    available: dict = {}
+    for i, (beacon_id, xy) in enumerate(zip(old.beacon_ids, old.beacons)):
+        key = (beacon_id if by_id else None, float(xy[0]), float(xy[1]))
+        available.setdefault(key, []).append(i)
+    kept_old, kept_new = [], []
+    for j, (beacon_id, xy) in enumerate(zip(new.beacon_ids, new.beacons)):
+        match = available.get((beacon_id if by_id else None, float(xy[0]), float(xy[1])))
+        if match:
+            kept_old.append(match.pop(0))
+            kept_new.append(j)
+    return np.array(kept_old, dtype=np.int64), np.array(kept_new, dtype=np.int64)
+
+
+# --- map -------------------------------------------------------------------------------------
+
+def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple[BeliefRoadmap, UpdateStats]:
+    """The roadmap on a changed occupancy grid.
+
+    Parameters
+    ----------
+    roadmap : BeliefRoadmap
+    new_occupancy_map : OccupancyMap
+        Same size, resolution and origin for an incremental update; anything
+        else is a full rebuild on the new map (density from its free area).
+
+    Returns
+    -------
+    BeliefRoadmap
+        Equal to ``build_roadmap(world, roadmap.params, density=roadmap.density)``
+        (``nodes=roadmap.nodes`` for a roadmap built from given nodes), where
+        ``world`` is ``roadmap.world`` on the new grid.
+    UpdateStats
+    """
+    clock = time.perf_counter()
+    old_world = roadmap.world
+    old_map = old_world.occupancy_map
+    params = roadmap.params
+    sampling = roadmap.sampling
+    same_geometry = (new_occupancy_map.data.shape == old_map.data.shape
+                     and new_occupancy_map.resolution == old_map.resolution
+                     and tuple(new_occupancy_map.origin) == tuple(old_map.origin))
+    if not same_geometry:
+        world = _world_on(old_world, new_occupancy_map)
+        rebuilt = build_roadmap(world, params, nodes=None if sampling is not None else roadmap.nodes)
+        return rebuilt, _rebuild_stats("map", rebuilt, clock,
+                                       reason="map size, resolution or origin changed (density recomputed)")
+    world = old_world.with_map(new_occupancy_map)
+    changed_raw = old_world.obstacles != world.obstacles
+    changed_inflated = old_world.inflated != world.inflated
+    cells, inflated_cells = int(changed_raw.sum()), int(changed_inflated.sum())
+    if sampling is not None and sampling.sampler == "beacon_biased" and (cells or inflated_cells):
+        rebuilt = build_roadmap(world, params, density=roadmap.density)
+        return rebuilt, _rebuild_stats("map", rebuilt, clock, cells_changed=cells,
+                                       inflated_cells_changed=inflated_cells,
+                                       reason="beacon_biased sampler: coverage weights are normalised map-wide")
+    counters = dict(cells_changed=cells, inflated_cells_changed=inflated_cells)
+    tiles = sampling.tiles if sampling is not None else tile_grid(world, params.tile_size)
+
+    # 1. Nodes: resample the tiles whose candidates or counts changed.
+    timing = {}
+    phase = time.perf_counter()
+    if sampling is None:
+        nodes, old_to_new, new_sampling = roadmap.nodes, np.arange(roadmap.node_count), None
+    else:
+        cand = candidates(world, sampling.sampler, tiles)
+        counts = nominal_counts(sampling.density, cand, tiles, sampling.offsets)
+        resample = tiles.per_tile(cand.mask != sampling.candidates.mask, np.logical_or) | (counts != sampling.counts)
+        if resample.mean() > REBUILD_ABOVE:
+            rebuilt = build_roadmap(world, params, density=roadmap.density)
+            return rebuilt, _rebuild_stats("map", rebuilt, clock, tiles_resampled=int(resample.sum()),
+                                           reason=f"more than {REBUILD_ABOVE:.0%} of the tiles changed", **counters)
+        nodes, old_to_new, new_sampling, drawn = _resample(roadmap, world, cand, counts, resample)
+        counters.update(tiles_resampled=int(resample.sum()), nodes_resampled=drawn,
+                        nodes_removed=int((old_to_new < 0).sum()))
+    timing["sample"] = time.perf_counter() - phase
+
+    # 2. Candidate pairs, diffed against the old ones (old pairs in new numbering).
+    phase = time.perf_counter()
+    n_new = len(nodes)
+    pairs = candidate_pairs(nodes, int(params.k), float(params.connection_radius))
+    keys = pairs[:, 0] * n_new + pairs[:, 1]
+    old_candidates, _ = _renumbered_keys(candidate_pairs(roadmap.nodes, int(params.k),
+                                                         float(params.connection_radius)), old_to_new, n_new)
+    forward_old, reverse_old = _forward_and_reverse(roadmap)
+    old_free = np.column_stack([roadmap.edge_source[forward_old], roadmap.edge_target[forward_old]])
+    old_free_keys, mapped = _renumbered_keys(old_free, old_to_new, n_new)
+    old_free_forward, old_free_reverse = forward_old[mapped], reverse_old[mapped]
+    sort = np.argsort(old_free_keys, kind="stable")
+    old_free_keys, old_free_forward, old_free_reverse = old_free_keys[sort], old_free_forward[sort], old_free_reverse[sort]
+    was_candidate = np.isin(keys, old_candidates)
+    position = np.minimum(np.searchsorted(old_free_keys, keys), max(len(old_free_keys) - 1, 0))
+    was_free = (old_free_keys[position] == keys) if len(old_free_keys) else np.zeros(len(keys), bool)
+
+    #    Kept pairs are re-checked only where their segment touches changed inflated cells.
+    a_uv = old_map.world_to_local(nodes[pairs[:, 0]]) if len(pairs) else np.empty((0, 2))
+    b_uv = old_map.world_to_local(nodes[pairs[:, 1]]) if len(pairs) else np.empty((0, 2))
+    lo, hi = _change_boxes(changed_inflated, tiles)
+    recheck = was_candidate & _segments_meet_boxes(a_uv, b_uv, lo, hi)
+    check = np.flatnonzero(~was_candidate | recheck)
+    free = was_free.copy()
+    if len(check):
+        free[check] = world.segments_free(nodes[pairs[check, 0]], nodes[pairs[check, 1]])
+    reuse = was_free & free
+    counters.update(pairs_checked=len(check), edges_rechecked=int(recheck.sum()))
+    timing["connect"] = time.perf_counter() - phase
+
+    # 3. Readings along reused edges whose sight lines cross changed raw cells.
+    phase = time.perf_counter()
+    reused = np.flatnonzero(reuse)
+    rows, rows_visible, rows_M, sight = _sight_patches(
+        roadmap, world, old_free_forward[position[reused]], old_free_reverse[position[reused]],
+        a_uv[reused], b_uv[reused], *_change_boxes(changed_raw, tiles))
+    counters.update(sight_lines_rechecked=sight, steps_updated=len(rows))
+
+    # 4. Assemble the directed edges in full-build order.
+    final = np.flatnonzero(free)
+    final_pairs = pairs[final]
+    order, source, target = directed_order(final_pairs)
+    count = len(final_pairs)
+    pair_of_edge, is_forward = order % max(count, 1), order < count
+    reuse_pair = reuse[final]
+    old_forward_of_pair = np.full(count, -1, dtype=np.int64)
+    old_reverse_of_pair = np.full(count, -1, dtype=np.int64)
+    old_forward_of_pair[reuse_pair] = old_free_forward[position[final[reuse_pair]]]
+    old_reverse_of_pair[reuse_pair] = old_free_reverse[position[final[reuse_pair]]]
+    old_edge = np.where(is_forward, old_forward_of_pair[pair_of_edge], old_reverse_of_pair[pair_of_edge])
+    from_new = old_edge < 0
+    fresh_pairs = np.flatnonzero(~reuse_pair)
+    rank = np.full(count, -1, dtype=np.int64)
+    rank[fresh_pairs] = np.arange(len(fresh_pairs))
+    fresh_steps = discretise_edge_pairs(world, nodes[final_pairs[fresh_pairs, 0]], nodes[final_pairs[fresh_pairs, 1]],
+                                        params.step_length, params.turn_charge)
+    fresh_edge = np.where(is_forward, rank[pair_of_edge], len(fresh_pairs) + rank[pair_of_edge])[from_new]
+    fresh_steps = select_edges(fresh_steps, fresh_edge)
+    steps, old_edge_to_new = _assemble_steps(roadmap.steps, fresh_steps, old_edge, from_new)
+
+    patched_edges = np.empty(0, dtype=np.int64)
+    if len(rows):
+        old_edges_of_rows = np.searchsorted(roadmap.steps.offsets, rows, side="right") - 1
+        new_edges_of_rows = old_edge_to_new[old_edges_of_rows]
+        at = steps.offsets[new_edges_of_rows] + (rows - roadmap.steps.offsets[old_edges_of_rows])
+        steps.visible[at] = rows_visible
+        steps.M[at] = rows_M
+        patched_edges = np.unique(new_edges_of_rows)
+    transfers = np.empty((len(source), 6, 6))
+    kept = np.flatnonzero(~from_new)
+    transfers[kept] = roadmap.transfers[old_edge[kept]]
+    recompute = np.union1d(np.flatnonzero(from_new), patched_edges)
+    if len(recompute):
+        transfers[recompute] = edge_transfers(select_edges(steps, recompute))
+    timing["transfers"] = time.perf_counter() - phase
+    out_start = np.searchsorted(source, np.arange(n_new + 1)).astype(np.int64)
+    seconds = time.perf_counter() - clock
+    timing["update"] = seconds
+    updated = BeliefRoadmap(world, params, nodes, source, target, edge_lengths(nodes, source, target), out_start,
+                            transfers, steps, timing, sampling=new_sampling)
+    return updated, UpdateStats(
+        "map", edges_added=int(from_new.sum()), edges_removed=roadmap.edge_count - len(kept),
+        transfers_recomputed=len(recompute), edge_count=updated.edge_count, seconds=seconds, **counters)
+
+
+def _world_on(world: World, occupancy_map: OccupancyMap) -> World:
+    """``world`` with another occupancy grid (all masks computed from scratch)."""
+    return World(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
+                 robot_radius=world.robot_radius, unknown_is_occupied=world.unknown_is_occupied,
+                 occupied_min=world.occupied_min, beacon_ids=world.beacon_ids)
+
+
+def _resample(roadmap: BeliefRoadmap, world: World, cand, counts: np.ndarray, resample: np.ndarray):
+    """New nodes (kept tiles' nodes copied, ``resample`` tiles drawn again), old → new index (-1: dropped)."""
+    sampling: TileSampling = roadmap.sampling
+    tiles = sampling.tiles
+    which = np.flatnonzero(resample & (counts > 0))
+    parts = draw_tiles(world, tiles, which, counts, cand, sampling.seed, sampling.sampler)
+    old_drawn = np.diff(sampling.tile_start)
+    drawn = old_drawn.copy()
+    drawn[resample] = 0
+    drawn[which] = [len(p) for p in parts]
+    tile_start = np.concatenate([[0], np.cumsum(drawn)]).astype(np.int64)
+    keep = np.flatnonzero(~resample)
+    old_index = _ranges(sampling.tile_start[keep], old_drawn[keep])
+    new_index = _ranges(tile_start[keep], old_drawn[keep])
+    nodes = np.empty((int(tile_start[-1]), 2))
+    nodes[new_index] = roadmap.nodes[old_index]
+    for t, part in zip(which, parts):
+        nodes[tile_start[t]:tile_start[t] + len(part)] = part
+    old_to_new = np.full(roadmap.node_count, -1, dtype=np.int64)
+    old_to_new[old_index] = new_index
+    new_sampling = TileSampling(sampling.sampler, sampling.seed, tiles, sampling.density, sampling.offsets,
+                                counts, tile_start, cand)
+    return nodes, old_to_new, new_sampling, int(sum(len(p) for p in parts))
+
+
+def _renumbered_keys(pairs: np.ndarray, old_to_new: np.ndarray, n_new: int) -> tuple[np.ndarray, np.ndarray]:
+    """Keys i·N + j of old pairs whose both nodes survive (new numbering), and which pairs those are."""
+    if len(pairs) == 0:
+        return np.empty(0, dtype=np.int64), np.zeros(0, bool)
+    i, j = old_to_new[pairs[:, 0]], old_to_new[pairs[:, 1]]
+    mapped = (i >= 0) & (j >= 0)
+    return i[mapped] * n_new + j[mapped], mapped
+
+
+def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, reverse: np.ndarray,
+                   a_uv: np.ndarray, b_uv: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Steps of reused edges whose beacon visibility changed, with their new visibility and information.
+
+    Parameters
+    ----------
+    forward, reverse : ndarray of int, shape (P,)
+        Old edge indices of both directions of each reused pair.
+    a_uv, b_uv : ndarray, shape (P, 2)
+        The pair's end points in grid cells.
+    lo, hi : ndarray, shape (K, 2)
+        Boxes (cells) around the changed raw-obstacle cells.
+
+    Returns
+    -------
+    rows : ndarray of int
+        Old step indices (both directions).
+    visible : ndarray of bool, shape (len(rows), B)
+    M : ndarray, shape (len(rows), 3, 3)
+    rechecked : int
+        (step, beacon) sight lines evaluated.
+    """
+    steps = roadmap.steps
+    B = len(world.beacons)
+    empty = (np.empty(0, dtype=np.int64), np.empty((0, B), dtype=bool), np.empty((0, 3, 3)), 0)
+    if B == 0 or len(lo) == 0 or len(forward) == 0 or not world.range_model.line_of_sight:
+        return empty
+    grid = world.occupancy_map
+    beacon_uv = grid.world_to_local(world.beacons)
+    reach = world.range_model.max_range / grid.resolution + MARGIN_CELLS
+    found_pair, found_beacon, found_box = [], [], []
+    for k in range(len(lo)):
+        beacons = np.flatnonzero(_point_box_distance(beacon_uv, lo[k], hi[k]) <= reach)
+        if len(beacons) == 0:
+            continue
+        near = np.flatnonzero(_box_box_distance(np.minimum(a_uv, b_uv), np.maximum(a_uv, b_uv), lo[k], hi[k]) <= reach)
+        if len(near) == 0:
+            continue
+        pair = np.repeat(near, len(beacons))
+        beacon = np.tile(beacons, len(near))
+        hit = _triangles_meet_box(a_uv[pair], b_uv[pair], beacon_uv[beacon], lo[k], hi[k])
+        found_pair.append(pair[hit])
+        found_beacon.append(beacon[hit])
+        found_box.append(np.full(int(hit.sum()), k))
+    if not found_pair or sum(len(p) for p in found_pair) == 0:
+        return empty
+    pair, beacon, box = (np.concatenate(x) for x in (found_pair, found_beacon, found_box))
+    # Each sight line from a step of the pair's forward edge (the reverse edge has the same points).
+    step, local = _edge_steps(steps, forward[pair])
+    repeat = steps.lengths[forward[pair]]
+    beacon, box, pair = np.repeat(beacon, repeat), np.repeat(box, repeat), np.repeat(pair, repeat)
+    point_uv = grid.world_to_local(steps.states_after[step, :2])
+    meets = _segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
+    step, local, beacon, pair = step[meets], local[meets], beacon[meets], pair[meets]
+    if len(step) == 0:
+        return empty
+    unique = np.unique(step * B + beacon, return_index=True)[1]
+    step, local, beacon, pair = step[unique], local[unique], beacon[unique], pair[unique]
+    seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
+    differs = seen != steps.visible[step, beacon]
+    if not differs.any():
+        return empty[:3] + (len(step),)
+    rows, row_of = np.unique(step[differs], return_inverse=True)
+    visible = steps.visible[rows].copy()
+    visible[row_of, beacon[differs]] = seen[differs]
+    M = world.information(steps.states_after[rows], visible)
+    # Mirror onto the reverse edges (step k of the forward edge is step n - k of the reverse one).
+    first = np.unique(step[differs], return_index=True)[1]
+    row_pair, row_local = pair[differs][first], local[differs][first]
+    mirror = _mirror_steps(steps, reverse[row_pair], row_local)
+    all_rows = np.concatenate([rows, mirror])
+    return all_rows, np.concatenate([visible, visible]), np.concatenate([M, M]), len(step)
+
+
+def _assemble_steps(old: EdgeSteps, fresh: EdgeSteps, old_edge: np.ndarray, from_new: np.ndarray):
+    """Steps of the new edge list: old edge ``old_edge[e]`` where it is reused, else the next fresh edge.
+
+    Copies runs of consecutive edges (consecutive in their source too) as slices.
+    Returns the steps and the old-edge → new-edge map (-1: dropped).
+    """
+    E = len(old_edge)
+    source_edge = np.where(from_new, np.cumsum(from_new) - 1, old_edge)
+    lengths = np.where(from_new, 0, 0).astype(np.int64)
+    if E:
+        lengths[~from_new] = old.lengths[old_edge[~from_new]]
+        lengths[from_new] = fresh.lengths
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    total = int(offsets[-1])
+    arrays = {name: np.empty((total,) + getattr(old, name).shape[1:], dtype=getattr(old, name).dtype)
+              for name in STEP_FIELDS}
+    if E:
+        breaks = np.flatnonzero((from_new[1:] != from_new[:-1]) | (source_edge[1:] != source_edge[:-1] + 1)) + 1
+        starts = np.concatenate([[0], breaks])
+        stops = np.concatenate([breaks, [E]])
+        for begin, end in zip(starts.tolist(), stops.tolist()):
+            store = fresh if from_new[begin] else old
+            s0, s1 = int(source_edge[begin]), int(source_edge[end - 1]) + 1
+            d0, d1 = int(offsets[begin]), int(offsets[end])
+            src0, src1 = int(store.offsets[s0]), int(store.offsets[s1])
+            for name in STEP_FIELDS:
+                arrays[name][d0:d1] = getattr(store, name)[src0:src1]
+    old_edge_to_new = np.full(len(old.lengths), -1, dtype=np.int64)
+    old_edge_to_new[old_edge[~from_new]] = np.flatnonzero(~from_new)
+    return EdgeSteps(lengths, offsets, *(arrays[name] for name in STEP_FIELDS)), old_edge_to_new
+
+
+# --- shared helpers --------------------------------------------------------------------------
+
+def _rebuild_stats(kind: str, rebuilt: BeliefRoadmap, clock: float, reason: str, **counts) -> UpdateStats:
+    return UpdateStats(kind, full_rebuild=True, reason=reason, transfers_recomputed=rebuilt.edge_count,
+                       edge_count=rebuilt.edge_count, seconds=time.perf_counter() - clock, **counts)
+
+
+def _forward_and_reverse(roadmap: BeliefRoadmap) -> tuple[np.ndarray, np.ndarray]:
+    """Edges with source < target and the index of their reverse edge."""
+    n = max(roadmap.node_count, 1)
+    keys = roadmap.edge_source * n + roadmap.edge_target
+    forward = np.flatnonzero(roadmap.edge_source < roadmap.edge_target)
+    reverse = np.searchsorted(keys, roadmap.edge_target[forward] * n + roadmap.edge_source[forward])
+    return forward, reverse
+
+
+def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(s, s + n)`` for each (s, n)."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    total = int(lengths.sum())
+    if total == 0:
+        return np.empty(0, dtype=np.int64)
+    base = np.repeat(np.asarray(starts, dtype=np.int64) - (np.cumsum(lengths) - lengths), lengths)
+    return base + np.arange(total)
+
+
+def _edge_steps(steps: EdgeSteps, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Step indices of ``edges`` (edge after edge) and each step's index within its edge."""
+    lengths = steps.lengths[edges]
+    index = _ranges(steps.offsets[edges], lengths)
+    local = np.arange(len(index)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    return index, local
+
+
+def _mirror_steps(steps: EdgeSteps, reverse: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Step of the reverse edge ending where step ``local`` of the forward edge ends (n - local)."""
+    return steps.offsets[reverse] + steps.lengths[reverse] - 1 - local
+
+
+def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> np.ndarray:
+    """(P,) bool: beacon p gives a reading at point p — :func:`visible_beacons` for one pair each."""
+    model = world.range_model
+    offset = points - beacons
+    squared = offset[:, 0] ** 2 + offset[:, 1] ** 2
+    seen = (squared <= model.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
+    if model.line_of_sight and seen.any():
+        index = np.flatnonzero(seen)
+        seen[index] = world.line_of_sight(points[index], beacons[index])
+    return seen
+
+
+def _point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(S, P) distance from each point to each segment a[s] → b[s]."""
+    d = b - a
+    squared = np.einsum("ij,ij->i", d, d)
+    rel = points[None, :, :] - a[:, None, :]
+    t = np.clip(np.einsum("spj,sj->sp", rel, d) / np.where(squared > 0, squared, 1.0)[:, None], 0.0, 1.0)
+    closest = a[:, None, :] + t[..., None] * d[:, None, :]
+    return np.linalg.norm(points[None, :, :] - closest, axis=-1)
+
+
+def _change_boxes(changed: np.ndarray, tiles: TileGrid) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes (u, v in cells, lower and upper corners) around the changed cells, one per tile, grown by the margin."""
+    rc = np.argwhere(changed)
+    if len(rc) == 0:
+        return np.empty((0, 2)), np.empty((0, 2))
+    tile = (rc[:, 0] // tiles.cells) * tiles.cols + rc[:, 1] // tiles.cells
+    order = np.argsort(tile, kind="stable")
+    rc, tile = rc[order], tile[order]
+    starts = np.flatnonzero(np.concatenate([[True], tile[1:] != tile[:-1]]))
+    rmin, rmax = np.minimum.reduceat(rc[:, 0], starts), np.maximum.reduceat(rc[:, 0], starts)
+    cmin, cmax = np.minimum.reduceat(rc[:, 1], starts), np.maximum.reduceat(rc[:, 1], starts)
+    lo = np.column_stack([cmin, rmin]).astype(float) - MARGIN_CELLS
+    hi = np.column_stack([cmax + 1, rmax + 1]).astype(float) + MARGIN_CELLS
+    return lo, hi
+
+
+def _segments_meet_boxes(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(S,) bool: segment p[s] → q[s] meets any of the boxes."""
+    meets = np.zeros(len(p), dtype=bool)
+    for k in range(len(lo)):
+        rest = np.flatnonzero(~meets)
+        if len(rest) == 0:
+            break
+        meets[rest] = _segments_meet_boxes_pairwise(p[rest], q[rest], lo[k][None], hi[k][None])
+    return meets
+
+
+def _segments_meet_boxes_pairwise(p, q, lo, hi) -> np.ndarray:
+    """(S,) bool: segment p[s] → q[s] meets box [lo[s], hi[s]] (Liang–Barsky; lo, hi broadcast)."""
+    t0 = np.zeros(len(p))
+    t1 = np.ones(len(p))
+    ok = np.ones(len(p), dtype=bool)
+    for axis in range(2):
+        d = q[:, axis] - p[:, axis]
+        low = np.broadcast_to(lo[..., axis], d.shape)
+        high = np.broadcast_to(hi[..., axis], d.shape)
+        flat = d == 0
+        ok &= ~flat | ((p[:, axis] >= low) & (p[:, axis] <= high))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (low - p[:, axis]) / d
+            tb = (high - p[:, axis]) / d
+        enter = np.where(flat, -np.inf, np.minimum(ta, tb))
+        leave = np.where(flat, np.inf, np.maximum(ta, tb))
+        t0 = np.maximum(t0, enter)
+        t1 = np.minimum(t1, leave)
+    return ok & (t0 <= t1)
+
+
+def _point_box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+    return np.hypot(gap[:, 0], gap[:, 1])
+
+
+def _box_box_distance(lo_a: np.ndarray, hi_a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    gap = np.maximum(np.maximum(lo - hi_a, lo_a - hi), 0.0)
+    return np.hypot(gap[:, 0], gap[:, 1])
+
+
+def _triangles_meet_box(a: np.ndarray, b: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(S,) bool: triangle (a, b, c)[s] meets the box (separating axis test; degenerate triangles are fine)."""
+    center, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    meets = ((np.maximum(np.maximum(a, b), c) >= lo) & (np.minimum(np.minimum(a, b), c) <= hi)).all(axis=1)
+    for p, q in ((a, b), (b, c), (c, a)):
+        normal = np.column_stack([q[:, 1] - p[:, 1], p[:, 0] - q[:, 0]])
+        pa, pb, pc = (np.einsum("ij,ij->i", v, normal) for v in (a, b, c))
+        box_center = normal @ center
+        box_radius = np.abs(normal) @ half
+        low = np.minimum(np.minimum(pa, pb), pc)
+        high = np.maximum(np.maximum(pa, pb), pc)
+        meets &= (high >= box_center - box_radius) & (low <= box_center + box_radius)
+    return meets
