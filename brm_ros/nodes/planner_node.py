@@ -1,0 +1,437 @@
+"""``brm_planner``: Belief Roadmap planning as a ROS 2 node.
+
+Thin glue around :class:`brm_ros.nodes.planner_core.PlannerCore` (state,
+validation, replanning decisions, background roadmap builds) and
+:mod:`msg_adapters` (every message conversion).
+
+Subscribes (names are parameters)
+
+* ``/map`` ``nav_msgs/OccupancyGrid`` (reliable, transient local, depth 1);
+* ``/beacons`` ``geometry_msgs/PoseArray`` (reliable, transient local): pose i = beacon i;
+* ``/initialpose`` and ``belief`` ``geometry_msgs/PoseWithCovarianceStamped``:
+  the latest start belief (``belief`` is transient local, as ``brm_localizer`` publishes it);
+* ``/goal_pose`` ``geometry_msgs/PoseStamped``: plan from the current belief
+  and keep the goal active (replanned when the roadmap changes).
+
+Serves ``~/plan`` ``nav_msgs/srv/GetPlan`` (its own callback group, so it is
+answered while a roadmap is being built) and publishes every plan on latched
+``~/plan`` (``nav_msgs/Path``, poses stamped with the expected arrival),
+``~/plan_covariance`` (``sensor_msgs/PointCloud2``), ``~/goal_belief``
+(``PoseWithCovarianceStamped``) and ``~/plan_markers`` (``MarkerArray``), all
+with the plan's header, plus one status per request on ``/diagnostics``. A
+new goal, or the active goal on a new roadmap, that cannot be planned clears
+``~/plan`` (empty Path, empty cloud, markers deleted) so that a follower stops.
+
+There is no tf2 lookup: poses must be in ``frame_id`` (others get INVALID_FRAME).
+Run with a ``MultiThreadedExecutor`` (:func:`main` does).
+"""
+from __future__ import annotations
+
+import sys
+import threading
+from collections import Counter, deque
+from typing import Any, Callable, Optional
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Path
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
+
+from brm_ros.nodes.planner_core import PLANNER_DEFAULTS, READ_ONLY_PARAMETERS, GraphEvent, PlanOutcome, PlannerCore
+from msg_adapters import (
+    covariance_markers,
+    covariances_to_cloud,
+    diagnostic_array,
+    gaussian_to_pose_with_covariance_stamped,
+    occupancy_grid_to_map,
+    planning_status,
+    pose_array_to_beacons,
+    pose_to_xytheta,
+    pose_with_covariance_stamped_to_gaussian,
+    poses_to_path,
+)
+
+#: Latched outputs and the map/beacons/belief inputs.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: ``/initialpose`` and ``/goal_pose`` (as RViz publishes them).
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+#: ``~/plan`` service: keep every request of a burst (the default depth 10 may drop some).
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: Failures of these triggers clear the latched topics (a new goal, the active goal on a new roadmap).
+CLEARING_TRIGGERS = ("goal", "roadmap")
+#: Ellipses drawn on ``~/plan_markers`` [σ].
+MARKER_SIGMAS = (1.0, 3.0)
+#: A build running longer than this [s] is reported every this many seconds.
+BUILD_HEARTBEAT_S = 5.0
+
+DESCRIPTIONS = {
+    "frame_id": "frame of maps, beacons, poses and plans (read-only)",
+    "max_planning_time": "[s] attach + search longer than this fails with TIMEOUT (0 = no limit)",
+    "start_tolerance": "[m] a ~/plan start this close to the latest belief uses the belief's covariance",
+    "nominal_speed": "[m/s] speed for the expected arrival stamps of the ~/plan poses",
+    "nominal_turn_rate": "[rad/s] turning time in the arrival stamps (0 = turns take no time)",
+    "replan_on_belief": "replan the active goal on each new belief (rate-limited)",
+    "replan_min_interval": "[s] at most one belief-triggered replan per this interval",
+    "publish_markers": "publish ~/plan_markers (1 and 3 sigma ellipses)",
+    "map_yaml": "Nav2 map_server YAML to load ('' = wait for the map topic); relative to config/",
+    "beacons_yaml": "beacons YAML to load ('' = beacons topic or the beacons parameter)",
+    "beacons": "fallback beacons as a flat list [x0, y0, x1, y1, ...] (m)",
+    "default_start_covariance": "start covariance without a belief: 3 variances or 9 numbers",
+}
+
+
+def declare_planner_parameters(node: Node) -> dict[str, Any]:
+    """Declare every ``brm_planner`` parameter with its default and type; return their values.
+
+    Types are those of the defaults (``beacons`` is dynamically typed: its
+    default, the empty list, has no element type). Frame and topic names are
+    read-only.
+
+    Raises
+    ------
+    ValueError
+        A value of the wrong type (from ``--params-file`` or overrides).
+    """
+    for name, default in PLANNER_DEFAULTS.items():
+        descriptor = ParameterDescriptor(description=DESCRIPTIONS.get(name, ""),
+                                         read_only=name in READ_ONLY_PARAMETERS,
+                                         dynamic_typing=name == "beacons")
+        try:
+            node.declare_parameter(name, default, descriptor)
+        except InvalidParameterTypeException as error:
+            raise ValueError(f"{name}: wrong type ({error}); the default is {default!r}") from None
+    return {name: node.get_parameter(name).value for name in PLANNER_DEFAULTS}
+
+
+class PlannerNode(Node):
+    """The ``brm_planner`` node; keyword arguments go to :class:`rclpy.node.Node`.
+
+    Attributes
+    ----------
+    core : PlannerCore
+        State, graph and decisions (tests and benchmarks may read it).
+    outcomes : collections.Counter
+        Requests served, by outcome code.
+    rejected_inputs : collections.Counter
+        Malformed input messages, by input.
+    last_outcome : PlanOutcome or None
+    plans_published : int
+        Plans published on the latched topics.
+    plans_cleared : int
+        Times the latched topics were cleared (a new goal or the active goal could not be planned).
+
+    Raises
+    ------
+    ValueError
+        Bad parameters or unreadable ``map_yaml`` / ``beacons_yaml`` (at construction only).
+    """
+
+    def __init__(self, node_name: str = "brm_planner", **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        params = declare_planner_parameters(self)
+        self.outcomes: Counter = Counter()
+        self.rejected_inputs: Counter = Counter()
+        self.last_outcome: Optional[PlanOutcome] = None
+        self.plans_published = 0
+        self.plans_cleared = 0
+        self._stats_lock = threading.Lock()
+        self._frame_id = str(params["frame_id"])
+        self._graph_events: deque = deque()
+        self._publication_lock = threading.Lock()
+        self._pending_publication: Optional[tuple] = None
+        self._diagnostics_lock = threading.Lock()
+        self._closing = False
+
+        self._input_group = MutuallyExclusiveCallbackGroup()
+        self._service_group = MutuallyExclusiveCallbackGroup()
+        self._publish_group = MutuallyExclusiveCallbackGroup()
+        self._plan_pub = self.create_publisher(Path, "~/plan", LATCHED_QOS)
+        self._covariance_pub = self.create_publisher(PointCloud2, "~/plan_covariance", LATCHED_QOS)
+        self._goal_belief_pub = self.create_publisher(PoseWithCovarianceStamped, "~/goal_belief", LATCHED_QOS)
+        self._markers_pub = self.create_publisher(MarkerArray, "~/plan_markers", LATCHED_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, str(params["diagnostics_topic"]),
+                                                      DIAGNOSTICS_QOS)
+        self._graph_event_guard = self.create_guard_condition(self._guarded("roadmap event",
+                                                                            self._handle_graph_events),
+                                                              self._input_group)
+        self._publish_guard = self.create_guard_condition(self._guarded("plan publication", self._publish_plan),
+                                                          self._publish_group)
+
+        self.core = PlannerCore(params, log=self._log, on_graph_event=self._queue_graph_event)
+        topics = self.core.settings.topics
+        group = self._input_group
+        self.create_subscription(OccupancyGrid, topics["map_topic"], self._guarded("map", self._on_map),
+                                 LATCHED_QOS, callback_group=group)
+        self.create_subscription(PoseArray, topics["beacons_topic"], self._guarded("beacons", self._on_beacons),
+                                 LATCHED_QOS, callback_group=group)
+        self.create_subscription(PoseWithCovarianceStamped, topics["initialpose_topic"],
+                                 self._guarded("initial pose", self._on_belief), COMMAND_QOS, callback_group=group)
+        self.create_subscription(PoseWithCovarianceStamped, topics["belief_topic"],
+                                 self._guarded("belief", self._on_belief), LATCHED_QOS, callback_group=group)
+        self.create_subscription(PoseStamped, topics["goal_topic"], self._guarded("goal", self._on_goal),
+                                 COMMAND_QOS, callback_group=group)
+        self._service = self.create_service(GetPlan, "~/plan", self._on_plan_service, qos_profile=SERVICE_QOS,
+                                            callback_group=self._service_group)
+        self._heartbeat = self.create_timer(BUILD_HEARTBEAT_S, self._guarded("heartbeat", self._log_long_build),
+                                            callback_group=group)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        settings = self.core.settings
+        self.get_logger().info(
+            f"planning in frame {settings.frame_id!r} with {settings.search.method} / {settings.search.measure}; "
+            f"map {'from ' + settings.map_yaml if self.core.occupancy_map is not None else 'from ' + topics['map_topic']}, "
+            f"beacons {'known' if self.core.beacons is not None else 'from ' + topics['beacons_topic']}")
+
+    def destroy_node(self) -> None:
+        """Stop the roadmap thread, then destroy the node."""
+        self._closing = True
+        core = getattr(self, "core", None)
+        if core is not None:
+            core.close()
+        super().destroy_node()
+
+    # ------------------------------------------------------------- inputs
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            occupancy_map = occupancy_grid_to_map(msg)
+            generation = self.core.set_map(occupancy_map)
+        except ValueError as error:
+            self._reject("map", error)
+            return
+        if generation is not None:
+            self.get_logger().info(f"map {occupancy_map.width}x{occupancy_map.height} at "
+                                   f"{occupancy_map.resolution:g} m: rebuilding the roadmap (#{generation})")
+
+    def _on_beacons(self, msg: PoseArray) -> None:
+        try:
+            self._check_frame(msg.header.frame_id, "beacons")
+            beacons = pose_array_to_beacons(msg)
+            generation = self.core.set_beacons(beacons)
+        except ValueError as error:
+            self._reject("beacons", error)
+            return
+        if generation is not None:
+            self.get_logger().info(f"{len(beacons)} beacons: rebuilding the roadmap (#{generation})")
+
+    def _on_belief(self, msg: PoseWithCovarianceStamped) -> None:
+        try:
+            self._check_frame(msg.header.frame_id, "belief")
+            mean, covariance = pose_with_covariance_stamped_to_gaussian(msg)
+            request = self.core.set_belief(mean, covariance)
+        except ValueError as error:
+            self._reject("belief", error)
+            return
+        if request is not None:
+            self._report(self.core.plan(request))
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        try:
+            goal = pose_to_xytheta(msg.pose, field="pose")
+        except ValueError as error:
+            self._report(self.core.failure("goal", "INVALID_POSE", str(error)))
+            return
+        self._report(self.core.plan(self.core.set_goal(goal[:2], msg.header.frame_id)))
+
+    # ------------------------------------------------------------- service
+    def _on_plan_service(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
+        try:
+            response.plan = self._report(self._serve(request))
+        except Exception as error:  # noqa: BLE001 - answer with an empty path, never die
+            self.get_logger().error(f"~/plan: internal error {type(error).__name__}: {error}")
+            response.plan = Path(header=Header(stamp=self.get_clock().now().to_msg(), frame_id=self._frame_id))
+        return response
+
+    def _serve(self, request: GetPlan.Request) -> PlanOutcome:
+        try:
+            goal = pose_to_xytheta(request.goal.pose, field="goal.pose")
+            start_frame = request.start.header.frame_id
+            start = pose_to_xytheta(request.start.pose, field="start.pose") if start_frame else None
+        except ValueError as error:
+            return self.core.failure("service", "INVALID_POSE", str(error))
+        return self.core.plan(self.core.service_request(goal[:2], request.goal.header.frame_id, start,
+                                                        start_frame))
+
+    # ------------------------------------------------------------- outputs
+    def _report(self, outcome: PlanOutcome) -> Path:
+        """Log, count and publish a status for an outcome; queue it for the latched topics; the Path.
+
+        Plans are queued for publication. So is a failure to plan a new goal
+        or the active goal on a new roadmap: the topics are then cleared (an
+        empty Path stops a follower rather than leave it on a stale plan). A
+        failed service query or belief-triggered replan leaves them as they are.
+        """
+        header = Header(stamp=self.get_clock().now().to_msg(), frame_id=self._frame_id)
+        with self._stats_lock:
+            self.outcomes[outcome.code] += 1
+            self.last_outcome = outcome
+        if outcome.ok:
+            plan = outcome.plan
+            path = poses_to_path(header, plan.waypoints, outcome.arrival_s)
+            if outcome.trigger == "service":
+                self.get_logger().debug(outcome.summary())
+            else:
+                self.get_logger().info(outcome.summary())
+        else:
+            path = Path(header=header)
+            self.get_logger().warning(outcome.summary())
+        if outcome.ok or outcome.trigger in CLEARING_TRIGGERS:
+            with self._publication_lock:
+                self._pending_publication = (header, path, outcome)
+            self._trigger(self._publish_guard)
+        self._publish_status("plan", "OK" if outcome.ok else "ERROR",
+                             outcome.summary() if outcome.ok else f"{outcome.code}: {outcome.message}",
+                             outcome.diagnostic_values(), header)
+        return path
+
+    def _publish_plan(self) -> None:
+        """Publish the latest queued plan on the latched topics (older queued ones are superseded)."""
+        with self._publication_lock:
+            item, self._pending_publication = self._pending_publication, None
+        if item is None:
+            return
+        header, path, outcome = item
+        plan = outcome.plan
+        if plan is None:                                   # cleared: no plan for the active goal
+            waypoints, covariances, uncertainty = np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0)
+        else:
+            waypoints, covariances, uncertainty = plan.waypoints, plan.covariances, plan.uncertainty
+        self._plan_pub.publish(path)
+        self._covariance_pub.publish(covariances_to_cloud(header, waypoints, covariances, uncertainty))
+        if plan is not None:
+            self._goal_belief_pub.publish(gaussian_to_pose_with_covariance_stamped(header, waypoints[-1],
+                                                                                   covariances[-1]))
+        if self.core.settings.publish_markers:
+            self._markers_pub.publish(covariance_markers(header, waypoints, covariances, sigmas=MARKER_SIGMAS))
+        if plan is None:
+            self.plans_cleared += 1
+        else:
+            self.plans_published += 1
+
+    def _publish_status(self, component: str, level: str, message: str, values: dict,
+                        header: Optional[Header] = None) -> None:
+        header = header or Header(stamp=self.get_clock().now().to_msg(), frame_id=self._frame_id)
+        status = planning_status(f"{self.get_name()}: {component}", level, message, values)
+        with self._diagnostics_lock:
+            self._diagnostics_pub.publish(diagnostic_array(header, [status]))
+
+    def _reject(self, what: str, error: Exception) -> None:
+        self.rejected_inputs[what] += 1
+        self.get_logger().warning(f"{what} message rejected, keeping the previous one: {error}")
+        self._publish_status("inputs", "WARN", f"{what} rejected: {error}",
+                             {"input": what, "reason": str(error), "rejected": self.rejected_inputs[what]})
+
+    def _check_frame(self, frame: str, what: str) -> None:
+        if frame and frame != self._frame_id:
+            raise ValueError(f"INVALID_FRAME: {what} in frame {frame!r}, expected {self._frame_id!r}")
+
+    # ------------------------------------------------------------- roadmap events
+    def _queue_graph_event(self, event: GraphEvent) -> None:
+        """From the build thread: hand the event to the executor."""
+        if event.kind != "progress" and not self._closing:
+            self._graph_events.append(event)
+            self._trigger(self._graph_event_guard)
+
+    def _handle_graph_events(self) -> None:
+        swapped = False
+        while self._graph_events:
+            event = self._graph_events.popleft()
+            level = {"ready": "OK", "failed": "ERROR"}.get(event.kind, "OK")
+            values: dict = {"event": event.kind, "generation": event.generation}
+            if event.graph is not None:
+                roadmap = event.graph.planner.roadmap
+                values.update({"nodes": roadmap.node_count, "edges": roadmap.edge_count,
+                               "build_s": event.graph.build_s})
+            self._publish_status("roadmap", level, event.message, values)
+            swapped = swapped or event.kind == "ready"
+        if swapped:
+            request = self.core.on_graph_ready()
+            if request is not None:
+                self._report(self.core.plan(request))
+
+    def _log_long_build(self) -> None:
+        status = self.core.keeper.status()
+        if status.building is not None and status.build_elapsed_s >= BUILD_HEARTBEAT_S:
+            self.get_logger().info(f"roadmap #{status.building} still building: {status.phase} done, "
+                                   f"{status.build_elapsed_s:.0f} s so far")
+
+    # ------------------------------------------------------------- parameters
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in PLANNER_DEFAULTS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            update = self.core.update_parameters(changes)
+        except ValueError as error:
+            self.get_logger().warning(f"parameter change rejected: {error}")
+            return SetParametersResult(successful=False, reason=str(error))
+        except Exception as error:  # noqa: BLE001
+            self.get_logger().error(f"parameter change failed: {type(error).__name__}: {error}")
+            return SetParametersResult(successful=False, reason=f"internal error: {error}")
+        if update.names:
+            self.get_logger().info(f"parameters {', '.join(update.names)} changed"
+                                   + (f"; rebuilding the roadmap (#{update.rebuild_generation})"
+                                      if update.rebuild_generation is not None else ""))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------- helpers
+    def _log(self, level: str, message: str) -> None:
+        logger = self.get_logger()
+        {"debug": logger.debug, "info": logger.info, "warning": logger.warning,
+         "error": logger.error}.get(level, logger.info)(message)
+
+    def _trigger(self, guard) -> None:
+        try:
+            guard.trigger()
+        except Exception:  # noqa: BLE001 - the node is being destroyed
+            pass
+
+    def _guarded(self, what: str, callback: Callable) -> Callable:
+        """``callback`` with every exception logged instead of raised (the node never dies from input)."""
+        def run(*args):
+            try:
+                callback(*args)
+            except Exception as error:  # noqa: BLE001
+                if self.context.ok() and not self._closing:        # else: shutting down, publishers are gone
+                    self.get_logger().error(f"{what}: internal error {type(error).__name__}: {error}")
+        return run
+
+
+def main(args=None) -> int:
+    """Console entry point ``brm_planner``."""
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=4)
+    try:
+        node = PlannerNode()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f"brm_planner: {error}", file=sys.stderr)
+        return 1
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
