@@ -8,7 +8,8 @@ the client. Discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHO
 1. ``~/plan`` round trip minus the node's search time (issue goal: median
    <= 5 ms): sequential GetPlan calls from random free starts to the goal
    room; the node's per-request ``search_ms`` and ``planning_ms`` (attach +
-   search) come from its ``/diagnostics`` status.
+   search) come from its ``/diagnostics`` status. Also the round trip of a
+   call rejected before planning (goal in another frame): the ROS floor.
 2. Replan for a new start belief on the persistent graph (goal <= 100 ms):
    with an active ``/goal_pose``, publish a new ``belief`` and time until the
    ``~/plan`` from that belief arrives (end to end), next to the node's
@@ -92,10 +93,11 @@ class Client:
                 raise TimeoutError(f"{what} not met within {timeout} s")
             self.executor.spin_once(timeout_sec=0.01)
 
-    def call(self, start, goal=GOAL) -> tuple[float, PathMsg]:
+    def call(self, start, goal=GOAL, goal_frame: str = "map") -> tuple[float, PathMsg]:
         request = GetPlan.Request()
         request.start = PoseStamped(header=Header(frame_id="map"), pose=xytheta_to_pose(np.asarray(start)))
-        request.goal = PoseStamped(header=Header(frame_id="map"), pose=xytheta_to_pose(np.array([*goal, 0.0])))
+        request.goal = PoseStamped(header=Header(frame_id=goal_frame),
+                                   pose=xytheta_to_pose(np.array([*goal, 0.0])))
         clock = time.perf_counter()
         future = self.client.call_async(request)
         self.spin_until(future.done, what="~/plan answer")
@@ -163,6 +165,8 @@ def run(args) -> int:
         print(summary("node planning time (attach + search)", planning))
         print(summary("round trip - search time", round_trip - search, 5.0))
         print(summary("round trip - planning time (ROS overhead)", round_trip - planning))
+        rejected = np.array([client.call(start, goal_frame="odom")[0] * 1e3 for start in starts[5:5 + args.calls]])
+        print(summary("round trip of a rejected call (INVALID_FRAME)", rejected))
 
         client.belief_pub.publish(gaussian_to_pose_with_covariance_stamped(
             Header(frame_id="map"), starts[0], np.diag([0.01, 0.01, 0.0025])))

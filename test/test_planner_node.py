@@ -109,7 +109,7 @@ class System:
         return future.result().plan
 
     def status_with(self, code: str, since: int = 0, component: str = "plan", **values) -> DiagnosticStatus:
-        """Wait for a /diagnostics status of ``component`` carrying ``code`` and ``values`` (after index ``since``)."""
+        """Wait for a /diagnostics status of ``component`` with ``code`` and ``values`` (after ``since``)."""
         def find():
             for status in self.probe.statuses[since:]:
                 found = values_of(status)

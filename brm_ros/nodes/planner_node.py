@@ -192,10 +192,11 @@ class PlannerNode(Node):
                                             callback_group=group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         settings = self.core.settings
-        self.get_logger().info(
-            f"planning in frame {settings.frame_id!r} with {settings.search.method} / {settings.search.measure}; "
-            f"map {'from ' + settings.map_yaml if self.core.occupancy_map is not None else 'from ' + topics['map_topic']}, "
-            f"beacons {'known' if self.core.beacons is not None else 'from ' + topics['beacons_topic']}")
+        map_source = settings.map_yaml if self.core.occupancy_map is not None else topics["map_topic"]
+        beacon_source = (settings.beacons_yaml or "the beacons parameter") if self.core.beacons is not None \
+            else topics["beacons_topic"]
+        self.get_logger().info(f"planning in frame {settings.frame_id!r} with {settings.search.method} / "
+                               f"{settings.search.measure}; map from {map_source}, beacons from {beacon_source}")
 
     def destroy_node(self) -> None:
         """Stop the roadmap thread, then destroy the node."""
