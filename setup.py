@@ -53,6 +53,7 @@ setup(
             "brm-plan = brm_ros.cli.plan:main",
             "brm-bag = brm_ros.cli.bag:main",
             "brm-demo = brm_ros.cli.demo:main",
+            "brm_planner = brm_ros.nodes.planner_node:main",
             "brm_sim = brm_ros.nodes.sim_node:main",
             "brm_localizer = brm_ros.nodes.localizer_node:main",
         ],
