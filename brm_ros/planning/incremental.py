@@ -180,8 +180,9 @@ def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tupl
 
     steps = roadmap.steps
     total = len(steps.states_after)
-    if len(kept_old) == len(old_world.beacons) == len(world.beacons) and np.array_equal(kept_old, kept_new):
-        visible = steps.visible.copy()
+    if len(old_world.beacons) == len(world.beacons) and np.array_equal(kept_old, kept_new):
+        visible = steps.visible.copy()          # kept beacons keep their columns (e.g. a move)
+        visible[:, added] = False
     else:
         visible = np.zeros((total, len(world.beacons)), dtype=bool)
         if len(kept_new):
@@ -284,6 +285,13 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     changed_raw = old_world.obstacles != world.obstacles
     changed_inflated = old_world.inflated != world.inflated
     cells, inflated_cells = int(changed_raw.sum()), int(changed_inflated.sum())
+    if cells == 0 and inflated_cells == 0:
+        # Same obstacles (e.g. only occupancy values below the threshold changed): same graph.
+        seconds = time.perf_counter() - clock
+        same = BeliefRoadmap(world, params, roadmap.nodes, roadmap.edge_source, roadmap.edge_target,
+                             roadmap.edge_length, roadmap.out_start, roadmap.transfers, roadmap.steps,
+                             {"update": seconds}, roadmap._tree, sampling=sampling)
+        return same, UpdateStats("map", edge_count=same.edge_count, seconds=seconds)
     if sampling is not None and sampling.sampler == "beacon_biased" and (cells or inflated_cells):
         rebuilt = build_roadmap(world, params, density=roadmap.density)
         return rebuilt, _rebuild_stats("map", rebuilt, clock, cells_changed=cells,

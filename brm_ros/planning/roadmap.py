@@ -167,7 +167,10 @@ def candidate_pairs(nodes: np.ndarray, k: int, radius: float) -> np.ndarray:
         pairs = np.column_stack([source, neighbours[:, 1:].reshape(-1)])
         pairs = np.sort(pairs, axis=1)
         pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    return np.unique(pairs, axis=0).astype(np.int64)
+    # Unique rows in lexicographic order, via integer keys (np.unique(axis=0) sorts a slow void view).
+    n = len(nodes)
+    keys = np.unique(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
+    return np.column_stack([keys // n, keys % n]).astype(np.int64)
 
 
 def directed_order(pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -36,9 +36,9 @@ area of the tile (m², free cells of the inflated grid × resolution²; weighted
 by the cell weights for ``beacon_biased``), ``u_t`` the first draw of the
 tile's generator (randomised rounding: E[n_t] = d · a_t) and ``d`` the node
 density (nodes per m² of free area). On the first build ``d`` is derived from
-``samples``: ≈ samples / free area, calibrated so that Σ n_t equals
-``samples`` exactly (the midpoint of the interval of densities giving that
-total). The density is then kept fixed across incremental updates, so a map
+``samples``: samples / free area, moved just as far as needed for Σ n_t to
+equal ``samples`` exactly (:func:`calibrate_density`; with many tiles the
+shift is small, with very few nodes it can be large). The density is then kept fixed across incremental updates, so a map
 that gains free area gains nodes and vice versa; pass it to
 :func:`sample_tiles` (``density=``) to reproduce an updated roadmap by a full
 build.
@@ -245,12 +245,15 @@ def nominal_counts(density: float, cand: Candidates, tiles: TileGrid, offsets: n
 
 
 def calibrate_density(samples: int, area: np.ndarray, offsets: np.ndarray) -> float:
-    """A density d with Σ floor(d · a_t + u_t) = ``samples`` (≈ samples / Σ a_t).
+    """A density d with Σ floor(d · a_t + u_t) = ``samples``, as close to samples / Σ a_t as possible.
 
     The total is a step function of d that rises by one at every jump point
-    (m - u_t) / a_t; d is the midpoint between the ``samples``-th and the next
-    jump point. If several jump points coincide (a total of exactly ``samples``
-    is impossible), the smallest d reaching at least ``samples`` is returned.
+    (m - u_t) / a_t; the densities giving exactly ``samples`` nodes form the
+    interval between the ``samples``-th and the next jump point. d is
+    samples / Σ a_t clamped to the middle half of that interval (so it stays
+    clear of the jumps). If several jump points coincide (a total of exactly
+    ``samples`` is impossible), the smallest d reaching at least ``samples``
+    is returned.
     """
     total_area = float(area.sum())
     if total_area <= 0 or samples <= 0:
@@ -268,7 +271,8 @@ def calibrate_density(samples: int, area: np.ndarray, offsets: np.ndarray) -> fl
     m = np.arange(len(tile)) - np.repeat(np.cumsum(top) - top, top) + 1
     jumps = np.sort((m - u[tile]) / a[tile])
     low, high = jumps[samples - 1], jumps[samples]
-    density = 0.5 * (low + high)
+    quarter = 0.25 * (high - low)
+    density = min(max(guess, low + quarter), high - quarter)
     if int(tile_counts(density, area, offsets).sum()) == samples:
         return float(density)
     # Coincident jumps or rounding at a jump: bisect for the smallest d reaching ``samples``.

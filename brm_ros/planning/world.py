@@ -160,15 +160,17 @@ class World:
     def with_map(self, occupancy_map: OccupancyMap) -> "World":
         """The same beacons and models on another grid: masks equal to ``World(occupancy_map, ...)``'s.
 
-        For a grid of the same shape, the inflated mask is recomputed only
+        For a grid of the same shape and resolution, the inflated mask is recomputed only
         around the cells whose obstacle state changed. That is exact: a cell
         is inflated iff an obstacle cell centre lies within ``robot_radius``
         of its centre, and every such obstacle lies in the window (the
         window's distance transform then finds the same nearest distance,
         the same ``sqrt`` of the same integer). The distance transform behind
-        the clearance map is global and is recomputed in full.
+        the clearance map is recomputed only where it can change
+        (:func:`_redistance`), also exactly.
         """
-        if occupancy_map.data.shape != self.occupancy_map.data.shape:
+        if (occupancy_map.data.shape != self.occupancy_map.data.shape
+                or occupancy_map.resolution != self.occupancy_map.resolution):
             return World(occupancy_map, self.beacons, self.noise, self.range_model, self.robot_radius,
                          self.unknown_is_occupied, self.occupied_min, self.beacon_ids)
         clone = object.__new__(World)
@@ -186,7 +188,7 @@ class World:
         resolution = occupancy_map.resolution
         object.__setattr__(clone, "inflated", _reinflate(self.inflated, obstacles, changed, self.robot_radius,
                                                          resolution))
-        distance = obstacle_distance(obstacles)
+        distance = _redistance(self.distance, obstacles, changed)
         object.__setattr__(clone, "distance", distance)
         object.__setattr__(clone, "clearance", sight_clearance(occupancy_map, obstacles, distance))
         return clone
@@ -263,3 +265,55 @@ def _reinflate(inflated: np.ndarray, obstacles: np.ndarray, changed: np.ndarray,
         window = collision.inflate(obstacles[or0:or1, oc0:oc1], radius_m, resolution)
         out[ir0:ir1, ic0:ic1] = window[ir0 - or0:ir1 - or0, ic0 - oc0:ic1 - oc0]
     return out
+
+
+def _redistance(old: np.ndarray, obstacles: np.ndarray, changed: np.ndarray) -> np.ndarray:
+    """:func:`obstacle_distance` of ``obstacles``, given ``old`` (that of the grid before ``changed`` flipped).
+
+    A cell whose old distance is smaller than its distance to the box of
+    changed cells keeps it (its nearest obstacle survives and nothing new is
+    closer). The other cells are recomputed from a window around them, grown
+    until every recomputed distance is no larger than the distance to any
+    cell outside the window — then no obstacle outside can be nearer, and the
+    window's value is the global one (the same ``sqrt`` of the same integer).
+    Falls back to the global transform when the window reaches the whole grid.
+    """
+    height, width = obstacles.shape
+    if not obstacles.any() or not np.isfinite(old).all():
+        return obstacle_distance(obstacles)
+    rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1], cols[0], cols[-1]
+    row_gap = np.maximum(np.maximum(r0 - np.arange(height), np.arange(height) - r1), 0)
+    col_gap = np.maximum(np.maximum(c0 - np.arange(width), np.arange(width) - c1), 0)
+    gap = np.hypot(row_gap[:, None], col_gap[None, :])
+    maybe = old >= gap - 1e-6                      # may change (a superset: margin for rounding)
+    mr, mc = np.flatnonzero(maybe.any(axis=1)), np.flatnonzero(maybe.any(axis=0))
+    sr0, sr1, sc0, sc1 = mr[0], mr[-1] + 1, mc[0], mc[-1] + 1
+    grow = int(np.ceil(old[maybe].max())) + 2
+    while True:
+        wr0, wr1 = max(sr0 - grow, 0), min(sr1 + grow, height)
+        wc0, wc1 = max(sc0 - grow, 0), min(sc1 + grow, width)
+        if (wr0, wr1, wc0, wc1) == (0, height, 0, width):
+            return obstacle_distance(obstacles)
+        window = obstacles[wr0:wr1, wc0:wc1]
+        if window.any():
+            local = ndimage.distance_transform_edt(~window)
+            inner = local[sr0 - wr0:sr1 - wr0, sc0 - wc0:sc1 - wc0]
+            # Distance (cells, along one axis) to the nearest cell outside the window, per side.
+            r = np.arange(sr0, sr1)[:, None]
+            c = np.arange(sc0, sc1)[None, :]
+            bound = np.full(inner.shape, np.inf)
+            if wr0 > 0:
+                bound = np.minimum(bound, r - wr0 + 1)
+            if wr1 < height:
+                bound = np.minimum(bound, wr1 - r)
+            if wc0 > 0:
+                bound = np.minimum(bound, c - wc0 + 1)
+            if wc1 < width:
+                bound = np.minimum(bound, wc1 - c)
+            region = maybe[sr0:sr1, sc0:sc1]
+            if np.all(inner[region] <= bound[region]):
+                out = old.copy()
+                out[sr0:sr1, sc0:sc1][region] = inner[region]
+                return out
+        grow *= 2
