@@ -61,7 +61,11 @@ brm_planner:
     nominal_speed: 0.5            # [m/s] expected arrival stamps of the ~/plan poses
     nominal_turn_rate: 1.0        # [rad/s] turning time in those stamps (0 = turns take no time)
     replan_on_belief: false       # replan the active goal on every new belief ...
-    replan_min_interval: 1.0      # [s] ... at most once per this interval
+    replan_min_interval: 1.0      # [s] ... at most once per this interval (all belief-driven replans)
+    replan_gate: 0.0              # replan when the belief mean's squared Mahalanobis distance from the
+                                  # plan (χ²(2) under the prediction) exceeds this, e.g. 13.8 (99.9 %); 0 = off
+    replan_covariance_ratio: 0.0  # replan when the belief is this many times more uncertain than planned; 0 = off
+    replan_period: 0.0            # [s] replan the active goal at least this often; 0 = off
     publish_markers: true         # ~/plan_markers: 1σ and 3σ ellipses
     # World sources loaded at start-up (relative names: relative to this config/ folder).
     # Later /map and /beacons messages replace them (the latest wins).

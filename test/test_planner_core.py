@@ -422,3 +422,40 @@ def test_arrival_times():
     assert arrival_times(waypoints[:1], 1.0).tolist() == [0.0]
     wrapped = arrival_times(np.array([[0, 0, 3.1], [0, 0, -3.1]]), 1.0, nominal_turn_rate=1.0)
     assert wrapped[-1] == pytest.approx(2 * math.pi - 6.2)
+
+
+def test_replanning_when_the_belief_leaves_the_plan_or_periodically(built_core):
+    """Gates against the active plan's prediction, and a period, each trigger a belief replan."""
+    clock = FakeClock()
+    core = PlannerCore({**SMALL, "replan_min_interval": 0.5, "replan_gate": 13.8,
+                        "replan_covariance_ratio": 4.0}, build=lambda world_inputs, progress: built_core.graph.planner,
+                       clock=clock)
+    core.set_map(corridor_map())
+    core.set_beacons(BEACONS)
+    assert core.keeper.wait_until_idle(10)
+    start_covariance = np.diag([0.01, 0.01, 0.0025])
+    core.set_belief(START, start_covariance)
+    outcome = core.plan(core.set_goal(GOAL))
+    assert outcome.code == pc.OK
+    plan = outcome.plan
+    clock.now += 1.0
+    # On the plan, with the predicted covariance: no replan.
+    on_plan = plan.waypoints[1]
+    assert core.set_belief(on_plan, plan.covariances[1]) is None
+    assert core.last_deviation.mahalanobis2 < 1e-6
+    # Far off the path relative to the prediction: replan.
+    off_plan = on_plan + np.array([0.0, 40.0, 0.0])
+    request = core.set_belief(off_plan, plan.covariances[1])
+    assert core.last_deviation.mahalanobis2 > 13.8
+    assert request is not None and request.trigger == "belief"
+    # Rate limit, then: on the path but ten times more uncertain than predicted: replan.
+    assert core.set_belief(off_plan, plan.covariances[1]) is None
+    clock.now += 1.0
+    assert core.set_belief(on_plan, 10 * plan.covariances[1]).trigger == "belief"
+    # Periodic replanning, with both gates off.
+    core.update_parameters({"replan_gate": 0.0, "replan_covariance_ratio": 0.0, "replan_period": 5.0})
+    clock.now += 1.0
+    assert core.set_belief(on_plan, 10 * plan.covariances[1]) is None
+    clock.now += 5.0
+    assert core.set_belief(on_plan, plan.covariances[1]).trigger == "belief"
+    core.close()

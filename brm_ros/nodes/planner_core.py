@@ -42,6 +42,7 @@ from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.validation import covariance_array, finite_array
 from brm_ros.localization import parameter_values as pv
 from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.planning.monitoring import Deviation, plan_deviation
 from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml
 from brm_ros.planning.planner import BeliefPlanner, SearchParams, default_start_covariance, world_from_parameters
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams
@@ -111,6 +112,9 @@ PLANNER_DEFAULTS: dict[str, Any] = {
     "nominal_turn_rate": 1.0,
     "replan_on_belief": False,
     "replan_min_interval": 1.0,
+    "replan_gate": 0.0,
+    "replan_covariance_ratio": 0.0,
+    "replan_period": 0.0,
     "publish_markers": True,
     "map_yaml": "",
     "beacons_yaml": "",
@@ -184,6 +188,14 @@ class PlannerSettings:
     replan_on_belief : bool
     replan_min_interval : float
         [s] between belief-triggered replans.
+    replan_gate : float
+        Replan when the belief mean's squared Mahalanobis distance from the
+        active plan (χ²(2) under the prediction) exceeds this; 0 = off.
+    replan_covariance_ratio : float
+        Replan when the belief's variance in some direction exceeds the
+        prediction's by this factor; 0 = off.
+    replan_period : float
+        [s] replan the active goal at least this often; 0 = off.
     publish_markers : bool
     map_yaml, beacons_yaml : str
         Files loaded at start-up ("" = none); relative names are relative to ``config/``.
@@ -202,6 +214,9 @@ class PlannerSettings:
     nominal_turn_rate: float
     replan_on_belief: bool
     replan_min_interval: float
+    replan_gate: float
+    replan_covariance_ratio: float
+    replan_period: float
     publish_markers: bool
     map_yaml: str
     beacons_yaml: str
@@ -280,6 +295,9 @@ def planner_settings_from(params: Mapping[str, Any]) -> PlannerSettings:
         nominal_turn_rate=_nonnegative_number(p, "nominal_turn_rate"),
         replan_on_belief=pv.boolean(p, "replan_on_belief"),
         replan_min_interval=_nonnegative_number(p, "replan_min_interval"),
+        replan_gate=_nonnegative_number(p, "replan_gate"),
+        replan_covariance_ratio=_nonnegative_number(p, "replan_covariance_ratio"),
+        replan_period=_nonnegative_number(p, "replan_period"),
         publish_markers=pv.boolean(p, "publish_markers"),
         map_yaml=p["map_yaml"],
         beacons_yaml=p["beacons_yaml"],
@@ -763,6 +781,8 @@ class PlannerCore:
         self._goal: Optional[np.ndarray] = None
         self._goal_waits_for_belief = False
         self._last_topic_plan = -math.inf
+        self._active_plan: Optional[Plan] = None     # last topic-driven plan, for the replan gates
+        self.last_deviation: Optional[Deviation] = None
         self.keeper = GraphKeeper(build, self._graph_event, clock)
         occupancy_map, beacons = self._load_sources(self.settings, force=True)
         with self._lock:
@@ -878,14 +898,29 @@ class PlannerCore:
             self._belief = Belief(mean.copy(), covariance.copy())
             if self._goal is None:
                 return None
+            settings = self.settings
+            since = self._clock() - self._last_topic_plan
             due = self._goal_waits_for_belief or (
-                self.settings.replan_on_belief
-                and self._clock() - self._last_topic_plan >= self.settings.replan_min_interval)
+                since >= settings.replan_min_interval
+                and (settings.replan_on_belief
+                     or (settings.replan_period > 0 and since >= settings.replan_period)
+                     or self._belief_left_plan(mean, covariance)))
             if not due:
                 return None
             self._goal_waits_for_belief = False
             self._last_topic_plan = self._clock()
             return PlanRequest("belief", self._goal.copy())
+
+    def _belief_left_plan(self, mean: np.ndarray, covariance: np.ndarray) -> bool:
+        """Whether the belief is outside the active plan's prediction by more than the gates."""
+        settings, plan = self.settings, self._active_plan
+        if plan is None or (settings.replan_gate <= 0 and settings.replan_covariance_ratio <= 0):
+            return False
+        deviation = plan_deviation(plan.waypoints, plan.covariances, mean, covariance)
+        self.last_deviation = deviation
+        return ((settings.replan_gate > 0 and deviation.mahalanobis2 > settings.replan_gate)
+                or (settings.replan_covariance_ratio > 0
+                    and deviation.covariance_ratio > settings.replan_covariance_ratio))
 
     def set_goal(self, goal_xy, goal_frame: str = "") -> PlanRequest:
         """A new active goal (``/goal_pose``): plan it from the current belief.
@@ -990,6 +1025,9 @@ class PlannerCore:
             return PlanOutcome(trigger, "TIMEOUT", f"planning took {planning_s:.3f} s > max_planning_time {limit} s",
                                generation=graph.generation, planning_s=planning_s, search=search)
         arrival = arrival_times(plan.waypoints, settings.nominal_speed, settings.nominal_turn_rate)
+        if trigger != "service":
+            with self._lock:
+                self._active_plan = plan
         return PlanOutcome(trigger, OK, "plan found", plan=plan, arrival_s=arrival, start_pose=start_pose,
                            start_covariance=start_covariance, start_source=source, generation=graph.generation,
                            planning_s=planning_s, search=search)
