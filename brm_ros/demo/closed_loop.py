@@ -4,9 +4,9 @@ For each planning method (BRM first, then the PRM shortest path for
 comparison) on the same persistent roadmap:
 
 1. a fresh localizer publishes its initial belief;
-2. the plan is requested from the current belief through the planner's
-   ``~/plan`` service (``nav_msgs/GetPlan``, empty start frame = "from the
-   current belief"); the planner also latches it on ``/brm_planner/plan``;
+2. the goal is sent on ``/goal_pose`` (as RViz's "2D Goal Pose" does); the
+   planner plans from its current belief and latches the plan on
+   ``/brm_planner/plan`` (with ``~/plan_covariance`` for the prediction);
 3. a fresh simulator (same seed, so both methods face the same noise
    streams) picks up the latched plan and drives it, stepped one control
    period at a time while the executor delivers odometry and ranges to the
@@ -25,7 +25,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 #: Topics recorded into the demo's bag.
-RECORDED_TOPICS = ["/map", "/beacons", "/odom", "/uwb/range", "/ground_truth", "/belief",
+RECORDED_TOPICS = ["/map", "/beacons", "/goal_pose", "/odom", "/uwb/range", "/ground_truth", "/belief",
                    "/brm_planner/plan", "/brm_planner/plan_covariance", "/brm_planner/goal_belief",
                    "/diagnostics", "/clock"]
 
@@ -120,7 +120,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
     import rclpy
     from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
     from nav_msgs.msg import Odometry
-    from nav_msgs.srv import GetPlan
+    from nav_msgs.msg import Path as PathMessage
     from rclpy.context import Context
     from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
@@ -144,7 +144,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
         driver = rclpy.create_node("brm_demo_driver", context=context)
         executor.add_node(planner)
         executor.add_node(driver)
-        client = driver.create_client(GetPlan, "/brm_planner/plan")
+        goal_pub = driver.create_publisher(PoseStamped, "/goal_pose", 10)
         latest: dict = {}
         truth_log: list = []
 
@@ -157,6 +157,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         driver.create_subscription(PointCloud2, "/brm_planner/plan_covariance", keep("cloud"), latched)
+        driver.create_subscription(PathMessage, "/brm_planner/plan", keep("path"), latched)
         driver.create_subscription(PoseWithCovarianceStamped, "/belief", keep("belief"), latched)
         driver.create_subscription(Odometry, "/ground_truth", lambda m: truth_log.append(m), 50)
 
@@ -168,8 +169,8 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
                 executor.spin_once(timeout_sec=0.05)
             return True
 
-        if not spin_until(lambda: client.service_is_ready(), 30.0):
-            raise RuntimeError("the planner's ~/plan service did not appear within 30 s")
+        if not spin_until(lambda: goal_pub.get_subscription_count() > 0, 30.0):
+            raise RuntimeError("the planner's /goal_pose subscription did not appear within 30 s")
 
         for run_index, method in enumerate(methods):
             wall = time.perf_counter()
@@ -182,26 +183,30 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
             spin_until(lambda: "belief" in latest, 15.0)
             start_mean, _ = pose_with_covariance_stamped_to_gaussian(latest["belief"])
 
-            # Plan from the current belief (empty start frame); the planner is
-            # still building its roadmap for the first request, so retry.
-            request = GetPlan.Request()
-            request.goal.header.frame_id = "map"
-            request.goal.pose.position.x, request.goal.pose.position.y = float(goal[0]), float(goal[1])
-            request.goal.pose.orientation.w = 1.0
+            # Send the goal (RViz "2D Goal Pose"): the planner plans from its current
+            # belief. For the first goal the roadmap is still being built; the goal
+            # stays active and is planned as soon as the roadmap is ready.
+            goal_message = PoseStamped()
+            goal_message.header.frame_id = "map"
+            goal_message.pose.position.x, goal_message.pose.position.y = float(goal[0]), float(goal[1])
+            goal_message.pose.orientation.w = 1.0
             path = None
             asked = time.perf_counter()
-            deadline = time.monotonic() + 120.0
-            while time.monotonic() < deadline:
+            for _ in range(5):
+                latest.pop("path", None)
                 latest.pop("cloud", None)
-                future = client.call_async(request)
-                spin_until(lambda: future.done(), 60.0)
-                if future.done() and future.result() is not None and len(future.result().plan.poses):
-                    path = future.result().plan
+                goal_pub.publish(goal_message)
+                spin_until(lambda: "path" in latest and len(latest["path"].poses) > 0, 120.0)
+                candidate = latest.get("path")
+                if candidate is not None and len(candidate.poses) and np.hypot(
+                        candidate.poses[0].pose.position.x - start_mean[0],
+                        candidate.poses[0].pose.position.y - start_mean[1]) < 0.5:
+                    path = candidate
                     break
-                spin_until(lambda: False, 0.5)
             planning_s = time.perf_counter() - asked
             if path is None:
-                raise RuntimeError(f"{method}: the planner returned no plan (see /diagnostics)")
+                raise RuntimeError(f"{method}: the planner returned no plan from the current belief "
+                                   "(see /diagnostics)")
             spin_until(lambda: "cloud" in latest and latest["cloud"].width == len(path.poses), 10.0)
             plan_poses = path_to_poses(path)
             _, plan_covariances, plan_uncertainty = cloud_to_covariances(latest["cloud"])
