@@ -526,7 +526,7 @@ def _assemble_steps(old: EdgeSteps, fresh: EdgeSteps, old_edge: np.ndarray, from
     """
     E = len(old_edge)
     source_edge = np.where(from_new, np.cumsum(from_new) - 1, old_edge)
-    lengths = np.where(from_new, 0, 0).astype(np.int64)
+    lengths = np.zeros(E, dtype=np.int64)
     if E:
         lengths[~from_new] = old.lengths[old_edge[~from_new]]
         lengths[from_new] = fresh.lengths
