@@ -11,6 +11,22 @@
   node's own uncertainty (an addition: the paper leaves ties open).
 * ``shortest`` — PRM shortest path by length (Dijkstra), with its covariance
   propagated afterwards so that both can be compared.
+* ``exact``    — label-correcting best-first search keeping every label not
+  dominated in the PSD order, revisits allowed: optimal on the roadmap for the
+  monotone measures (:mod:`brm_ros.planning.exact_search`), with an optional
+  length weight, uncertainty bound, hop limit and label budget.
+
+Collision-probability bound (``max_collision_probability`` δ < 1, every
+method): an edge exists for a search only when it is admissible from the
+belief at its start (:mod:`brm_ros.planning.collision_risk`): the label
+searches see it through a filtered ``propagate``; ``exact`` tests it per
+label. ``shortest`` cannot use Dijkstra directly, because admissibility depends
+on the covariance at the edge's start, which Dijkstra does not track: the
+Dijkstra path is returned when it passes the test (it is then the shortest
+admissible walk), and otherwise the exact label search runs with length as the
+only objective (labels dominate on length and covariance), which finds the
+shortest admissible walk, revisits included. δ = 1 (the default) is no check
+at all: every method returns exactly its unconstrained plan.
 """
 from __future__ import annotations
 
@@ -30,7 +46,7 @@ from .measures import Measure, make_measure
 from .query import Query
 from .roadmap import PlanningError
 
-METHODS = ("brm", "brm-ekf", "minmax", "shortest")
+METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
 
 #: ``propagate(query, nodes (w,), covariances (w, 3, 3)) -> [(targets (d,), covariances (d, 3, 3)), ...]``:
 #: the beliefs after every out-edge of each node, for a batch of nodes at once.
@@ -59,6 +75,15 @@ class Plan:
         Nodes popped from the queue.
     search_s : float
         Search time, seconds.
+    complete : bool
+        False when a bounded search (``exact``) stopped at its label budget or
+        time limit and returns the best plan found so far (not proven optimal).
+    stop_reason : str
+        Why an incomplete search stopped (``LABEL_BUDGET`` or ``TIMEOUT``), else "".
+    labels_created, labels_pruned : int
+        ``exact`` (and constrained ``shortest``): labels stored / dropped.
+    max_collision_probability : float
+        The bound δ the plan was searched under (1.0: none).
     """
 
     method: str
@@ -70,6 +95,11 @@ class Plan:
     length_m: float
     expansions: int
     search_s: float
+    complete: bool = True
+    stop_reason: str = ""
+    labels_created: int = 0
+    labels_pruned: int = 0
+    max_collision_probability: float = 1.0
 
     @property
     def goal_covariance(self) -> np.ndarray:
@@ -295,7 +325,10 @@ def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarr
 
 
 def plan_query(query: Query, start_covariance, method: str = "brm", measure: str = "trace",
-               block: str = "full", max_planning_time: Optional[float] = None) -> Plan:
+               block: str = "full", max_planning_time: Optional[float] = None, *,
+               max_collision_probability: float = 1.0, length_weight: float = 0.0,
+               max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-6,
+               label_budget: int = 200_000, max_edges: Optional[int] = None) -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -308,7 +341,21 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     measure, block : str
         Uncertainty measure (see :func:`make_measure`).
     max_planning_time : float, optional
-        Seconds; past it the search stops with TIMEOUT.
+        Seconds; past it the search stops with TIMEOUT (``exact``: returns the
+        best plan so far with ``complete=False`` once it has one).
+    max_collision_probability : float
+        δ in (0, 1]: every EKF step of the plan keeps its k-σ disc,
+        k = sqrt(−2 ln δ), clear of inflated obstacles (every method; 1 = off).
+    length_weight : float
+        ``exact``: cost = measure(Σ_goal) + length_weight · length [1/m].
+    max_uncertainty : float, optional
+        ``exact``: bound on the measure at every node after the start.
+    dominance_tolerance : float
+        ``exact``: ε of the dominance test Σa ⪯ Σb + εI.
+    label_budget : int
+        ``exact``: stop after this many labels (incomplete plan).
+    max_edges : int, optional
+        ``exact``: only walks of at most this many edges.
 
     Returns
     -------
@@ -317,22 +364,108 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     Raises
     ------
     PlanningError
-        INVALID_START_COVARIANCE, NO_VALID_PATH, TIMEOUT, or an unknown method.
+        INVALID_START_COVARIANCE, INVALID_PARAMETER, NO_VALID_PATH, TIMEOUT, or
+        an unknown method.
     """
+    from .collision_risk import QueryRisk, filter_propagate
+
     try:
         start_covariance = covariance_array("start_covariance", start_covariance)
     except ValueError as error:
         raise PlanningError("INVALID_START_COVARIANCE", str(error)) from None
     if method not in METHODS:
         raise PlanningError("UNKNOWN_METHOD", f"method {method!r} (choose from {', '.join(METHODS)})")
+    try:
+        risk = QueryRisk(query, max_collision_probability)
+        _check_exact_parameters(length_weight, max_uncertainty, dominance_tolerance, label_budget, max_edges)
+    except ValueError as error:
+        raise PlanningError("INVALID_PARAMETER", str(error)) from None
     metric = make_measure(measure, block)
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
     propagate = propagate_by_ekf if method == "brm-ekf" else propagate_by_transfer
+    search_propagate = filter_propagate(propagate, risk)
+    extra: dict = {"max_collision_probability": float(max_collision_probability)}
     if method == "shortest":
         nodes, expansions = shortest_path(query)
+        if risk.active:
+            nodes, expansions, extra = _admissible_shortest(query, nodes, start_covariance, metric, risk,
+                                                            deadline, extra)
+    elif method == "exact":
+        nodes, expansions, extra = _exact(query, start_covariance, metric, risk, deadline, extra,
+                                          length_weight, max_uncertainty, dominance_tolerance, label_budget,
+                                          max_edges)
     else:
-        nodes, expansions = label_search(query, start_covariance, metric, propagate,
+        nodes, expansions = label_search(query, start_covariance, metric, search_propagate,
                                          minmax=(method == "minmax"), deadline=deadline)
     search_s = time.perf_counter() - clock
-    return follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, propagate)
+    plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, propagate)
+    for name, value in extra.items():
+        setattr(plan, name, value)
+    return plan
+
+
+def _check_exact_parameters(length_weight, max_uncertainty, dominance_tolerance, label_budget, max_edges) -> None:
+    if not np.isfinite(length_weight) or length_weight < 0:
+        raise ValueError(f"length_weight: must be a finite number >= 0, got {length_weight!r}")
+    if max_uncertainty is not None and not max_uncertainty > 0:
+        raise ValueError(f"max_uncertainty: must be > 0 (or None for no bound), got {max_uncertainty!r}")
+    if not np.isfinite(dominance_tolerance) or dominance_tolerance < 0:
+        raise ValueError(f"dominance_tolerance: must be a finite number >= 0, got {dominance_tolerance!r}")
+    if int(label_budget) != label_budget or label_budget < 1:
+        raise ValueError(f"label_budget: must be a positive integer, got {label_budget!r}")
+    if max_edges is not None and (int(max_edges) != max_edges or max_edges < 1):
+        raise ValueError(f"max_edges: must be a positive integer (or None), got {max_edges!r}")
+
+
+def _no_path(risk, what: str = "") -> PlanningError:
+    if risk.active:
+        return PlanningError("NO_VALID_PATH", f"no path keeps the collision probability per step <= "
+                                              f"{risk.delta:g} (k = {risk.k:.3g} sigma clear of obstacles){what}")
+    return PlanningError("NO_VALID_PATH", f"the goal is not reachable on the roadmap{what}")
+
+
+def _exact(query, start_covariance, metric, risk, deadline, extra, length_weight, max_uncertainty,
+           dominance_tolerance, label_budget, max_edges):
+    from .exact_search import exact_search
+    from .collision_risk import filter_propagate
+
+    try:
+        incumbent, _ = label_search(query, start_covariance, metric, filter_propagate(propagate_by_transfer, risk),
+                                    deadline=deadline)
+    except PlanningError as error:
+        if error.code != "NO_VALID_PATH":
+            raise
+        incumbent = None                   # brm misses it; the exact search may still find one
+    result = exact_search(query, start_covariance, metric, length_weight=length_weight,
+                          max_uncertainty=max_uncertainty, dominance_tolerance=dominance_tolerance,
+                          label_budget=label_budget, max_edges=max_edges, deadline=deadline, risk=risk,
+                          incumbent=incumbent)
+    return _exact_outcome(result, risk, extra)
+
+
+def _exact_outcome(result, risk, extra):
+    if result.nodes is None:
+        if not result.complete:
+            code = "TIMEOUT" if result.stop_reason == "TIMEOUT" else "NO_VALID_PATH"
+            raise PlanningError(code, f"no path found before the search stopped ({result.stop_reason})")
+        raise _no_path(risk, " (under the given bounds)")
+    extra.update(complete=result.complete, stop_reason=result.stop_reason, labels_created=result.labels_created,
+                 labels_pruned=result.labels_pruned)
+    return result.nodes, result.expansions, extra
+
+
+def _admissible_shortest(query, nodes, start_covariance, metric, risk, deadline, extra):
+    """Shortest admissible walk: the Dijkstra path if it passes the edge test, else the exact length search."""
+    from .exact_search import exact_search
+
+    edges = [_edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    covariance, starts = start_covariance, []
+    for edge in edges:
+        starts.append(covariance)
+        covariance = apply_scattering(query.transfers(np.array([edge])), covariance[None], validate=False)[0]
+    if risk.path_admissible(edges, np.array(starts)):
+        return nodes, len(nodes), extra
+    result = exact_search(query, start_covariance, metric, uncertainty_weight=0.0, length_weight=1.0,
+                          deadline=deadline, risk=risk, dominance_tolerance=0.0)
+    return _exact_outcome(result, risk, extra)

@@ -1,0 +1,507 @@
+"""Exact belief-space search on the roadmap: label-correcting best-first search with PSD dominance.
+
+Why the paper's search is not exact
+-----------------------------------
+Alg. 2 keeps one covariance per node and replaces it when the trace drops.
+Covariances are only partially ordered: a label with a larger trace can still
+be the one that leads to the best goal covariance (it may be small in the
+direction the next beacon does not observe), and forbidding a node twice on a
+path excludes plans that must return to an information-rich area. This search
+keeps, per node, every label (Σ, path length, hop count, parent) that no other
+label dominates, and allows revisits.
+
+Objective and constraints
+-------------------------
+A walk W from the start to the goal costs
+
+    J(W) = uncertainty_weight · measure(Σ_goal) + length_weight · length(W)
+
+(uncertainty_weight is 1 for ``method="exact"``; 0 with length_weight 1 gives
+the shortest walk, used for the constrained ``shortest`` baseline). A walk is
+feasible when every node after the start has measure(Σ) ≤ ``max_uncertainty``,
+every edge is admissible from the belief at its start (the collision
+probability bound, :mod:`brm_ros.planning.collision_risk`), and it has at most
+``max_edges`` edges when that hop limit is given.
+
+Monotonicity (the lemma everything rests on)
+--------------------------------------------
+Write Σa ⪯ Σb for "Σb − Σa is positive semi-definite". One EKF step is
+f(Σ) = u(GΣGᵀ + R) with u(Σ̄) = (I + Σ̄M)⁻¹Σ̄ = (Σ̄⁻¹ + M)⁻¹.
+
+* prediction: xᵀG(Σb − Σa)Gᵀx = (Gᵀx)ᵀ(Σb − Σa)(Gᵀx) ≥ 0, so Σa ⪯ Σb ⇒
+  GΣaGᵀ + R ⪯ GΣbGᵀ + R;
+* update: for 0 ≺ Σ̄a ⪯ Σ̄b, inversion reverses the order, Σ̄a⁻¹ ⪰ Σ̄b⁻¹, so
+  Σ̄a⁻¹ + M ⪰ Σ̄b⁻¹ + M ≻ 0 and inverting again gives u(Σ̄a) ⪯ u(Σ̄b); singular
+  Σ̄ follow by continuity of (I + Σ̄M)⁻¹Σ̄ (take Σ̄ + ηI, η → 0);
+* a composition of monotone maps is monotone, so every edge map f_e (which
+  the scattering transfer computes exactly) and every prefix F_t of an edge's
+  steps is monotone;
+* trace, determinant and largest eigenvalue are monotone on PSD matrices
+  (Σa ⪯ Σb ⇒ λ_i(Σa) ≤ λ_i(Σb) for every i, Courant–Fischer), and so is any
+  principal block (the ``position`` measures).
+
+Dominance is exact
+------------------
+Label a dominates label b at the same node when Σa ⪯ Σb, and (if the objective
+weighs length) length_a ≤ length_b, and (if a hop limit is set) hops_a ≤ hops_b.
+Then for every continuation W from that node: every node constraint holds for
+a·W if it holds for b·W (the measure at each later node is no larger), every
+edge of W admissible from b's beliefs is admissible from a's (admissibility is
+monotone in λ_max, see collision_risk), the hop limit holds, and J(a·W) ≤ J(b·W).
+So dropping b loses nothing: by induction along an optimal walk, some kept
+(or expanded) label at each of its nodes dominates the optimal walk's label
+there, and at the goal the search finds an objective no larger than the
+optimum; since it only ever finds feasible walks, it finds the optimum.
+
+Lower bound pruning. Every arrival at the goal is Σ_goal = f_e(Σ) over one of
+the goal's in-edges e from some Σ ⪰ 0, so by monotonicity measure(Σ_goal) ≥
+h0 = min_e measure(f_e(0)); and the remaining path is at least the Euclidean
+distance to the goal. So LB = uncertainty_weight·h0 + length_weight·(length +
+distance to goal) never exceeds the cost of any completion, and a label with
+LB ≥ the incumbent's cost cannot lead to a better plan. The incumbent starts as
+the ``brm`` plan (when it is feasible) and improves whenever a label reaches
+the goal with a lower cost. Labels are expanded best-first by (LB, measure),
+many per vectorised call (one batched transfer application for all out-edges
+of up to ``batch_size`` labels).
+
+What the tolerance ε (``dominance_tolerance``) costs
+-----------------------------------------------------
+A new label b is dropped when a label stored earlier has Σa ⪯ Σb + εI (and
+the length / hop conditions); a stored label is removed only when a new one
+dominates it exactly (up to a relative 1e-12 round-off allowance τ), and labels
+of the same batch drop each other only exactly. So every dropped label has a
+kept one within εI (the ε-steps never chain). Then f(Σa) ⪯ f(Σb + εI): the
+plan found is at least as good as the best walk evaluated with an extra εI of
+covariance injected at each of its nodes. The loss is at most ε times the sum,
+over the walk's nodes, of the gain of the measure through the rest of the
+walk — about ε·(number of nodes)·3 for the trace where the filter does not
+contract, and ≈ 3ε near beacons, where updates shrink perturbations. Returned
+plans are always feasible (constraints are tested on the real labels); a
+feasible plan whose constraint margin is below the perturbation may be
+missed. ε = 0 is exact up to τ. In exchange ε bounds the work: on a cycle the
+filter converges to the cycle's fixed point and a lap that improves no
+direction by more than ε adds no label, and in a bounded set of covariances
+only finitely many labels can be pairwise not ε-dominated, so the label sets
+stay finite (the hop limit, ``label_budget`` and the planning time bound the
+work in any case).
+
+Bounded work. When ``label_budget`` labels have been created or the deadline
+passes, the search stops and returns the best plan found so far with
+``complete = False`` (it is then no better than proven, but never worse than
+the ``brm`` incumbent).
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from ..core.star_product import apply_scattering
+from .measures import Measure
+from .query import Query
+
+#: Relative round-off allowance τ of the "exact" dominance tests.
+ROUND_OFF = 1e-12
+
+
+@dataclass
+class ExactResult:
+    """Outcome of :func:`exact_search`.
+
+    Attributes
+    ----------
+    nodes : tuple of int or None
+        Best walk found (query node ids, revisits allowed), None if none.
+    objective : float
+        Its cost J (inf if none).
+    complete : bool
+        True when the search ran to the end (the walk is optimal).
+    stop_reason : str
+        "" when complete, else ``LABEL_BUDGET`` or ``TIMEOUT``.
+    labels_created, labels_pruned, expansions : int
+        Labels stored, labels dropped (dominated, over a bound, removed, or cut
+        by the lower bound), labels expanded.
+    from_incumbent : bool
+        The walk is the initial incumbent (no better one was found).
+    """
+
+    nodes: Optional[tuple]
+    objective: float
+    complete: bool
+    stop_reason: str
+    labels_created: int
+    labels_pruned: int
+    expansions: int
+    from_incumbent: bool
+
+
+def _psd(D: np.ndarray, tolerance: np.ndarray) -> np.ndarray:
+    """D + tolerance·I is positive semi-definite, for a batch of symmetric 3 × 3 matrices.
+
+    All seven principal minors non-negative (the criterion for semi-definiteness).
+    """
+    t = tolerance
+    a, b, c = D[:, 0, 0] + t, D[:, 1, 1] + t, D[:, 2, 2] + t
+    d, e, f = D[:, 0, 1], D[:, 0, 2], D[:, 1, 2]
+    ok = (a >= 0) & (b >= 0) & (c >= 0)
+    ab, ac, bc = a * b - d * d, a * c - e * e, b * c - f * f
+    ok &= (ab >= 0) & (ac >= 0) & (bc >= 0)
+    det = a * bc - d * (d * c - e * f) + e * (d * f - b * e)
+    return ok & (det >= 0)
+
+
+class _Labels:
+    """Growable label store (structure of arrays)."""
+
+    def __init__(self, capacity: int = 4096) -> None:
+        self.size = 0
+        self.cov = np.empty((capacity, 3, 3))
+        self.node = np.empty(capacity, np.int64)
+        self.length = np.empty(capacity)
+        self.hops = np.empty(capacity, np.int64)
+        self.parent = np.empty(capacity, np.int64)
+        self.value = np.empty(capacity)
+        self.trace = np.empty(capacity)
+        self.diag = np.empty((capacity, 3))
+        self.alive = np.empty(capacity, bool)
+
+    def add(self, cov, node, length, hops, parent, value) -> np.ndarray:
+        count = len(node)
+        need = self.size + count
+        if need > len(self.node):
+            capacity = max(need, 2 * len(self.node))
+            for name in ("cov", "node", "length", "hops", "parent", "value", "trace", "diag", "alive"):
+                old = getattr(self, name)
+                new = np.empty((capacity,) + old.shape[1:], old.dtype)
+                new[:self.size] = old[:self.size]
+                setattr(self, name, new)
+        ids = np.arange(self.size, need)
+        self.cov[ids] = cov
+        self.node[ids] = node
+        self.length[ids] = length
+        self.hops[ids] = hops
+        self.parent[ids] = parent
+        self.value[ids] = value
+        self.trace[ids] = np.trace(cov, axis1=1, axis2=2)
+        self.diag[ids] = np.einsum("nii->ni", cov)
+        self.alive[ids] = True
+        self.size = need
+        return ids
+
+    def walk(self, label: int) -> tuple:
+        nodes = []
+        while label >= 0:
+            nodes.append(int(self.node[label]))
+            label = int(self.parent[label])
+        return tuple(reversed(nodes))
+
+
+def _group_pairs(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs (i, j), i < j, of positions with equal group value."""
+    n = len(groups)
+    if n < 2:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    order = np.argsort(groups, kind="stable")
+    sorted_groups = groups[order]
+    _, start, size = np.unique(sorted_groups, return_index=True, return_counts=True)
+    if size.max() < 2:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    size_each = np.repeat(size, size)
+    start_each = np.repeat(start, size)
+    i_pos = np.repeat(np.arange(n), size_each)
+    within = np.arange(int(size_each.sum())) - np.repeat(np.cumsum(size_each) - size_each, size_each)
+    j_pos = np.repeat(start_each, size_each) + within
+    i, j = order[i_pos], order[j_pos]
+    keep = i < j
+    return i[keep], j[keep]
+
+
+def _hops_to_goal(query: Query) -> np.ndarray:
+    """Fewest edges from every query node to the goal (inf when unreachable)."""
+    roadmap = query.roadmap
+    source = np.concatenate([roadmap.edge_source, query.extra_source])
+    target = np.concatenate([roadmap.edge_target, query.extra_target])
+    n = query.node_count
+    reverse = csr_matrix((np.ones(len(source)), (target, source)), shape=(n, n))
+    return dijkstra(reverse, directed=True, indices=query.goal, unweighted=True)
+
+
+def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *,
+                 uncertainty_weight: float = 1.0, length_weight: float = 0.0,
+                 max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-6,
+                 label_budget: int = 200_000, max_edges: Optional[int] = None,
+                 deadline: Optional[float] = None, risk=None, incumbent: Optional[Sequence[int]] = None,
+                 batch_size: int = 128) -> ExactResult:
+    """Label-correcting best-first search, exact on the roadmap for monotone measures.
+
+    Parameters
+    ----------
+    query : Query
+    start_covariance : ndarray, shape (3, 3)
+    measure : callable
+        A monotone uncertainty measure (:func:`make_measure`).
+    uncertainty_weight, length_weight : float
+        J = uncertainty_weight · measure(Σ_goal) + length_weight · length (both ≥ 0).
+    max_uncertainty : float, optional
+        Hard bound on the measure at every node after the start.
+    dominance_tolerance : float
+        ε of the dominance test Σa ⪯ Σb + εI (m², rad²); see the module docstring.
+    label_budget : int
+        Stop (incomplete) after this many labels were created.
+    max_edges : int, optional
+        Hop limit: only walks of at most this many edges.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which the search stops (incomplete).
+    risk : QueryRisk, optional
+        Edge admissibility (collision probability bound).
+    incumbent : sequence of int, optional
+        A start-to-goal walk (e.g. the ``brm`` plan) used as the initial best
+        plan when it is feasible.
+    batch_size : int
+        Labels expanded per vectorised step.
+
+    Returns
+    -------
+    ExactResult
+    """
+    if uncertainty_weight < 0 or length_weight < 0 or not (uncertainty_weight > 0 or length_weight > 0):
+        raise ValueError("exact search: weights must be >= 0 and not both 0")
+    if dominance_tolerance < 0 or not np.isfinite(dominance_tolerance):
+        raise ValueError(f"dominance_tolerance: must be a finite number >= 0, got {dominance_tolerance!r}")
+    if max_edges is not None and int(max_edges) < 1:
+        raise ValueError(f"max_edges: must be >= 1, got {max_edges!r}")
+    start, goal = query.start, query.goal
+    roadmap = query.roadmap
+    edge_length = np.concatenate([roadmap.edge_length, query.extra_length])
+    positions = np.vstack([roadmap.nodes.reshape(-1, 2), query.start_pose[None, :2], query.goal_xy[None]])
+    to_goal = np.linalg.norm(positions - query.goal_xy, axis=1)
+    hop_bound = _hops_to_goal(query) if max_edges is not None else None
+    risk_active = risk is not None and risk.active
+    compare_cov = uncertainty_weight > 0 or risk_active or max_uncertainty is not None
+    compare_length = length_weight > 0
+    compare_hops = max_edges is not None
+    upper = np.inf if max_uncertainty is None else float(max_uncertainty)
+
+    # h0: the best possible arrival at the goal, from a perfectly known belief.
+    goal_in = roadmap.edge_count + np.flatnonzero(query.extra_target == goal)
+    if uncertainty_weight > 0 and goal_in.size:
+        h0 = float(np.min(measure(apply_scattering(query.transfers(goal_in), np.zeros((goal_in.size, 3, 3)),
+                                                   validate=False))))
+    else:
+        h0 = 0.0
+
+    labels = _Labels()
+    at: list[list[int]] = [[] for _ in range(query.node_count)]
+    heap: list = []
+    best = {"J": np.inf, "label": -1, "nodes": None, "incumbent": False}
+    stats = {"created": 0, "pruned": 0, "expansions": 0}
+
+    def bound(lengths: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        return uncertainty_weight * h0 + length_weight * (lengths + to_goal[nodes])
+
+    def dominated(cov_new, len_new, hops_new, cov_old, len_old, hops_old, tolerance) -> np.ndarray:
+        """Old labels dominate the new ones (pairwise, same shapes)."""
+        mask = np.ones(len(len_new), bool)
+        if compare_length:
+            mask &= len_old <= len_new + 1e-9
+        if compare_hops:
+            mask &= hops_old <= hops_new
+        if compare_cov and mask.any():
+            index = np.flatnonzero(mask)
+            new, old = cov_new[index], cov_old[index]
+            scale = np.maximum(np.trace(new, axis1=1, axis2=2), np.trace(old, axis1=1, axis2=2))
+            mask[index] = _psd(new - old, tolerance + ROUND_OFF * scale)
+        return mask
+
+    def dominated_by_stored(owner, stored, cov, length, hops, tolerance) -> np.ndarray:
+        """Stored labels ``stored`` dominate the new labels ``owner`` (pairwise)? Diagonal pre-test first."""
+        mask = np.ones(len(owner), bool)
+        if compare_length:
+            mask &= labels.length[stored] <= length[owner] + 1e-9
+        if compare_hops:
+            mask &= labels.hops[stored] <= hops[owner]
+        if compare_cov:
+            slack = tolerance + 1e-9 * (1.0 + labels.trace[stored])
+            diag_new = np.einsum("nii->ni", cov)
+            mask &= np.all(labels.diag[stored] <= diag_new[owner] + slack[:, None], axis=1)
+        index = np.flatnonzero(mask)
+        if index.size and compare_cov:
+            mask[index] = dominated(cov[owner[index]], length[owner[index]], hops[owner[index]],
+                                    labels.cov[stored[index]], labels.length[stored[index]],
+                                    labels.hops[stored[index]], tolerance)
+        return mask
+
+    def insert(parent, node, cov, length, hops, value) -> np.ndarray:
+        """Dominance filtering against stored labels and within the batch; store and queue survivors."""
+        count = len(node)
+        if count == 0:
+            return np.empty(0, np.int64)
+        lists = [at[t] for t in node.tolist()]
+        sizes = [len(entry) for entry in lists]
+        total = sum(sizes)
+        drop = np.zeros(count, bool)
+        if total:
+            stored = np.fromiter(itertools.chain.from_iterable(lists), np.int64, total)
+            owner = np.repeat(np.arange(count), sizes)
+            hit = dominated_by_stored(owner, stored, cov, length, hops, dominance_tolerance)
+            drop[owner[hit]] = True
+        # Within the batch: exact dominance, the lower index wins ties.
+        alive = np.flatnonzero(~drop)
+        i, j = _group_pairs(node[alive])
+        if i.size:
+            i, j = alive[i], alive[j]
+            i_over_j = dominated(cov[j], length[j], hops[j], cov[i], length[i], hops[i], 0.0)
+            j_over_i = dominated(cov[i], length[i], hops[i], cov[j], length[j], hops[j], 0.0)
+            drop[j[i_over_j]] = True
+            drop[i[j_over_i & ~i_over_j]] = True
+        keep = np.flatnonzero(~drop)
+        stats["pruned"] += count - keep.size
+        if keep.size == 0:
+            return keep
+        # Stored labels exactly dominated by a survivor are removed.
+        if total:
+            survivor = ~drop[owner]
+            if survivor.any():
+                s_owner, s_stored = owner[survivor], stored[survivor]
+                if compare_cov:                  # necessary: diagonal of the survivor below the stored one's
+                    slack = 1e-9 * (1.0 + labels.trace[s_stored])
+                    near = np.all(np.einsum("nii->ni", cov)[s_owner] <= labels.diag[s_stored] + slack[:, None], axis=1)
+                    s_owner, s_stored = s_owner[near], s_stored[near]
+                gone = dominated(labels.cov[s_stored], labels.length[s_stored], labels.hops[s_stored],
+                                 cov[s_owner], length[s_owner], hops[s_owner], 0.0)
+                removed = np.unique(s_stored[gone])
+                if removed.size:
+                    labels.alive[removed] = False
+                    stats["pruned"] += removed.size
+                    for t in np.unique(labels.node[removed]).tolist():
+                        at[t] = [label for label in at[t] if labels.alive[label]]
+        ids = labels.add(cov[keep], node[keep], length[keep], hops[keep], parent[keep], value[keep])
+        stats["created"] += ids.size
+        keys = bound(length[keep], node[keep])
+        for label, key, v, t in zip(ids.tolist(), keys.tolist(), value[keep].tolist(), node[keep].tolist()):
+            at[t].append(label)
+            heapq.heappush(heap, (key, v, label))
+        return ids
+
+    def arrive(parent, length, value) -> None:
+        """Goal candidates: keep the best as the incumbent."""
+        if parent.size == 0:
+            return
+        cost = uncertainty_weight * value + length_weight * length
+        i = int(np.argmin(cost))
+        if cost[i] < best["J"]:
+            best["J"] = float(cost[i])
+            best["nodes"] = labels.walk(int(parent[i])) + (goal,)
+            best["incumbent"] = False
+
+    start_cov = np.asarray(start_covariance, float)[None]
+    start_value = measure(start_cov)
+    insert(np.array([-1]), np.array([start]), start_cov, np.zeros(1), np.zeros(1, np.int64), start_value)
+
+    if incumbent is not None:
+        _seed(query, labels, np.asarray(incumbent, np.int64), start_cov[0], measure, edge_length, upper, risk,
+              max_edges, uncertainty_weight, length_weight, insert, best)
+
+    complete, reason = True, ""
+    while heap:
+        if deadline is not None and time.perf_counter() > deadline:
+            complete, reason = False, "TIMEOUT"
+            break
+        if stats["created"] >= label_budget:
+            complete, reason = False, "LABEL_BUDGET"
+            break
+        batch = []
+        while heap and len(batch) < batch_size:
+            key, _, label = heap[0]
+            if key >= best["J"]:
+                break
+            heapq.heappop(heap)
+            if labels.alive[label]:
+                batch.append(label)
+        if not batch:
+            if heap and heap[0][0] >= best["J"]:
+                stats["pruned"] += sum(1 for entry in heap if labels.alive[entry[2]])
+                heap.clear()
+            continue
+        stats["expansions"] += len(batch)
+        ids = np.array(batch, np.int64)
+        pairs = [query.out_edges(n) for n in labels.node[ids].tolist()]
+        counts = [len(e) for e, _ in pairs]
+        if sum(counts) == 0:
+            continue
+        edge_ids = np.concatenate([e for e, _ in pairs]).astype(np.int64)
+        targets = np.concatenate([t for _, t in pairs]).astype(np.int64)
+        parent = np.repeat(ids, counts)
+        hops = labels.hops[parent] + 1
+        keep = np.ones(len(edge_ids), bool)
+        if hop_bound is not None:
+            keep &= hops + hop_bound[targets] <= max_edges
+        if risk_active and keep.any():
+            index = np.flatnonzero(keep)
+            keep[index] = risk.admissible(edge_ids[index], labels.cov[parent[index]])
+        if not keep.any():
+            continue
+        edge_ids, targets, parent, hops = edge_ids[keep], targets[keep], parent[keep], hops[keep]
+        cov = apply_scattering(query.transfers(edge_ids), labels.cov[parent], validate=False)
+        value = measure(cov)
+        length = labels.length[parent] + edge_length[edge_ids]
+        ok = value <= upper
+        stats["pruned"] += int(np.count_nonzero(~ok))
+        at_goal = ok & (targets == goal)
+        arrive(parent[at_goal], length[at_goal], value[at_goal])
+        rest = ok & (targets != goal)
+        rest_index = np.flatnonzero(rest)
+        cut = bound(length[rest_index], targets[rest_index]) >= best["J"]
+        stats["pruned"] += int(np.count_nonzero(cut))
+        rest_index = rest_index[~cut]
+        if rest_index.size:
+            rank = rest_index[np.lexsort((value[rest_index], targets[rest_index]))]
+            insert(parent[rank], targets[rank], cov[rank], length[rank], hops[rank], value[rank])
+
+    return ExactResult(best["nodes"], best["J"], complete, reason, stats["created"], stats["pruned"],
+                       stats["expansions"], bool(best["incumbent"]))
+
+
+def _seed(query, labels, walk, start_cov, measure, edge_length, upper, risk, max_edges,
+          uncertainty_weight, length_weight, insert, best) -> None:
+    """Make a feasible initial walk the incumbent and store its labels (they prune early)."""
+    if len(walk) < 2 or walk[0] != query.start or walk[-1] != query.goal:
+        return
+    if max_edges is not None and len(walk) - 1 > max_edges:
+        return
+    edges = []
+    for a, b in zip(walk[:-1], walk[1:]):
+        ids, targets = query.out_edges(int(a))
+        hit = np.flatnonzero(targets == b)
+        if hit.size == 0:
+            return
+        edges.append(int(ids[hit[0]]))
+    covariance, length, chain = start_cov, 0.0, []
+    for edge, node in zip(edges, walk[1:]):
+        if risk is not None and risk.active and not risk.admissible(np.array([edge]), covariance[None])[0]:
+            return
+        covariance = apply_scattering(query.transfers(np.array([edge])), covariance[None], validate=False)[0]
+        value = float(measure(covariance[None])[0])
+        if value > upper:
+            return
+        length += edge_length[edge]
+        chain.append((int(node), covariance, length, value))
+    cost = uncertainty_weight * chain[-1][3] + length_weight * chain[-1][2]
+    if cost < best["J"]:
+        best.update(J=float(cost), nodes=tuple(int(n) for n in walk), incumbent=True)
+    parent = 0                                   # the start label
+    for hops, (node, covariance, length, value) in enumerate(chain[:-1], start=1):
+        ids = insert(np.array([parent]), np.array([node]), covariance[None], np.array([length]),
+                     np.array([hops]), np.array([value]))
+        if ids.size == 0:                        # dominated: the rest of the chain is covered by others
+            break
+        parent = int(ids[0])
+
+
+__all__ = ["ExactResult", "exact_search"]
