@@ -45,6 +45,7 @@ brm_planner:
       occupied_min: 65            # [%] a cell at or above this is an obstacle
       step_length: 0.2            # [m] EKF step along an edge
       turn_charge: 3.141592653589793  # [rad] turn charged at every node (worst case, keeps transfers per edge)
+      tile_size: 5.0              # [m] sampling tiles (own seed each), so map changes resample locally
 
     # Belief search (paper Alg. 2 / 3)
     search:

@@ -459,3 +459,36 @@ def test_replanning_when_the_belief_leaves_the_plan_or_periodically(built_core):
     clock.now += 5.0
     assert core.set_belief(on_plan, plan.covariances[1]).trigger == "belief"
     core.close()
+
+
+def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build():
+    """The node's persistent graph takes incremental updates; they equal a full rebuild bit for bit."""
+    core = PlannerCore(SMALL)
+    core.set_map(corridor_map())
+    core.set_beacons(BEACONS)
+    assert core.keeper.wait_until_idle(60)
+    first = core.keeper.current
+    core.set_map(corridor_map(block_south=True))
+    assert core.keeper.wait_until_idle(60)
+    moved = BEACONS.copy()
+    moved[1] += [1.0, 0.0]
+    core.set_beacons(moved)
+    assert core.keeper.wait_until_idle(60)
+    graph = core.keeper.current
+    assert graph.generation > first.generation
+    # From scratch on the final inputs, at the node density of the first build
+    # (kept fixed across updates, so a changed free area changes the node count).
+    import time
+    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+    clock = time.perf_counter()
+    world = world_from_parameters(graph.inputs.occupancy_map, graph.inputs.beacons, graph.inputs.model,
+                                  beacon_ids=graph.inputs.beacon_ids)
+    reference = build_roadmap(world, RoadmapParams.from_parameters(graph.inputs.model),
+                              density=first.planner.roadmap.density)
+    full_s = time.perf_counter() - clock
+    incremental = graph.planner.roadmap
+    for name in ("nodes", "edge_source", "edge_target", "edge_length", "transfers"):
+        np.testing.assert_array_equal(getattr(incremental, name), getattr(reference, name), err_msg=name)
+    # And it was cheaper than a full build (most transfers were reused).
+    assert graph.planner.build_s < full_s
+    core.close()

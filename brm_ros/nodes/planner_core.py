@@ -42,6 +42,7 @@ from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.validation import covariance_array, finite_array
 from brm_ros.localization import parameter_values as pv
 from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.planning.incremental import update_beacons, update_map
 from brm_ros.planning.monitoring import Deviation, plan_deviation
 from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml
 from brm_ros.planning.planner import BeliefPlanner, SearchParams, default_start_covariance, world_from_parameters
@@ -84,6 +85,7 @@ ROADMAP_DEFAULTS: dict[str, Any] = {
     "roadmap.occupied_min": 65,
     "roadmap.step_length": 0.2,
     "roadmap.turn_charge": math.pi,
+    "roadmap.tile_size": 5.0,
 }
 
 #: Input topic names (read-only after start-up).
@@ -331,12 +333,40 @@ class WorldInputs:
                 f"{grid.resolution:g} m with {len(self.beacons)} beacons")
 
 
-def build_belief_planner(inputs: WorldInputs, progress: Optional[Callable[[str, float], None]] = None
-                         ) -> BeliefPlanner:
-    """Build the roadmap of ``inputs`` exactly as ``brm-plan`` does (same parameters, same seed)."""
+def _same_map(a: OccupancyMap, b: OccupancyMap) -> bool:
+    return (a.resolution == b.resolution and a.origin == b.origin and a.data.shape == b.data.shape
+            and np.array_equal(a.data, b.data))
+
+
+def build_belief_planner(inputs: WorldInputs, progress: Optional[Callable[[str, float], None]] = None,
+                         previous: Optional["Graph"] = None) -> BeliefPlanner:
+    """Build the roadmap of ``inputs`` exactly as ``brm-plan`` does (same parameters, same seed).
+
+    With the ``previous`` graph built from the same model parameters, a map or
+    beacon change is applied incrementally (:mod:`brm_ros.planning.incremental`):
+    only the affected tiles, edges and transfers are recomputed, and the result
+    is the graph a full build would give, bit for bit.
+    """
+    if previous is not None and previous.inputs.model == inputs.model:
+        clock = time.perf_counter()
+        roadmap = previous.planner.roadmap
+        if not _same_map(previous.inputs.occupancy_map, inputs.occupancy_map):
+            roadmap, _ = update_map(roadmap, inputs.occupancy_map)
+        if progress is not None:
+            progress("map", 0.5)
+        if (previous.inputs.beacon_ids != tuple(inputs.beacon_ids)
+                or not np.array_equal(previous.inputs.beacons, inputs.beacons)):
+            roadmap, _ = update_beacons(roadmap, inputs.beacons, inputs.beacon_ids)
+        if progress is not None:
+            progress("beacons", 1.0)
+        return BeliefPlanner(roadmap, previous.planner.search, time.perf_counter() - clock)
     world = world_from_parameters(inputs.occupancy_map, inputs.beacons, inputs.model,
                                   beacon_ids=inputs.beacon_ids)
     return BeliefPlanner.build(world, RoadmapParams.from_parameters(inputs.model), progress=progress)
+
+
+#: The default builder can start from the previous graph (the keeper passes it).
+build_belief_planner.incremental = True
 
 
 #: ``build(inputs, progress) -> BeliefPlanner``.
@@ -552,7 +582,10 @@ class GraphKeeper:
                                       f"roadmap #{generation}: {phase} done ({fraction:.0%}) after {elapsed:.2f} s"))
 
             try:
-                planner = self._build(inputs, progress)
+                if getattr(self._build, "incremental", False):
+                    planner = self._build(inputs, progress, previous=self._current)
+                else:
+                    planner = self._build(inputs, progress)
             except _BuildCancelled:
                 return
             except Exception as error:  # noqa: BLE001 - reported, the previous graph stays in use
