@@ -32,7 +32,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
@@ -331,11 +331,6 @@ class WorldInputs:
         grid = self.occupancy_map
         return (f"{self.model.get('roadmap.samples')} samples on a {grid.width}x{grid.height} map at "
                 f"{grid.resolution:g} m with {len(self.beacons)} beacons")
-
-
-def _same_map(a: OccupancyMap, b: OccupancyMap) -> bool:
-    return (a.resolution == b.resolution and a.origin == b.origin and a.data.shape == b.data.shape
-            and np.array_equal(a.data, b.data))
 
 
 def build_belief_planner(inputs: WorldInputs, progress: Optional[Callable[[str, float], None]] = None,
