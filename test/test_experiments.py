@@ -1,0 +1,195 @@
+"""brm-experiments: the closed-loop executor, every sub-command at --quick size, and Dask.
+
+Each quick run goes through ``main()`` and the assertions read the CSV it
+wrote. The trend checks are the paper's claims (§9.3-9.4) on the numbers of
+that run; sizes and seeds were checked offline over seeds 1-6 (see
+``docs/experiments/README.md``), and every tolerance is stated where it is used.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from brm_ros.cli.experiments import main
+from brm_ros.core.motion_model import ControlNoise
+from brm_ros.core.range_model import RangeModel
+from brm_ros.experiments.execute import execute_plan, trial_seed
+from brm_ros.experiments.runner import read_csv
+from brm_ros.localization.ekf_localizer import EkfLocalizer
+
+WORKERS = "2"
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    """Run a sub-command at --quick size once per module; returns its output folder."""
+    done = {}
+
+    def run(name: str, *extra: str):
+        key = (name, *extra)
+        if key not in done:
+            out = tmp_path_factory.mktemp(name)
+            assert main([name, "--quick", "--workers", WORKERS, "--out", str(out), *extra]) == 0
+            done[key] = out
+        return done[key]
+
+    return run
+
+
+def rows_of(folder, name="summary.csv"):
+    return read_csv(os.path.join(folder, name))
+
+
+def pick(rows, **match):
+    found = [r for r in rows if all(r[k] == v for k, v in match.items())]
+    assert len(found) == 1, (match, rows)
+    return found[0]
+
+
+def assert_files(folder, *names):
+    for name in names:
+        path = os.path.join(folder, name)
+        assert os.path.isfile(path) and os.path.getsize(path) > 0, path
+
+
+# --- the executor ---------------------------------------------------------------------------
+
+def small_case():
+    beacons = np.array([[5.0, 3.0], [12.0, -3.0], [20.0, 2.5]])
+    waypoints = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0], [22.0, 5.0]])
+    model = RangeModel(max_range=9.0, line_of_sight=False)
+    return waypoints, beacons, model
+
+
+def test_lean_localizer_reproduces_the_reference_localizer():
+    """The experiments' localizer equals EkfLocalizer over a whole closed-loop run (same readings, same path)."""
+    waypoints, beacons, model = small_case()
+    start, covariance = np.array([0.0, 0.0, 0.0]), np.diag([0.01, 0.01, 0.0025])
+    lean = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=5)
+    reference = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=5,
+                             localizer_class=EkfLocalizer)
+    assert lean.arrived and reference.arrived and lean.steps == reference.steps
+    assert lean.ranges_applied == reference.ranges_applied > 100
+    np.testing.assert_allclose(lean.true_poses, reference.true_poses, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lean.believed_poses, reference.believed_poses, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lean.final_covariance, reference.final_covariance, rtol=1e-9, atol=1e-15)
+
+
+def test_execution_is_seeded_and_ends_at_the_goal_within_the_belief():
+    waypoints, beacons, model = small_case()
+    start, covariance = np.array([0.0, 0.0, 0.0]), np.diag([0.01, 0.01, 0.0025])
+    first = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=trial_seed(7, 3))
+    again = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=trial_seed(7, 3))
+    other = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=trial_seed(7, 4))
+    assert np.array_equal(first.true_poses, again.true_poses)
+    assert not np.array_equal(first.true_poses, other.true_poses)
+    # The follower stops when the *belief* is within its 0.1 m tolerance of the goal.
+    assert np.hypot(*(first.believed_poses[-1, :2] - waypoints[-1])) < 0.1 + 1e-9
+    assert first.goal_error == pytest.approx(np.hypot(*(first.true_poses[-1, :2] - waypoints[-1])))
+
+
+# --- the experiments at --quick size -------------------------------------------------------
+
+def test_noise_quick_brm_beats_shortest_path_at_high_noise(quick):
+    out = quick("noise")
+    assert_files(out, "trials.csv", "summary.csv", "noise.png", "noise_layout.png", "summary.md")
+    summary = rows_of(out)
+    high = max(r["level"] for r in summary)
+    brm, shortest = pick(summary, level=high, method="brm"), pick(summary, level=high, method="shortest")
+    assert brm["arrived_fraction"] == shortest["arrived_fraction"] == 1.0
+    # Paper Fig. 5a: at high noise the BRM's true goal error is below the shortest path's. The paired
+    # gap (shortest - BRM, per layout) must be positive.
+    assert brm["mean_goal_error_m"] < shortest["mean_goal_error_m"]
+    assert brm["paired_gap_m"] > 0
+    # The planner's own prediction agrees with the execution's ranking.
+    assert brm["mean_predicted_std_m"] < shortest["mean_predicted_std_m"]
+    # Both degrade with noise (predicted σ is deterministic given the seed: a strict check).
+    low = min(r["level"] for r in summary)
+    for method in ("brm", "shortest"):
+        assert pick(summary, level=high, method=method)["mean_predicted_std_m"] > \
+            pick(summary, level=low, method=method)["mean_predicted_std_m"]
+
+
+def test_range_quick_brm_wins_at_short_range_and_the_gap_closes_at_long_range(quick):
+    out = quick("range")
+    assert_files(out, "trials.csv", "summary.csv", "range.png", "range_layout.png")
+    summary = rows_of(out)
+    short, long = min(r["level"] for r in summary), max(r["level"] for r in summary)
+    brm_short, sp_short = pick(summary, level=short, method="brm"), pick(summary, level=short, method="shortest")
+    brm_long, sp_long = pick(summary, level=long, method="brm"), pick(summary, level=long, method="shortest")
+    # Paper Fig. 5b: with a short range the BRM stays near beacons and keeps a good accuracy ...
+    assert brm_short["mean_goal_error_m"] < sp_short["mean_goal_error_m"]
+    assert brm_short["paired_gap_m"] > 2 * brm_short["paired_gap_sem_m"]
+    # ... with a long range both converge: the gap is at most a quarter of the short-range one.
+    assert abs(brm_long["paired_gap_m"]) < 0.25 * brm_short["paired_gap_m"]
+    assert sp_long["mean_goal_error_m"] < sp_short["mean_goal_error_m"]
+
+
+def test_speed_quick_transfers_beat_sequential_ekf(quick):
+    out = quick("speed")
+    assert_files(out, "trials.csv", "summary.csv", "speed.png")
+    trials = rows_of(out, "trials.csv")
+    assert trials and all(r["error"] == "" for r in trials)
+    # Same answers: the speed-up costs nothing in the plan.
+    assert all(r["same_path"] is True for r in trials)
+    assert max(r["max_covariance_difference"] for r in trials) < 1e-8
+    # Every query is faster with the transfers; a margin of 2× against timing noise on a shared machine.
+    assert all(r["ratio"] > 2.0 for r in trials), [r["ratio"] for r in trials]
+    # Both searches take longer on the larger map (more nodes, deeper trees).
+    summary = rows_of(out)
+    small, large = summary[0], summary[-1]
+    assert large["nodes"] > small["nodes"] and large["brm_ekf_search_s"] > small["brm_ekf_search_s"]
+
+
+@pytest.mark.parametrize("name", ["indoor", "campus"])
+def test_examples_quick_brm_is_better_localised(quick, name):
+    out = quick(name)
+    assert_files(out, "trials.csv", "summary.csv", f"{name}.png")
+    summary = rows_of(out)
+    brm, shortest = pick(summary, method="brm"), pick(summary, method="shortest")
+    assert brm["path_length_m"] >= shortest["path_length_m"] - 1e-9
+    assert brm["predicted_std_m"] < shortest["predicted_std_m"]
+    assert brm["runs"] == shortest["runs"] > 0
+
+
+def test_campus_quick_shortest_path_gets_lost(quick):
+    """On the campus the shortest path dead-reckons hundreds of metres: its true error is far larger."""
+    summary = rows_of(quick("campus"))
+    brm, shortest = pick(summary, method="brm"), pick(summary, method="shortest")
+    assert brm["mean_goal_error_m"] < shortest["mean_goal_error_m"]
+
+
+# --- executors ------------------------------------------------------------------------------
+
+SMALL = ["noise", "--quick", "--layouts", "2", "--runs", "1"]
+
+
+def test_same_numbers_in_process_and_in_worker_processes(tmp_path):
+    assert main([*SMALL, "--workers", "1", "--out", str(tmp_path / "inline")]) == 0
+    assert main([*SMALL, "--workers", "2", "--out", str(tmp_path / "pool")]) == 0
+    assert rows_of(tmp_path / "inline", "trials.csv") == rows_of(tmp_path / "pool", "trials.csv")
+
+
+def test_same_numbers_on_a_dask_cluster(tmp_path):
+    distributed = pytest.importorskip("dask.distributed", reason="the optional 'dask' extra is not installed")
+    assert main([*SMALL, "--workers", "2", "--out", str(tmp_path / "local")]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        assert main([*SMALL, "--dask", cluster.scheduler_address, "--out", str(tmp_path / "dask")]) == 0
+    assert rows_of(tmp_path / "local", "trials.csv") == rows_of(tmp_path / "dask", "trials.csv")
+
+
+def test_dask_missing_gives_a_clear_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)     # import fails as if not installed
+    assert main([*SMALL, "--dask", "tcp://127.0.0.1:1", "--out", str(tmp_path)]) == 2
+    assert "pip install 'brm_ros[dask]'" in capsys.readouterr().err
+
+
+def test_bad_arguments_exit_with_usage():
+    with pytest.raises(SystemExit):
+        main(["noise", "--workers", "0"])
+    with pytest.raises(SystemExit):
+        main(["no-such-experiment"])
