@@ -112,6 +112,7 @@ def step_and_settle(sim, localizer, probe, executor):
         + localizer.fusion.pending >= sim.ranges_published
         and localizer.fusion.pending == 0
         and len(probe.truth) >= sim.odometry_published
+        and len(probe.odometry) >= sim.odometry_published
         and len(probe.beliefs) == localizer.beliefs_published - probe.beliefs_before))
     return result
 
