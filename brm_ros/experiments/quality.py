@@ -12,7 +12,12 @@ Design
   goal, each through ``via`` points at evenly spaced fractions of the
   start→goal segment, displaced sideways by a uniform draw in
   ``±lateral·size``; a beacon every ``spacing`` m of arc length (random phase),
-  jittered by N(0, ``jitter``²) per axis, kept inside the map.
+  jittered by N(0, ``jitter``²) per axis, kept inside the map; none within
+  ``goal_clear`` (5 m) of the goal. The trajectories all end at the goal, so
+  without that clearance the goal sits in the densest coverage of the map,
+  every route re-localises on arrival and the arrival belief (what the route
+  decides) hardly matters; with it, the goal sees only the few beacons
+  beyond 5 m (at the default 6 m range) and the route shows.
 * **Layouts and levels**: a trial is one (layout, level) pair. A layout (its
   beacons, the roadmap's nodes and the execution seeds) depends on the layout
   index only, so every level of the sweep sees the same beacons and the same
@@ -29,7 +34,11 @@ Design
   ``|true final position - goal|``. Both methods of a layout share the run
   seeds.
 * **Range model**: the project's bias (known to the filter); noise std
-  ``std_offset`` (``std_slope = 0``); no walls, so no line-of-sight test.
+  ``std_offset`` (``std_slope = 0``; 0.3 m when not swept); maximum range
+  ``max_range`` (6 m when not swept); no walls, so no line-of-sight test.
+* **Motion model**: the project's defaults (5 % / 2 % of distance down- and
+  cross-range, 0.02 rad/m heading drift, 1 % of each turn); the planner
+  charges every node a turn of π (the project's default ``turn_charge``).
 """
 from __future__ import annotations
 
@@ -208,6 +217,9 @@ def summarise(config: QualityConfig, rows: list[dict]) -> list[dict]:
                 "mean_localization_error_m": float(np.mean([r["localization_error_m"] for r in subset])),
                 "mean_path_length_m": float(np.mean([r["path_length_m"] for r in subset])),
                 "arrived_fraction": float(np.mean([bool(r["arrived"]) for r in subset])),
+                # A consistent filter's true error exceeds 3× its own σ (sqrt tr Σ_xy) in about 1 % of runs
+                # (2-D Gaussian); far more means false convergence (range-only EKF ambiguity).
+                "overconfident_fraction": float(np.mean([r["goal_error_m"] > 3 * r["filter_std_m"] for r in subset])),
             })
         gap = per_method["shortest"] - per_method["brm"]
         for row in out[-len(METHODS):]:
@@ -217,7 +229,7 @@ def summarise(config: QualityConfig, rows: list[dict]) -> list[dict]:
 
 
 def plot(config: QualityConfig, summary: list[dict], path: str, xlabel: str, title: str) -> None:
-    """Mean true goal error ± SEM (error bars) and the interquartile band, per method."""
+    """Left: mean ± SEM (the paper's statistic). Right: median and quartiles of the runs (robust)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -226,25 +238,31 @@ def plot(config: QualityConfig, summary: list[dict], path: str, xlabel: str, tit
     from ..planning.plotting import METHOD_COLOURS
 
     labels = {"brm": "BRM", "shortest": "PRM shortest path"}
-    figure, ax = plt.subplots(figsize=(6.4, 4.4))
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.6))
     for method in METHODS:
         rows = [r for r in summary if r["method"] == method]
         x = np.array([r["level"] for r in rows])
-        mean = np.array([r["mean_goal_error_m"] for r in rows])
-        sem = np.array([r["sem_goal_error_m"] for r in rows])
         colour = METHOD_COLOURS[method]
-        ax.fill_between(x, [r["q25_goal_error_m"] for r in rows], [r["q75_goal_error_m"] for r in rows],
-                        color=colour, alpha=0.15, linewidth=0)
-        ax.errorbar(x, mean, yerr=np.nan_to_num(sem), color=colour, marker="o", capsize=3,
-                    linestyle="-" if method == "brm" else "--", label=labels[method])
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("true position error at goal [m]")
+        style = "-" if method == "brm" else "--"
+        axes[0].errorbar(x, [r["mean_goal_error_m"] for r in rows],
+                         yerr=np.nan_to_num([r["sem_goal_error_m"] for r in rows]), color=colour, marker="o",
+                         capsize=3, linestyle=style, label=labels[method])
+        axes[1].fill_between(x, [r["q25_goal_error_m"] for r in rows], [r["q75_goal_error_m"] for r in rows],
+                             color=colour, alpha=0.18, linewidth=0)
+        axes[1].plot(x, [r["median_goal_error_m"] for r in rows], color=colour, marker="o", linestyle=style,
+                     label=f"{labels[method]}: median, quartile band")
+        axes[1].plot(x, [r["mean_predicted_std_m"] for r in rows], color=colour, linestyle=":", linewidth=1,
+                     label=f"{labels[method]}: planner's predicted σ")
     n = summary[0]["n_layouts"] if summary else 0
-    ax.set_title(f"{title}\nmean ± SEM over {n} layouts × {config.runs} runs; band: quartiles of runs",
-                 fontsize=10)
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
-    ax.legend()
+    axes[0].set_title(f"mean ± SEM over {n} layouts × {config.runs} runs", fontsize=10)
+    axes[1].set_title("median and quartiles of the runs (robust to the few lost runs)", fontsize=10)
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("true position error at goal [m]")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    figure.suptitle(title)
     figure.tight_layout()
     figure.savefig(path, dpi=130)
     plt.close(figure)
@@ -289,29 +307,39 @@ __all__ = ["METHODS", "QualityConfig", "layout", "plan_layout", "plot", "plot_la
            "replace", "summarise", "tasks", "trajectory_beacons"]
 
 
-#: Overrides of the ``--quick`` size (fewer nodes, 0.5 m steps).
-QUICK = dict(size=100.0, samples=200, step_length=0.5)
+#: Overrides of the ``--quick`` size: the full design with fewer nodes (and fewer layouts, levels, runs).
+QUICK = dict(samples=300)
 
 SUMMARY_COLUMNS = [
     ("level", "LEVEL", "g"), ("method", "method", ""), ("n_runs", "runs", "d"),
     ("mean_goal_error_m", "mean goal error [m]", ".3f"), ("sem_goal_error_m", "± SEM", ".3f"),
     ("median_goal_error_m", "median [m]", ".3f"), ("mean_predicted_std_m", "predicted σ [m]", ".3f"),
     ("mean_path_length_m", "path [m]", ".1f"), ("paired_gap_m", "gap shortest−BRM [m]", ".3f"),
-    ("paired_gap_sem_m", "± SEM", ".3f"), ("arrived_fraction", "arrived", ".2f"),
+    ("paired_gap_sem_m", "± SEM", ".3f"), ("overconfident_fraction", "error > 3σ_filter", ".2f"),
+    ("arrived_fraction", "arrived", ".2f"),
 ]
 
 
 def run_sweep(config: QualityConfig, executor, out_dir: str, xlabel: str, title: str, level_header: str):
-    """Run every (layout, level) trial, write trials.csv, summary.csv, the figure and the layout figure."""
-    import os
+    """Run every (layout, level) trial, then :func:`write_report`."""
     import time
 
-    from .runner import finish, format_table, run_trials, write_csv
+    from .runner import run_trials
 
     started = time.perf_counter()
-    os.makedirs(out_dir, exist_ok=True)
     results = run_trials(executor, quality_trial, tasks(config), label=config.name)
-    rows = [row for trial in results for row in trial]
+    return write_report(config, [row for trial in results for row in trial], out_dir, xlabel, title, level_header,
+                        started)
+
+
+def write_report(config: QualityConfig, rows: list[dict], out_dir: str, xlabel: str, title: str,
+                 level_header: str, started: float):
+    """trials.csv, summary.csv, summary.md, the figure and the example layout figure."""
+    import os
+
+    from .runner import finish, format_table, write_csv
+
+    os.makedirs(out_dir, exist_ok=True)
     failed = [row for row in rows if row.get("error")]
     trials_csv = os.path.join(out_dir, "trials.csv")
     write_csv(trials_csv, rows)
@@ -320,11 +348,14 @@ def run_sweep(config: QualityConfig, executor, out_dir: str, xlabel: str, title:
     write_csv(summary_csv, summary)
     figure = os.path.join(out_dir, f"{config.name}.png")
     plot(config, summary, figure, xlabel, title)
-    example = os.path.join(out_dir, f"{config.name}_layout.png")
-    plot_layout(config, float(config.levels[-1] if config.name == "noise" else config.levels[0]), example)
+    files = [trials_csv, summary_csv, figure]
+    if config.samples != QUICK.get("samples"):       # the example layout (a re-plan) is skipped at --quick size
+        example = os.path.join(out_dir, f"{config.name}_layout.png")
+        plot_layout(config, float(config.levels[-1] if config.name == "noise" else config.levels[0]), example)
+        files.append(example)
     columns = [(key, level_header if key == "level" else header, spec) for key, header, spec in SUMMARY_COLUMNS]
     table = format_table(summary, columns)
     notes = (f"{config.layouts} layouts × {config.runs} runs per plan and level; map {config.size:g} m, "
              f"{config.samples} nodes, {config.step_length:g} m steps, seed {config.seed}."
              + (f" {len(failed)} rows failed to plan." if failed else ""))
-    return finish(config.name, out_dir, [trials_csv, summary_csv, figure, example], table, summary, started, notes)
+    return finish(config.name, out_dir, files, table, summary, started, notes)

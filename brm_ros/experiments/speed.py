@@ -51,9 +51,9 @@ HAS_LAYOUTS = True
 @dataclass(frozen=True)
 class SpeedConfig:
     sizes: tuple = (30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
-    layouts: int = 3
-    queries: int = 4
-    repeats: int = 3
+    layouts: int = 2
+    queries: int = 3
+    repeats: int = 2
     seed: int = 2009
     beacons: int = 30
     node_density: float = 0.04        # nodes per m² (400 nodes on 100 m × 100 m)
@@ -71,7 +71,7 @@ class SpeedConfig:
 
 
 def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> SpeedConfig:
-    base = SpeedConfig(sizes=(30.0, 60.0), layouts=1, queries=3, repeats=1, seed=seed) if quick \
+    base = SpeedConfig(sizes=(30.0, 50.0), layouts=1, queries=2, repeats=1, step_length=0.5, seed=seed) if quick \
         else SpeedConfig(seed=seed)
     changes = {"layouts": layouts, "repeats": runs}
     return dataclasses.replace(base, **{k: v for k, v in changes.items() if v is not None})
