@@ -5,6 +5,7 @@ Examples
     brm-plan --map config/maps/office.yaml --beacons config/maps/office_beacons.yaml \\
              --start 3 12 0 --goal 37 12 --compare shortest --plot plan.png
     brm-plan ... --json --trace > plan.json
+    brm-plan ... --method exact --compare brm --max-collision-probability 0.01 --plot plan.png
 """
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ from ..planning.occupancy_map import load_map_yaml
 from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance,
                                 plan_steps, world_from_parameters)
 from ..planning.roadmap import RoadmapParams
-from ..planning.search import METHODS, Plan
+from ..planning.collision_risk import sigma_multiplier
+from ..planning.search import METHODS, Plan, plan_query
 
 #: The bundled default scenario.
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent.parent
@@ -50,6 +52,20 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--block", choices=("full", "position"), help="measure on the full or x-y covariance")
     parser.add_argument("--compare", nargs="+", choices=METHODS, default=[], metavar="METHOD",
                         help="also run these methods on the same roadmap and query")
+    parser.add_argument("--max-collision-probability", type=float, default=1.0, metavar="DELTA",
+                        help="every EKF step keeps its k-sigma disc, k = sqrt(-2 ln DELTA), clear of inflated "
+                             "obstacles (probability of being in an obstacle <= DELTA per step); 1 = off; "
+                             "applies to every method")
+    parser.add_argument("--length-weight", type=float, default=0.0, metavar="W",
+                        help="exact: minimise uncertainty at goal + W * path length [per m]")
+    parser.add_argument("--max-uncertainty", type=float, default=None, metavar="U",
+                        help="exact: bound on the uncertainty measure at every node of the path")
+    parser.add_argument("--dominance-tolerance", type=float, default=1e-5, metavar="EPS",
+                        help="exact: a label is dropped when another has covariance <= its own + EPS*I")
+    parser.add_argument("--label-budget", type=int, default=20_000, metavar="N",
+                        help="exact: stop after N labels and return the best plan so far (marked incomplete)")
+    parser.add_argument("--max-edges", type=int, default=None, metavar="N",
+                        help="exact: only walks of at most N edges")
     parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
     parser.add_argument("--samples", type=int, help="roadmap nodes (default: roadmap.samples)")
     parser.add_argument("--sampler", choices=("uniform", "medial_axis", "beacon_biased"))
@@ -85,6 +101,11 @@ def plan_summary(plan: Plan) -> dict:
         "path_length_m": plan.length_m,
         "expansions": plan.expansions,
         "search_s": plan.search_s,
+        "complete": plan.complete,
+        "stop_reason": plan.stop_reason,
+        "labels_created": plan.labels_created,
+        "labels_pruned": plan.labels_pruned,
+        "max_collision_probability": plan.max_collision_probability,
     }
 
 
@@ -116,17 +137,27 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     say(f"  {roadmap.node_count} nodes, {roadmap.edge_count} directed edges, "
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
     query = planner.attach(args.start, args.goal)
-    plan = planner.plan(args.start, start_covariance, args.goal, query=query)
-    others = [planner.plan(args.start, start_covariance, args.goal, method=m, query=query)
-              for m in args.compare if m != plan.method]
+    limit = search.max_planning_time or None
+    options = dict(max_collision_probability=args.max_collision_probability, length_weight=args.length_weight,
+                   max_uncertainty=args.max_uncertainty, dominance_tolerance=args.dominance_tolerance,
+                   label_budget=args.label_budget, max_edges=args.max_edges)
+
+    def plan_with(method: str) -> Plan:
+        return plan_query(query, start_covariance, method, search.measure, search.measure_block, limit, **options)
+
+    plan = plan_with(search.method)
+    others = [plan_with(m) for m in args.compare if m != plan.method]
     total = time.perf_counter() - clock
 
     if args.plot:
         from ..planning.plotting import plot_plans
 
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-        plot_plans(args.plot, query, [plan, *others],
-                   title=f"{Path(args.map).stem}: {plan.method} vs {', '.join(o.method for o in others) or '-'}")
+        risk_sigma = sigma_multiplier(args.max_collision_probability) if args.max_collision_probability < 1 else None
+        title = f"{Path(args.map).stem}: {plan.method} vs {', '.join(o.method for o in others) or '-'}"
+        if risk_sigma:
+            title += f" (collision probability <= {args.max_collision_probability:g}: {risk_sigma:.2f}σ dashed)"
+        plot_plans(args.plot, query, [plan, *others], title=title, risk_sigma=risk_sigma)
         say(f"figure written to {args.plot}")
 
     if args.json:
@@ -149,6 +180,9 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
             sx, sy = np.sqrt(np.diag(p.goal_covariance)[:2])
             print(f"{p.method:<10} {p.goal_uncertainty:>17.5g} {sx:>11.4f} {sy:>11.4f} {p.length_m:>10.2f} "
                   f"{len(p.waypoints):>9d} {p.search_s * 1e3:>11.2f}")
+            if not p.complete:
+                print(f"  {p.method}: search stopped early ({p.stop_reason}): best plan found so far, "
+                      f"{p.labels_created} labels")
         print(f"roadmap: {roadmap.node_count} nodes, {roadmap.edge_count} edges; total {total:.2f} s")
     return 0
 

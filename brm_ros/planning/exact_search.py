@@ -161,6 +161,7 @@ class _Labels:
 
     def __init__(self, capacity: int = 4096) -> None:
         self.size = 0
+        self.seed_paths: dict[int, tuple] = {}
         self.cov = np.empty((capacity, 3, 3))
         self.node = np.empty(capacity, np.int64)
         self.length = np.empty(capacity)
@@ -197,6 +198,8 @@ class _Labels:
     def walk(self, label: int) -> tuple:
         nodes = []
         while label >= 0:
+            if label in self.seed_paths:                 # a seed carries its whole walk
+                return tuple(self.seed_paths[label]) + tuple(reversed(nodes))
             nodes.append(int(self.node[label]))
             label = int(self.parent[label])
         return tuple(reversed(nodes))
@@ -234,10 +237,10 @@ def _hops_to_goal(query: Query) -> np.ndarray:
 
 def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *,
                  uncertainty_weight: float = 1.0, length_weight: float = 0.0,
-                 max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-6,
-                 label_budget: int = 200_000, max_edges: Optional[int] = None,
+                 max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
+                 label_budget: int = 20_000, max_edges: Optional[int] = None,
                  deadline: Optional[float] = None, risk=None, incumbent: Optional[Sequence[int]] = None,
-                 batch_size: int = 128) -> ExactResult:
+                 seeds: Optional[dict] = None, batch_size: int = 128) -> ExactResult:
     """Label-correcting best-first search, exact on the roadmap for monotone measures.
 
     Parameters
@@ -263,6 +266,12 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
     incumbent : sequence of int, optional
         A start-to-goal walk (e.g. the ``brm`` plan) used as the initial best
         plan when it is feasible.
+    seeds : dict, optional
+        Labels of another search to start from (``labels_out`` of
+        :func:`label_search`: ``{"path": {node: walk}, "covariance": (N, 3, 3)}``).
+        They must be real walks from the start whose edges are admissible; they
+        are stored and expanded like any label, so they only speed up pruning.
+        Ignored with ``max_uncertainty`` (their prefixes are not checked).
     batch_size : int
         Labels expanded per vectorised step.
 
@@ -408,6 +417,9 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
         _seed(query, labels, np.asarray(incumbent, np.int64), start_cov[0], measure, edge_length, upper, risk,
               max_edges, uncertainty_weight, length_weight, insert, best)
 
+    if seeds is not None and max_uncertainty is None:
+        _seed_labels(seeds, start, goal, measure, positions, max_edges, hop_bound, labels, insert)
+
     complete, reason = True, ""
     while heap:
         if deadline is not None and time.perf_counter() > deadline:
@@ -466,6 +478,38 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
 
     return ExactResult(best["nodes"], best["J"], complete, reason, stats["created"], stats["pruned"],
                        stats["expansions"], bool(best["incumbent"]))
+
+
+def _seed_labels(seeds, start, goal, measure, positions, max_edges, hop_bound, labels, insert) -> None:
+    """Store another search's final labels (one walk per node) as initial labels."""
+    paths = seeds["path"]
+    nodes = [n for n, walk in paths.items() if n not in (start, goal) and len(walk) >= 2]
+    if not nodes:
+        return
+    walks = [paths[n] for n in nodes]
+    # Edge length is the distance between its end nodes: sum the legs of all walks at once.
+    flat = np.fromiter(itertools.chain.from_iterable(walks), np.int64)
+    sizes = np.array([len(w) for w in walks])
+    legs = np.linalg.norm(np.diff(positions[flat], axis=0), axis=1)
+    ends = np.cumsum(sizes) - 1
+    total = np.concatenate([[0.0], np.cumsum(legs)])
+    lengths = total[ends] - total[ends - sizes + 1]
+    hops = np.array([len(w) - 1 for w in walks], np.int64)
+    nodes = np.array(nodes, np.int64)
+    keep = np.ones(len(nodes), bool)
+    if max_edges is not None:
+        keep &= hops + hop_bound[nodes] <= max_edges
+    index = np.flatnonzero(keep)
+    if index.size == 0:
+        return
+    cov = np.asarray(seeds["covariance"])[nodes[index]]
+    first = labels.size
+    ids = insert(np.full(index.size, -1), nodes[index], cov, lengths[index], hops[index], measure(cov))
+    # insert() keeps the survivors in order: map them back to their walks.
+    survivors = labels.node[first:labels.size]
+    walk_of = {int(n): walks[i] for i, n in zip(index.tolist(), nodes[index].tolist())}
+    for label, node in zip(ids.tolist(), survivors.tolist()):
+        labels.seed_paths[label] = tuple(int(v) for v in walk_of[node])
 
 
 def _seed(query, labels, walk, start_cov, measure, edge_length, upper, risk, max_edges,

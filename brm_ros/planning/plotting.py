@@ -46,10 +46,14 @@ def draw_world(ax, world, roadmap=None, show_roadmap: bool = True) -> None:
 
 def draw_plan(ax, plan: Plan, label: Optional[str] = None, colour: Optional[str] = None,
               step_positions: Optional[np.ndarray] = None, step_covariances: Optional[np.ndarray] = None,
-              sigmas: Sequence[float] = (1.0, 3.0), every: int = 4, main: bool = True) -> None:
+              sigmas: Sequence[float] = (1.0, 3.0), every: int = 4, main: bool = True,
+              risk_sigma: Optional[float] = None) -> None:
     """A plan's path and its 1σ / 3σ position ellipses (at waypoints, or every few EKF steps).
 
     ``main=False`` draws a comparison: dashed, thinner, beneath the main plan.
+    ``risk_sigma`` = k additionally draws the k-σ ellipse of the collision
+    bound (dashed) at every EKF step: for a plan admitted under δ, with
+    k = sqrt(−2 ln δ), none of them reaches into an inflated obstacle.
     """
     colour = colour or METHOD_COLOURS.get(plan.method, "k")
     label = label or f"{plan.method}: uncertainty at goal {plan.goal_uncertainty:.3g}, {plan.length_m:.1f} m"
@@ -63,11 +67,21 @@ def draw_plan(ax, plan: Plan, label: Optional[str] = None, colour: Optional[str]
         for sigma, alpha in zip(sigmas, (0.9, 0.45, 0.3)):
             outline = ellipse_polygon(centre, covariance[:2, :2], sigma)
             ax.plot(outline[:, 0], outline[:, 1], color=colour, linewidth=0.7, alpha=alpha, zorder=3)
+    if risk_sigma:
+        all_centres = step_positions if step_positions is not None and len(step_positions) else centres
+        all_covariances = step_covariances if step_positions is not None and len(step_positions) else covariances
+        for centre, covariance in zip(all_centres, all_covariances):
+            outline = ellipse_polygon(centre, covariance[:2, :2], risk_sigma)
+            ax.plot(outline[:, 0], outline[:, 1], color=colour, linewidth=0.5, linestyle="--",
+                    alpha=0.6 if main else 0.35, zorder=3)
 
 
 def plot_plans(path: str, query: Query, plans: Sequence[Plan], title: str = "",
-               show_roadmap: bool = True) -> None:
-    """Write a PNG: world, roadmap, and each plan with its ellipses along the path."""
+               show_roadmap: bool = True, risk_sigma: Optional[float] = None) -> None:
+    """Write a PNG: world, roadmap, and each plan with its ellipses along the path.
+
+    ``risk_sigma`` = k adds each plan's k-σ ellipse at every EKF step (see :func:`draw_plan`).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,7 +95,8 @@ def plot_plans(path: str, query: Query, plans: Sequence[Plan], title: str = "",
     draw_world(ax, world, query.roadmap, show_roadmap)
     for index, plan in enumerate(plans):
         positions, covariances = step_covariances(query, plan)
-        draw_plan(ax, plan, step_positions=positions, step_covariances=covariances, main=index == 0)
+        draw_plan(ax, plan, step_positions=positions, step_covariances=covariances, main=index == 0,
+                  risk_sigma=risk_sigma)
     ax.plot(*query.start_pose[:2], "s", color="k", markersize=8, label="start", zorder=6)
     ax.plot(*query.goal_xy, "*", color="gold", markeredgecolor="k", markersize=14, label="goal", zorder=6)
     ax.set_xlim(_axes_extent(world)[:2])

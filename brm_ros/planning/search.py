@@ -23,13 +23,16 @@ searches see it through a filtered ``propagate``; ``exact`` tests it per
 label. ``shortest`` cannot use Dijkstra directly, because admissibility depends
 on the covariance at the edge's start, which Dijkstra does not track: the
 Dijkstra path is returned when it passes the test (it is then the shortest
-admissible walk), and otherwise the exact label search runs with length as the
-only objective (labels dominate on length and covariance), which finds the
-shortest admissible walk, revisits included. δ = 1 (the default) is no check
+admissible path), and otherwise Dijkstra runs with the covariance propagated
+along its own tree, each node keeping the belief of its shortest admissible
+path (label-setting, one belief per node like the paper's search; the exact
+length-only label search was tried and is far too slow on 2,000 nodes: many
+walks shorter than the answer are mutually non-dominated). δ = 1 (the default) is no check
 at all: every method returns exactly its unconstrained plan.
 """
 from __future__ import annotations
 
+import heapq
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -180,7 +183,7 @@ def _deadline_check(deadline: Optional[float]) -> None:
 
 def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
                  propagate: Propagate = propagate_by_transfer, minmax: bool = False,
-                 deadline: Optional[float] = None) -> tuple[tuple[int, ...], int]:
+                 deadline: Optional[float] = None, labels_out: Optional[dict] = None) -> tuple[tuple[int, ...], int]:
     """Paper Alg. 2 (``minmax=False``) or Alg. 3 (``minmax=True``).
 
     The FIFO order of the paper is kept exactly. For speed, the beliefs after
@@ -188,6 +191,10 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
     vectorised batch ("wave"); a node whose label improves while it waits is
     recomputed at its turn, so every expansion uses the node's label at the
     moment it is popped, as in the sequential algorithm.
+
+    ``labels_out``, when given a dict, receives every node's final label:
+    ``{"path": {node: path}, "covariance": (N, 3, 3)}`` (the exact search
+    seeds its label sets with them).
 
     Returns
     -------
@@ -283,6 +290,8 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
                 refreshed[p] = (targets.tolist(), values.tolist(), node_worst.tolist(), covariances,
                                 np.flatnonzero(improves(values, node_worst, targets)).tolist())
             relax(node, *refreshed.pop(position))
+    if labels_out is not None:
+        labels_out["path"], labels_out["covariance"] = path, covariance
     if goal not in path:
         raise PlanningError("NO_VALID_PATH", "the goal is not reachable on the roadmap")
     return path[goal], expansions
@@ -327,8 +336,8 @@ def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarr
 def plan_query(query: Query, start_covariance, method: str = "brm", measure: str = "trace",
                block: str = "full", max_planning_time: Optional[float] = None, *,
                max_collision_probability: float = 1.0, length_weight: float = 0.0,
-               max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-6,
-               label_budget: int = 200_000, max_edges: Optional[int] = None) -> Plan:
+               max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
+               label_budget: int = 20_000, max_edges: Optional[int] = None) -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -396,8 +405,13 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                                           length_weight, max_uncertainty, dominance_tolerance, label_budget,
                                           max_edges)
     else:
-        nodes, expansions = label_search(query, start_covariance, metric, search_propagate,
-                                         minmax=(method == "minmax"), deadline=deadline)
+        try:
+            nodes, expansions = label_search(query, start_covariance, metric, search_propagate,
+                                             minmax=(method == "minmax"), deadline=deadline)
+        except PlanningError as error:
+            if error.code == "NO_VALID_PATH" and risk.active:
+                raise _no_path(risk) from None
+            raise
     search_s = time.perf_counter() - clock
     plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, propagate)
     for name, value in extra.items():
@@ -430,9 +444,10 @@ def _exact(query, start_covariance, metric, risk, deadline, extra, length_weight
     from .exact_search import exact_search
     from .collision_risk import filter_propagate
 
+    seeds: dict = {}
     try:
         incumbent, _ = label_search(query, start_covariance, metric, filter_propagate(propagate_by_transfer, risk),
-                                    deadline=deadline)
+                                    deadline=deadline, labels_out=seeds)
     except PlanningError as error:
         if error.code != "NO_VALID_PATH":
             raise
@@ -440,7 +455,7 @@ def _exact(query, start_covariance, metric, risk, deadline, extra, length_weight
     result = exact_search(query, start_covariance, metric, length_weight=length_weight,
                           max_uncertainty=max_uncertainty, dominance_tolerance=dominance_tolerance,
                           label_budget=label_budget, max_edges=max_edges, deadline=deadline, risk=risk,
-                          incumbent=incumbent)
+                          incumbent=incumbent, seeds=seeds or None)
     return _exact_outcome(result, risk, extra)
 
 
@@ -456,9 +471,17 @@ def _exact_outcome(result, risk, extra):
 
 
 def _admissible_shortest(query, nodes, start_covariance, metric, risk, deadline, extra):
-    """Shortest admissible walk: the Dijkstra path if it passes the edge test, else the exact length search."""
-    from .exact_search import exact_search
+    """Shortest path under the collision bound: Dijkstra with the covariance carried along its tree.
 
+    The unconstrained Dijkstra path is returned when it passes the edge test
+    (it is then the shortest admissible path). Otherwise Dijkstra runs again
+    on length with each node settled by its shortest admissible path so far,
+    whose covariance (propagated along the tree) decides which out-edges are
+    admissible. This is the PRM baseline with the constraint, cheap and
+    label-setting; like the paper's search it keeps one belief per node, so it
+    can miss an admissible walk whose prefix is longer but better localised
+    (``exact`` with a length weight covers that case).
+    """
     edges = [_edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
     covariance, starts = start_covariance, []
     for edge in edges:
@@ -466,6 +489,41 @@ def _admissible_shortest(query, nodes, start_covariance, metric, risk, deadline,
         covariance = apply_scattering(query.transfers(np.array([edge])), covariance[None], validate=False)[0]
     if risk.path_admissible(edges, np.array(starts)):
         return nodes, len(nodes), extra
-    result = exact_search(query, start_covariance, metric, uncertainty_weight=0.0, length_weight=1.0,
-                          deadline=deadline, risk=risk, dominance_tolerance=0.0)
-    return _exact_outcome(result, risk, extra)
+    count = query.node_count
+    distance = np.full(count, np.inf)
+    parent = np.full(count, -1, np.int64)
+    covariance = np.zeros((count, 3, 3))
+    settled = np.zeros(count, bool)
+    start, goal = query.start, query.goal
+    distance[start], covariance[start] = 0.0, start_covariance
+    heap = [(0.0, start)]
+    expansions = 0
+    while heap:
+        _deadline_check(deadline)
+        d, node = heapq.heappop(heap)
+        if settled[node]:
+            continue
+        settled[node] = True
+        expansions += 1
+        if node == goal:
+            break
+        ids, targets = query.out_edges(node)
+        if ids.size == 0:
+            continue
+        ok = risk.admissible(ids, np.broadcast_to(covariance[node], (ids.size, 3, 3))) & ~settled[targets]
+        lengths = np.array([query.edge_length(int(e)) for e in ids[ok]])
+        better = d + lengths < distance[targets[ok]]
+        if not better.any():
+            continue
+        chosen, to = ids[ok][better], targets[ok][better]
+        after = apply_scattering(query.transfers(chosen), np.broadcast_to(covariance[node], (chosen.size, 3, 3)),
+                                 validate=False)
+        for target, length, cov in zip(to.tolist(), (d + lengths[better]).tolist(), after):
+            distance[target], parent[target], covariance[target] = length, node, cov
+            heapq.heappush(heap, (length, target))
+    if not settled[goal]:
+        raise _no_path(risk)
+    path = [goal]
+    while path[-1] != start:
+        path.append(int(parent[path[-1]]))
+    return tuple(reversed(path)), expansions, extra
