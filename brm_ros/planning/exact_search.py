@@ -89,6 +89,21 @@ Bounded work. When ``label_budget`` labels have been created or the deadline
 passes, the search stops and returns the best plan found so far with
 ``complete = False`` (it is then no better than proven, but never worse than
 the ``brm`` incumbent).
+
+Seeds. Besides the incumbent walk, the final label of every node of the
+``brm`` search (one real walk from the start per node, admissible under the
+same collision bound) is stored before the search starts. Seeds are expanded
+like any label, so they change nothing about exactness; they dominate many
+labels early.
+
+Scale (measured, see ``benchmarks/bench_exact.py``). Covariances of walks
+arriving from different directions are mostly incomparable, so the
+non-dominated sets grow quickly with the graph: graphs of up to a few dozen
+nodes complete in well under a second at ε = 1e-5; on the 2,000-node
+benchmark map (objective: uncertainty only) no query completes within 20,000
+labels, and the search is then an anytime improvement on ``brm``. A length
+weight tightens the lower bound (A*-like), a hop limit or a coarser ε shrinks
+the label sets.
 """
 from __future__ import annotations
 
