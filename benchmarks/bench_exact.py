@@ -12,8 +12,8 @@ often the search completed (proved optimality) within its label budget.
 Configurations (``--budgets`` and ``--tolerances`` change them):
 
 * default settings: label_budget 20,000, ε = 1e-5;
-* the same with the time limit 10 × the brm search time of that query
-  (anytime: the best plan when time is up);
+* no label budget, time limit 9 × the brm search time of that query
+  (anytime: the best plan when time is up; packaging the plan adds a little);
 * ε = 1e-4 (coarser dominance).
 
 A last table runs brm with the collision-probability bound δ (``--delta``) and
@@ -81,14 +81,14 @@ def main(argv=None) -> int:
 
     configs = [
         (f"budget {args.budget // 1000}k, eps 1e-5", lambda t: dict(label_budget=args.budget)),
-        (f"budget {args.budget // 1000}k, eps 1e-5, time 10x brm",
-         lambda t: dict(label_budget=args.budget, max_planning_time=10 * t)),
+        ("no budget, eps 1e-5, time limit 9x brm",
+         lambda t: dict(label_budget=10 ** 9, max_planning_time=9 * t)),
         (f"budget {args.budget // 1000}k, eps {args.coarse_tolerance:g}",
          lambda t: dict(label_budget=args.budget, dominance_tolerance=args.coarse_tolerance)),
     ]
     print(f"\n{len(queries)} queries (start/goal >= {args.min_distance:.0f} m apart); brm search: "
           f"median {np.median(brm_times):.3f} s, max {np.max(brm_times):.3f} s")
-    header = (f"{'exact configuration':<38} {'better':>7} {'ratio med':>9} {'ratio min':>9} "
+    header = (f"{'exact configuration':<38} {'better':>7} {'gain if better':>14} {'ratio med':>9} {'ratio min':>9} "
               f"{'time/brm med':>12} {'time/brm max':>12} {'<=10x':>6} {'complete':>8} {'labels med':>10}")
     print(header)
     print("-" * len(header))
@@ -110,7 +110,8 @@ def main(argv=None) -> int:
             labels.append(exact.labels_created)
         ratios, times = np.array(ratios), np.array(times)
         better = int(np.sum(ratios < 1 - 1e-9))
-        print(f"{name:<38} {better:>3d}/{len(queries):<3d} {np.median(ratios):>9.4f} {ratios.min():>9.4f} "
+        gain = f"{100 * np.mean(1 - ratios[ratios < 1 - 1e-9]):.2f} %" if better else "-"
+        print(f"{name:<38} {better:>3d}/{len(queries):<3d} {gain:>14} {np.median(ratios):>9.4f} {ratios.min():>9.4f} "
               f"{np.median(times):>12.1f} {times.max():>12.1f} {int(np.sum(times <= 10)):>3d}/{len(queries):<2d} "
               f"{int(np.sum(complete)):>4d}/{len(queries):<3d} {int(np.median(labels)):>10d}")
 

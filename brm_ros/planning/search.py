@@ -27,8 +27,9 @@ admissible path), and otherwise Dijkstra runs with the covariance propagated
 along its own tree, each node keeping the belief of its shortest admissible
 path (label-setting, one belief per node like the paper's search; the exact
 length-only label search was tried and is far too slow on 2,000 nodes: many
-walks shorter than the answer are mutually non-dominated). δ = 1 (the default) is no check
-at all: every method returns exactly its unconstrained plan.
+walks shorter than the answer are mutually non-dominated). δ = 1 (the
+default) is no check at all: every method returns exactly its unconstrained
+plan.
 """
 from __future__ import annotations
 
@@ -45,6 +46,8 @@ from scipy.sparse.csgraph import dijkstra
 from ..core import ekf
 from ..core.star_product import apply_scattering
 from ..core.validation import covariance_array
+from .collision_risk import QueryRisk, filter_propagate
+from .exact_search import exact_search
 from .measures import Measure, make_measure
 from .query import Query
 from .roadmap import PlanningError
@@ -84,7 +87,8 @@ class Plan:
     stop_reason : str
         Why an incomplete search stopped (``LABEL_BUDGET`` or ``TIMEOUT``), else "".
     labels_created, labels_pruned : int
-        ``exact`` (and constrained ``shortest``): labels stored / dropped.
+        ``exact``: labels stored / dropped (dominated, over a bound, or cut by
+        the lower bound).
     max_collision_probability : float
         The bound δ the plan was searched under (1.0: none).
     """
@@ -376,8 +380,6 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         INVALID_START_COVARIANCE, INVALID_PARAMETER, NO_VALID_PATH, TIMEOUT, or
         an unknown method.
     """
-    from .collision_risk import QueryRisk, filter_propagate
-
     try:
         start_covariance = covariance_array("start_covariance", start_covariance)
     except ValueError as error:
@@ -441,9 +443,6 @@ def _no_path(risk, what: str = "") -> PlanningError:
 
 def _exact(query, start_covariance, metric, risk, deadline, extra, length_weight, max_uncertainty,
            dominance_tolerance, label_budget, max_edges):
-    from .exact_search import exact_search
-    from .collision_risk import filter_propagate
-
     seeds: dict = {}
     try:
         incumbent, _ = label_search(query, start_covariance, metric, filter_propagate(propagate_by_transfer, risk),
