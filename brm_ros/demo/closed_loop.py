@@ -183,6 +183,19 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
             spin_until(lambda: "belief" in latest, 15.0)
             start_mean, _ = pose_with_covariance_stamped_to_gaussian(latest["belief"])
 
+            recorder = writer = None
+            bag_path = None
+            if record_bag and run_index == 0:
+                from ..bag import BagWriter, record
+                bag_path = out_dir / f"bag_{method}"
+                if bag_path.exists():
+                    import shutil
+                    shutil.rmtree(bag_path)
+                writer = BagWriter(bag_path)
+                recorder = record(driver, RECORDED_TOPICS, writer)
+                # Record from the goal on: wait until the recorder hears /goal_pose.
+                spin_until(lambda: goal_pub.get_subscription_count() > 1, 10.0)
+
             # Send the goal (RViz "2D Goal Pose"): the planner plans from its current
             # belief. For the first goal the roadmap is still being built; the goal
             # stays active and is planned as soon as the roadmap is ready.
@@ -214,21 +227,12 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
                 f"({start_mean[0]:.2f}, {start_mean[1]:.2f}); predicted goal σ = "
                 f"{np.sqrt(np.trace(plan_covariances[-1][:2, :2])):.3f} m")
 
-            recorder = writer = None
-            bag_path = None
-            if record_bag and run_index == 0:
-                from ..bag import BagWriter, record
-                bag_path = out_dir / f"bag_{method}"
-                if bag_path.exists():
-                    import shutil
-                    shutil.rmtree(bag_path)
-                writer = BagWriter(bag_path)
-                recorder = record(driver, RECORDED_TOPICS, writer)
-
             sim = SimNode(context=context, parameter_overrides=[
                 Parameter("step_mode", value=True), Parameter("seed", value=int(seed))])
             executor.add_node(sim)
             spin_until(lambda: sim.simulation.follower.has_path, 10.0)
+            if recorder is not None:   # the first odometry and ranges go into the bag too
+                spin_until(lambda: not recorder.missing_topics, 10.0)
             truth, belief, belief_cov = [], [], []
             arrived = False
             steps = int(max_sim_time_s / sim.settings.control_period)
