@@ -492,3 +492,17 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
     # And it was cheaper than a full build (most transfers were reused).
     assert graph.planner.build_s < full_s
     core.close()
+
+
+def test_a_map_received_with_float32_resolution_is_the_same_map():
+    """/map carries the resolution as float32: 0.05 from a file and 0.05000000074505806 on the wire."""
+    core = PlannerCore(SMALL, build=lambda world_inputs, progress: fake_planner())
+    grid = corridor_grid()
+    assert core.set_map(OccupancyMap(grid, 0.1, (0.0, 0.0, 0.0), "map")) is None   # no beacons yet
+    core.set_beacons(BEACONS)
+    assert core.keeper.wait_until_idle(10)
+    wire = float(np.float32(0.1))
+    assert wire != 0.1
+    assert core.set_map(OccupancyMap(grid, wire, (0.0, 0.0, 0.0), "map")) is None  # unchanged: no rebuild
+    assert core.set_map(OccupancyMap(grid, 0.1001, (0.0, 0.0, 0.0), "map")) is not None
+    core.close()

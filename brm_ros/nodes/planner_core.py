@@ -1157,7 +1157,11 @@ LONG_BUILD_S = 1.0
 
 
 def _same_map(a: OccupancyMap, b: OccupancyMap) -> bool:
-    return (a.resolution == b.resolution and tuple(a.origin) == tuple(b.origin) and a.frame_id == b.frame_id
+    """Same grid, placement and frame. ``nav_msgs/MapMetaData.resolution`` is
+    float32 on the wire, so a map loaded from a file (0.05) and the same map
+    received on ``/map`` (0.05000000074505806) are the same map."""
+    return (math.isclose(a.resolution, b.resolution, rel_tol=1e-6)
+            and np.allclose(a.origin, b.origin, rtol=0.0, atol=1e-9) and a.frame_id == b.frame_id
             and a.data.shape == b.data.shape and np.array_equal(a.data, b.data))
 
 
