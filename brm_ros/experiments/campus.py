@@ -2,14 +2,14 @@
 
 Map: :func:`.maps.campus_map` (1000 m × 1000 m at 1 m): 110 m city blocks
 with 16 m streets, one to three buildings per block, some open quads; the
-robot must stay outside the buildings. Start bottom-right (960, 40), goal
-top-left (40, 960). Beacons: twelve Gaussian clusters (std 20 m, 6 each, on
-free cells) forming a chain up the east side and along the north edge, ending
-about 120 m short of the goal, plus 15 scattered uniformly over the campus (so the diagonal has a
-few). Range 40 m (σ = 0.05 m + 1 % of
-the distance), buildings block; 2,500 uniform nodes, 1 m EKF steps (a
-coarser step for the larger scale: one set of readings per metre), robot
-radius 1 m; each plan is executed ``runs`` times at 5 m/s.
+robot must stay outside the buildings. Start in the bottom-right corner, goal
+in the top-left corner, both on the street along the border. Beacons: eleven Gaussian
+clusters (std 20 m, 6 each, on free cells) forming a chain up the east side
+and along the north edge, ending about 120 m short of the goal, plus 15
+scattered uniformly over the campus (so the diagonal has a few). Range 40 m
+(σ = 0.05 m + 1 % of the distance), buildings block; 2,500 medial-axis nodes,
+1 m EKF steps (a coarser step for the larger scale: one set of readings per
+metre), robot radius 1 m; each plan is executed ``runs`` times at 5 m/s.
 ``--quick``: the same recipe on 250 m, 200 nodes, 2 runs.
 """
 from __future__ import annotations
@@ -26,27 +26,45 @@ NAME = "campus"
 TITLE = "Campus-scale example, ~1 km a side (paper Fig. 8)"
 
 #: Cluster centres as fractions of the side: a chain up the east side and along the north edge.
-CLUSTERS = ((0.9, 0.1), (0.9, 0.25), (0.9, 0.4), (0.9, 0.55), (0.9, 0.7), (0.9, 0.85), (0.75, 0.9), (0.6, 0.9),
-            (0.45, 0.9), (0.3, 0.9), (0.15, 0.9))
+CLUSTERS = tuple([(0.9, y) for y in np.arange(0.1, 0.86, 0.075)] + [(x, 0.9) for x in np.arange(0.825, 0.14, -0.075)])
 #: Beacons scattered uniformly over the free space besides the clusters.
 SCATTERED = 15
 
 
 def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> ExampleConfig:
-    base = ExampleConfig(NAME, quick, seed, runs=2 if quick else 20, samples=200 if quick else 2500,
-                         sampler="uniform", k=10, step_length=1.0, robot_radius=1.0, max_range=40.0, speed=5.0)
+    base = ExampleConfig(NAME, quick, seed, runs=2 if quick else 12, samples=200 if quick else 2500,
+                         sampler="medial_axis", k=10, step_length=1.0, robot_radius=1.0, max_range=40.0, speed=5.0,
+                         methods=("brm", "minmax", "shortest"))
     return dataclasses.replace(base, runs=runs) if runs else base
 
 
 def build(cfg: ExampleConfig):
     size = 250.0 if cfg.quick else 1000.0
     occupancy = maps.campus_map(size=size, resolution=1.0)
-    beacons = maps.clustered_beacons(occupancy, np.array(CLUSTERS) * size, per_cluster=4 if cfg.quick else 6,
+    edge = border_street_centre(size)
+    beacons = maps.clustered_beacons(occupancy, np.array(CLUSTERS) * size, per_cluster=2 if cfg.quick else 4,
                                      spread=0.02 * size, seed=cfg.seed)
     scattered = random_free_beacons(occupancy, SCATTERED, seed=cfg.seed)
+    # Nothing within 150 m (quick: 40 m) of the goal: the arrival belief must depend on the route.
+    scattered = scattered[np.hypot(*(scattered - (0.0, size)).T) > (40.0 if cfg.quick else 150.0) + edge]
     beacons = np.concatenate([beacons, scattered])
     world = make_world(cfg, occupancy, beacons)
-    return world, np.array([0.96 * size, 0.04 * size, np.pi / 2]), np.array([0.04 * size, 0.96 * size])
+    start = nearest_free(world, (size - edge, edge))
+    goal = nearest_free(world, (edge, size - edge))
+    return world, np.array([*start, np.pi / 2]), goal
+
+
+def border_street_centre(size: float, block: float = 110.0, street: float = 16.0) -> float:
+    """Distance from the map edge to the centre line of the street along the border (m)."""
+    offset = 0.5 * (size - int(size // block) * block)
+    return 0.5 * (offset + 0.5 * street)
+
+
+def nearest_free(world, xy) -> np.ndarray:
+    """The centre of the free (inflated-obstacle-free) cell nearest ``xy``."""
+    free = np.argwhere(~world.inflated)
+    centres = world.occupancy_map.cell_to_world(free)
+    return centres[int(np.argmin(np.hypot(*(centres - np.asarray(xy, float)).T)))]
 
 
 WORLD_BUILDERS[NAME] = build

@@ -49,6 +49,7 @@ class ExampleConfig:
     speed: float                    # follower speed (m/s); control period = step_length / speed
     measure_block: str = "full"
     layouts: int = 1                # one map (the CLI's --layouts is ignored here)
+    methods: tuple = ("brm", "shortest")   # the first is drawn solid, the others dashed
 
 
 #: name -> function(config) -> (World, start pose (3,), goal (2,)); filled by the experiment modules.
@@ -100,27 +101,32 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
     build_s = time.perf_counter() - clock
     query = attach_query(roadmap, start, goal)
     plans = {m: plan_query(query, START_COVARIANCE, m, measure="trace", block=config.measure_block)
-             for m in METHODS}
+             for m in config.methods}
     figure = os.path.join(out_dir, f"{config.name}.png")
     from ..planning.plotting import plot_plans
 
-    plot_plans(figure, query, [plans["brm"], plans["shortest"]],
-               title=f"{title}: BRM (solid) vs PRM shortest path (dashed), 1σ/3σ ellipses",
+    names = {"brm": "BRM", "minmax": "min-max BRM", "shortest": "PRM shortest path"}
+    others = ", ".join(names[m] for m in config.methods[1:])
+    plot_plans(figure, query, [plans[m] for m in config.methods],
+               title=f"{title}: {names[config.methods[0]]} (solid) vs {others} (dashed), 1σ/3σ ellipses",
                show_roadmap=not config.name == "campus")
-    tasks = [(config, m, plans[m].waypoints, run) for m in METHODS for run in range(config.runs)]
+    tasks = [(config, m, plans[m].waypoints, run) for m in config.methods for run in range(config.runs)]
     rows = run_trials(executor, execution_trial, tasks, label=config.name)
     trials_csv = os.path.join(out_dir, "trials.csv")
     write_csv(trials_csv, rows)
     summary = []
-    for m in METHODS:
+    from ..planning.planner import step_covariances
+
+    for m in config.methods:
         plan = plans[m]
+        _, steps = step_covariances(query, plan)
         subset = [r for r in rows if r["method"] == m]
         errors = np.array([r["goal_error_m"] for r in subset])
         summary.append({
             "method": m, "path_length_m": plan.length_m, "waypoints": len(plan.waypoints),
             "predicted_trace": plan.goal_uncertainty,
             "predicted_std_m": float(np.sqrt(np.trace(plan.goal_covariance[:2, :2]))),
-            "max_predicted_std_m": float(max(np.sqrt(np.trace(c[:2, :2])) for c in plan.covariances)),
+            "max_predicted_std_m": float(np.sqrt(steps[:, 0, 0] + steps[:, 1, 1]).max()) if len(steps) else 0.0,
             "search_s": plan.search_s, "runs": len(subset),
             "mean_goal_error_m": float(errors.mean()), "median_goal_error_m": float(np.median(errors)),
             "max_goal_error_m": float(errors.max()),
@@ -132,7 +138,7 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
     write_csv(summary_csv, summary)
     columns = [("method", "method", ""), ("path_length_m", "path [m]", ".1f"),
                ("predicted_std_m", "predicted σ at goal [m]", ".3f"),
-               ("max_predicted_std_m", "max predicted σ [m]", ".3f"), ("search_s", "search [s]", ".3f"),
+               ("max_predicted_std_m", "max predicted σ on the way [m]", ".3f"), ("search_s", "search [s]", ".3f"),
                ("runs", "runs", "d"), ("mean_goal_error_m", "mean true goal error [m]", ".3f"),
                ("median_goal_error_m", "median [m]", ".3f"), ("max_goal_error_m", "max [m]", ".3f"),
                ("entered_obstacle_fraction", "runs entering an obstacle", ".2f"),

@@ -13,7 +13,7 @@ TITLE = "True goal error vs beacon noise (paper Fig. 5a)"
 
 def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> quality.QualityConfig:
     if quick:
-        base = quality.QualityConfig(NAME, "std_offset", (0.1, 0.8), layouts=5, runs=1, seed=seed, **quality.QUICK)
+        base = quality.QualityConfig(NAME, "std_offset", (0.1, 0.8), layouts=3, runs=1, seed=seed, **quality.QUICK)
     else:
         base = quality.QualityConfig(NAME, "std_offset", (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8),
                                      layouts=10, runs=2, seed=seed)

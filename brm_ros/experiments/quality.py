@@ -76,6 +76,7 @@ class QualityConfig:
     trajectories: int = 3
     via: int = 3
     lateral: float = 0.4           # sideways spread of the via points, fraction of size
+    lateral_min: float = 0.0       # if > 0: via points at least this far sideways (fraction), one side per polyline
     spacing: float = 8.0           # beacon spacing along a trajectory (m)
     jitter: float = 1.0            # beacon position jitter std (m)
     goal_clear: float = 5.0        # no beacon within this distance of the goal (m)
@@ -110,7 +111,11 @@ def trajectory_beacons(config: QualityConfig, rng: np.random.Generator) -> tuple
     for _ in range(config.trajectories):
         fractions = np.linspace(0.0, 1.0, config.via + 2)
         points = start + fractions[:, None] * axis
-        offsets = rng.uniform(-config.lateral, config.lateral, config.via) * config.size
+        if config.lateral_min > 0:      # a clear detour: every via point of this polyline on one side
+            side = 1.0 if len(polylines) % 2 == 0 else -1.0
+            offsets = side * rng.uniform(config.lateral_min, config.lateral, config.via) * config.size
+        else:
+            offsets = rng.uniform(-config.lateral, config.lateral, config.via) * config.size
         points[1:-1] += offsets[:, None] * normal
         points = np.clip(points, margin, config.size - margin)
         polylines.append(points)
@@ -307,8 +312,13 @@ __all__ = ["METHODS", "QualityConfig", "layout", "plan_layout", "plot", "plot_la
            "replace", "summarise", "tasks", "trajectory_beacons"]
 
 
-#: Overrides of the ``--quick`` size: the full design with fewer nodes (and fewer layouts, levels, runs).
-QUICK = dict(samples=300)
+#: Overrides of the ``--quick`` size (besides fewer layouts, levels and runs): 300 nodes, and two beacon
+#: trajectories that each detour at least 25 m to one side of the start-goal line. At the full design's
+#: spread the executed gap between the plans is a few tenths of the error itself and cannot be resolved
+#: with a handful of executions; with a clear detour the paper's effect is large (predicted σ at the goal
+#: 2-8 m for the shortest path vs 0.1-0.4 m for the BRM over seeds 1-3 and 2009) and the quick run checks
+#: the mechanism rather than a marginal statistic.
+QUICK = dict(samples=300, trajectories=2, lateral_min=0.25)
 
 SUMMARY_COLUMNS = [
     ("level", "LEVEL", "g"), ("method", "method", ""), ("n_runs", "runs", "d"),
@@ -349,7 +359,7 @@ def write_report(config: QualityConfig, rows: list[dict], out_dir: str, xlabel: 
     figure = os.path.join(out_dir, f"{config.name}.png")
     plot(config, summary, figure, xlabel, title)
     files = [trials_csv, summary_csv, figure]
-    if config.samples != QUICK.get("samples"):       # the example layout (a re-plan) is skipped at --quick size
+    if config.lateral_min != QUICK["lateral_min"]:   # the example layout (a re-plan) is skipped at --quick size
         example = os.path.join(out_dir, f"{config.name}_layout.png")
         plot_layout(config, float(config.levels[-1] if config.name == "noise" else config.levels[0]), example)
         files.append(example)

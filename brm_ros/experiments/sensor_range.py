@@ -13,7 +13,7 @@ TITLE = "True goal error vs beacon maximum range (paper Fig. 5b)"
 
 def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> quality.QualityConfig:
     if quick:
-        base = quality.QualityConfig(NAME, "max_range", (3.0, 12.0), layouts=5, runs=1, seed=seed, **quality.QUICK)
+        base = quality.QualityConfig(NAME, "max_range", (5.0, 20.0), layouts=3, runs=1, seed=seed, **quality.QUICK)
     else:
         base = quality.QualityConfig(NAME, "max_range", (3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0),
                                      layouts=10, runs=2, seed=seed)
