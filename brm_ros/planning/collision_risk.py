@@ -64,7 +64,10 @@ sequential-EKF sweep over the edge's steps per batch of requests) and cached
 in a dict attribute of the roadmap (``roadmap._collision_risk``; query extra
 edges on the query). The cache is keyed on the identity of the roadmap's step
 store and its edge count, so a rebuilt or incrementally updated roadmap gets a
-fresh table.
+fresh table. Measured on the 2,000-node benchmark map (``bench_exact.py``):
+the first constrained ``brm`` query fills about 70,000 entries in 3–6 s (one
+sweep per search wave), later queries take about 2.7 × the unconstrained
+search time.
 """
 from __future__ import annotations
 
