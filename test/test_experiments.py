@@ -152,7 +152,8 @@ def test_speed_quick_transfers_beat_sequential_ekf(quick):
     assert all(r["same_path"] is True for r in trials)
     assert max(r["max_covariance_difference"] for r in trials) < 1e-8
     # Every query is faster with the transfers (paper: "a consistent improvement"); a margin of 2x against
-    # timing noise on a shared machine (measured: 8-60x, about 0.75x the EKF steps per edge).
+    # timing noise on a shared machine (measured 11-19x at quick size, 16-58x full size: about 0.77x the EKF
+    # steps per edge).
     assert all(r["ratio"] > 2.0 for r in trials), [r["ratio"] for r in trials]
     # The larger map has more nodes and the search does more work (expansions are deterministic).
     sizes = sorted({r["size_m"] for r in trials})
@@ -169,12 +170,15 @@ def test_examples_quick_brm_is_better_localised(quick, name):
     summary = rows_of(out)
     brm, shortest = pick(summary, method="brm"), pick(summary, method="shortest")
     assert brm["path_length_m"] >= shortest["path_length_m"] - 1e-9
-    # Paper Figs. 7-8: the BRM detours through beacon coverage and stays localised along the way; the shortest
-    # path's uncertainty peaks where it dead-reckons. (Predictions: deterministic for the seed. The 2 quick
-    # executions per plan only check that both plans run to the goal; full-size numbers are in the docs.)
+    # Paper Figs. 7-8: the BRM detours through beacon coverage and arrives better localised; the shortest
+    # path's uncertainty peaks where it dead-reckons. What stays localised *along the way* is the min-max
+    # BRM where it is planned (campus): the plain BRM minimises the goal covariance only and may cross a
+    # beacon-free area on the way (it does on the campus, quick and full size). Predictions: deterministic
+    # for the seed. The quick executions (1-2 per plan) only check that every plan runs to the goal.
     assert brm["predicted_std_m"] < shortest["predicted_std_m"]
-    assert brm["max_predicted_std_m"] < shortest["max_predicted_std_m"]
-    assert brm["runs"] == shortest["runs"] > 0 and brm["arrived_fraction"] == shortest["arrived_fraction"] == 1.0
+    along = pick(summary, method="minmax") if any(r["method"] == "minmax" for r in summary) else brm
+    assert along["max_predicted_std_m"] < shortest["max_predicted_std_m"]
+    assert all(r["runs"] == brm["runs"] > 0 and r["arrived_fraction"] == 1.0 for r in summary)
 
 
 # --- executors ------------------------------------------------------------------------------

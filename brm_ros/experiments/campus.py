@@ -1,16 +1,19 @@
-"""``campus`` (paper Fig. 8): a campus-scale map, about 1 km a side, BRM vs PRM shortest path.
+"""``campus`` (paper Fig. 8): a campus-scale map, about 1 km a side, BRM / min-max BRM vs shortest path.
 
 Map: :func:`.maps.campus_map` (1000 m × 1000 m at 1 m): 110 m city blocks
 with 16 m streets, one to three buildings per block, some open quads; the
-robot must stay outside the buildings. Start in the bottom-right corner, goal
-in the top-left corner, both on the street along the border. Beacons: eleven Gaussian
-clusters (std 20 m, 6 each, on free cells) forming a chain up the east side
-and along the north edge, ending about 120 m short of the goal, plus 15
-scattered uniformly over the campus (so the diagonal has a few). Range 40 m
-(σ = 0.05 m + 1 % of the distance), buildings block; 2,500 medial-axis nodes,
-1 m EKF steps (a coarser step for the larger scale: one set of readings per
-metre), robot radius 1 m; each plan is executed ``runs`` times at 5 m/s.
-``--quick``: the same recipe on 250 m, 200 nodes, 2 runs.
+robot must stay outside the buildings. Start in the bottom-right corner,
+goal in the top-left corner, both on the street along the border.
+Beacons: 21 Gaussian clusters (std 20 m, 4 each, on free cells, every 75 m)
+forming a chain up the east side and along the north edge, the last one
+about 170 m from the goal, plus 15 scattered uniformly, minus those within
+150 m of the goal (so the arrival belief depends on the route). Range 40 m
+(σ = 0.05 m + 1 % of the distance), buildings block; 2,500 medial-axis
+nodes, 1 m EKF steps (a coarser step for the larger scale: one set of
+readings per metre), robot radius 1 m; BRM, min-max BRM and the shortest
+path, each executed ``runs`` times (12) at 5 m/s.
+``--quick``: the same recipe on 250 m, 200 nodes, 2 per cluster, no
+scattered beacon within 40 m of the goal, 1 run.
 """
 from __future__ import annotations
 
@@ -32,7 +35,7 @@ SCATTERED = 15
 
 
 def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> ExampleConfig:
-    base = ExampleConfig(NAME, quick, seed, runs=2 if quick else 12, samples=200 if quick else 2500,
+    base = ExampleConfig(NAME, quick, seed, runs=1 if quick else 12, samples=200 if quick else 2500,
                          sampler="medial_axis", k=10, step_length=1.0, robot_radius=1.0, max_range=40.0, speed=5.0,
                          methods=("brm", "minmax", "shortest"))
     return dataclasses.replace(base, runs=runs) if runs else base

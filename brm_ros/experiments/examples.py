@@ -30,6 +30,7 @@ from ..sim.controller import FollowerParameters
 from .execute import execute_plan, seed_int, trial_seed
 from .runner import finish, format_table, run_trials, write_csv
 
+#: Default plans of an example (``ExampleConfig.methods``); the first is drawn solid.
 METHODS = ("brm", "shortest")
 START_COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 
@@ -49,7 +50,7 @@ class ExampleConfig:
     speed: float                    # follower speed (m/s); control period = step_length / speed
     measure_block: str = "full"
     layouts: int = 1                # one map (the CLI's --layouts is ignored here)
-    methods: tuple = ("brm", "shortest")   # the first is drawn solid, the others dashed
+    methods: tuple = METHODS        # the first is drawn solid, the others dashed
 
 
 #: name -> function(config) -> (World, start pose (3,), goal (2,)); filled by the experiment modules.

@@ -52,14 +52,18 @@ def open_executor(workers: Optional[int] = None, dask_address: Optional[str] = N
     Raises
     ------
     RuntimeError
-        ``dask_address`` given but ``dask.distributed`` is not installed.
+        ``dask_address`` given but ``dask.distributed`` is not installed, or
+        the scheduler cannot be reached.
     """
     if dask_address:
         try:
             from dask.distributed import Client
         except ImportError:
             raise RuntimeError(DASK_MISSING) from None
-        client = Client(dask_address)
+        try:
+            client = Client(dask_address, timeout=30)
+        except (OSError, TimeoutError) as error:
+            raise RuntimeError(f"--dask {dask_address}: cannot connect to the scheduler ({error})") from None
         try:
             # pure=False: every trial runs, even if two had equal arguments.
             yield client.get_executor(pure=False)
