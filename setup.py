@@ -40,7 +40,9 @@ setup(
     extras_require={
         "ros": ROS_WHEELS,
         # rosbags: an independent rosbag2 reader/writer to cross-check our bags.
-        "test": ["pytest>=7", "hypothesis>=6", "rosbags>=0.11"],
+        # dask: runs brm-experiments trials on a Dask cluster (--dask ADDRESS); optional.
+        "dask": ["dask[distributed]>=2023.1"],
+        "test": ["pytest>=7", "hypothesis>=6", "rosbags>=0.11", "dask[distributed]>=2023.1"],
     },
     zip_safe=True,
     maintainer="brm_ros developers",
@@ -53,6 +55,7 @@ setup(
             "brm-plan = brm_ros.cli.plan:main",
             "brm-bag = brm_ros.cli.bag:main",
             "brm-demo = brm_ros.cli.demo:main",
+            "brm-experiments = brm_ros.cli.experiments:main",
             "brm_planner = brm_ros.nodes.planner_node:main",
             "brm_sim = brm_ros.nodes.sim_node:main",
             "brm_localizer = brm_ros.nodes.localizer_node:main",
