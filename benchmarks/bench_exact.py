@@ -21,6 +21,7 @@ reports how many queries stay feasible and the time to fill the risk tables
 on first use versus later queries.
 
     python benchmarks/bench_exact.py [--queries 20] [--seed 0]
+    python benchmarks/bench_exact.py --samples 200      # same map, a 200-node roadmap
 """
 from __future__ import annotations
 
