@@ -49,9 +49,15 @@ brm_planner:
 
     # Belief search (paper Alg. 2 / 3)
     search:
-      method: brm                 # brm | brm-ekf | minmax | shortest
+      method: brm                 # brm | brm-ekf | minmax | shortest | exact
       measure: trace              # trace | determinant | max_eigenvalue
       measure_block: full         # full (x, y, θ) | position (x, y)
+      max_collision_probability: 1.0  # δ in (0, 1]: at every EKF step the k-σ disc, k = sqrt(-2 ln δ), must
+                                  # stay clear of inflated obstacles (1 = off)
+      length_weight: 0.0          # exact: cost = uncertainty at goal + weight × length [1/m]
+      max_uncertainty: 0.0        # exact: bound on the uncertainty at every node (0 = none)
+      dominance_tolerance: 1.0e-5 # exact: ε of the PSD dominance test [m², rad²]
+      label_budget: 20000         # exact: labels before the best plan so far is returned
 
     # Start covariance when no belief is known: variances [m², m², rad²]
     default_start_covariance: [0.01, 0.01, 0.0025]

@@ -506,3 +506,15 @@ def test_a_map_received_with_float32_resolution_is_the_same_map():
     assert core.set_map(OccupancyMap(grid, wire, (0.0, 0.0, 0.0), "map")) is None  # unchanged: no rebuild
     assert core.set_map(OccupancyMap(grid, 0.1001, (0.0, 0.0, 0.0), "map")) is not None
     core.close()
+
+
+def test_search_constraints_reach_the_plan(built_core):
+    """search.max_collision_probability (and the exact-search options) are node parameters."""
+    built_core.update_parameters({"search.max_collision_probability": 0.2})
+    try:
+        outcome = built_core.plan(built_core.service_request(GOAL, "map", START, "map"))
+        assert outcome.ok and outcome.plan.max_collision_probability == 0.2
+        with pytest.raises(ValueError, match="max_collision_probability"):
+            built_core.update_parameters({"search.max_collision_probability": 0.0})
+    finally:
+        built_core.update_parameters({"search.max_collision_probability": 1.0})

@@ -52,17 +52,17 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--block", choices=("full", "position"), help="measure on the full or x-y covariance")
     parser.add_argument("--compare", nargs="+", choices=METHODS, default=[], metavar="METHOD",
                         help="also run these methods on the same roadmap and query")
-    parser.add_argument("--max-collision-probability", type=float, default=1.0, metavar="DELTA",
+    parser.add_argument("--max-collision-probability", type=float, default=None, metavar="DELTA",
                         help="every EKF step keeps its k-sigma disc, k = sqrt(-2 ln DELTA), clear of inflated "
                              "obstacles (probability of being in an obstacle <= DELTA per step); 1 = off; "
-                             "applies to every method")
-    parser.add_argument("--length-weight", type=float, default=0.0, metavar="W",
+                             "applies to every method (default: search.max_collision_probability)")
+    parser.add_argument("--length-weight", type=float, default=None, metavar="W",
                         help="exact: minimise uncertainty at goal + W * path length [per m]")
     parser.add_argument("--max-uncertainty", type=float, default=None, metavar="U",
                         help="exact: bound on the uncertainty measure at every node of the path")
-    parser.add_argument("--dominance-tolerance", type=float, default=1e-5, metavar="EPS",
+    parser.add_argument("--dominance-tolerance", type=float, default=None, metavar="EPS",
                         help="exact: a label is dropped when another has covariance <= its own + EPS*I")
-    parser.add_argument("--label-budget", type=int, default=20_000, metavar="N",
+    parser.add_argument("--label-budget", type=int, default=None, metavar="N",
                         help="exact: stop after N labels and return the best plan so far (marked incomplete)")
     parser.add_argument("--max-edges", type=int, default=None, metavar="N",
                         help="exact: only walks of at most N edges")
@@ -138,9 +138,13 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
     query = planner.attach(args.start, args.goal)
     limit = search.max_planning_time or None
-    options = dict(max_collision_probability=args.max_collision_probability, length_weight=args.length_weight,
-                   max_uncertainty=args.max_uncertainty, dominance_tolerance=args.dominance_tolerance,
-                   label_budget=args.label_budget, max_edges=args.max_edges)
+    # The params file's search.* constraints, each overridden by its flag when given.
+    options = search.plan_options()
+    for name in ("max_collision_probability", "length_weight", "max_uncertainty", "dominance_tolerance",
+                 "label_budget"):
+        if getattr(args, name) is not None:
+            options[name] = getattr(args, name)
+    options["max_edges"] = args.max_edges
 
     def plan_with(method: str) -> Plan:
         return plan_query(query, start_covariance, method, search.measure, search.measure_block, limit, **options)
@@ -153,10 +157,11 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
         from ..planning.plotting import plot_plans
 
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-        risk_sigma = sigma_multiplier(args.max_collision_probability) if args.max_collision_probability < 1 else None
+        delta = options["max_collision_probability"]
+        risk_sigma = sigma_multiplier(delta) if delta < 1 else None
         title = f"{Path(args.map).stem}: {plan.method} vs {', '.join(o.method for o in others) or '-'}"
         if risk_sigma:
-            title += f" (collision probability <= {args.max_collision_probability:g}: {risk_sigma:.2f}σ dashed)"
+            title += f" (collision probability <= {delta:g}: {risk_sigma:.2f}σ dashed)"
         plot_plans(args.plot, query, [plan, *others], title=title, risk_sigma=risk_sigma)
         say(f"figure written to {args.plot}")
 

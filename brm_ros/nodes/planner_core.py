@@ -107,6 +107,11 @@ PLANNER_DEFAULTS: dict[str, Any] = {
     "search.method": "brm",
     "search.measure": "trace",
     "search.measure_block": "full",
+    "search.max_collision_probability": 1.0,
+    "search.length_weight": 0.0,
+    "search.max_uncertainty": 0.0,
+    "search.dominance_tolerance": 1e-5,
+    "search.label_budget": 20000,
     "default_start_covariance": [0.01, 0.01, 0.0025],
     "max_planning_time": 5.0,
     "start_tolerance": 0.5,
@@ -1042,7 +1047,7 @@ class PlannerCore:
             if limit > 0 and remaining <= 0:
                 raise PlanningError("TIMEOUT", "attaching start and goal took longer than max_planning_time")
             plan = graph.planner.plan(start_pose, start_covariance, goal_xy, method=search.method,
-                                      measure=search.measure, block=search.measure_block,
+                                      measure=search.measure, block=search.measure_block, search=search,
                                       max_planning_time=remaining, query=query)
         except PlanningError as error:
             return PlanOutcome(trigger, error.code, error.detail, generation=graph.generation,

@@ -7,7 +7,7 @@ start belief, any goal, any method) from the same transfers.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Mapping, Optional
 
 import numpy as np
@@ -23,12 +23,37 @@ from .world import World
 
 @dataclass(frozen=True)
 class SearchParams:
-    """``search.*`` parameters: which search and which uncertainty measure."""
+    """``search.*`` parameters: which search, which uncertainty measure, which constraints.
+
+    Attributes
+    ----------
+    method : str
+        ``brm``, ``brm-ekf``, ``minmax``, ``shortest`` or ``exact``.
+    measure, measure_block : str
+        See :func:`brm_ros.planning.measures.make_measure`.
+    max_planning_time : float
+        Seconds (0 = no limit).
+    max_collision_probability : float
+        δ in (0, 1]: every EKF step's collision probability bound (1 = off).
+    length_weight : float
+        ``exact``: cost = measure at the goal + weight × length [1/m].
+    max_uncertainty : float
+        ``exact``: bound on the measure at every node (0 = none).
+    dominance_tolerance : float
+        ``exact``: ε of the PSD dominance test.
+    label_budget : int
+        ``exact``: labels before the best plan so far is returned.
+    """
 
     method: str = "brm"
     measure: str = "trace"
     measure_block: str = "full"
     max_planning_time: float = 5.0
+    max_collision_probability: float = 1.0
+    length_weight: float = 0.0
+    max_uncertainty: float = 0.0
+    dominance_tolerance: float = 1e-5
+    label_budget: int = 20_000
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -36,16 +61,33 @@ class SearchParams:
         make_measure(self.measure, self.measure_block)
         if not np.isfinite(self.max_planning_time) or self.max_planning_time < 0:
             raise ValueError(f"search.max_planning_time: must be >= 0 s, got {self.max_planning_time!r}")
+        if not 0.0 < float(self.max_collision_probability) <= 1.0:
+            raise ValueError("search.max_collision_probability: must be in (0, 1], got "
+                             f"{self.max_collision_probability!r}")
+        for name in ("length_weight", "max_uncertainty", "dominance_tolerance"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"search.{name}: must be a finite number >= 0, got {getattr(self, name)!r}")
+        if int(self.label_budget) != self.label_budget or self.label_budget < 1:
+            raise ValueError(f"search.label_budget: must be a positive integer, got {self.label_budget!r}")
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any]) -> "SearchParams":
         values = {key[len("search."):]: value for key, value in params.items() if key.startswith("search.")}
         if "max_planning_time" in params:
             values["max_planning_time"] = float(params["max_planning_time"])
-        unknown = set(values) - {"method", "measure", "measure_block", "max_planning_time"}
+        unknown = set(values) - {f.name for f in fields(cls)}
         if unknown:
             raise ValueError(f"search.{sorted(unknown)[0]}: unknown parameter")
         return cls(**values)
+
+    def plan_options(self) -> dict:
+        """Keyword arguments of :func:`plan_query` for the constraints and the exact search."""
+        return {"max_collision_probability": float(self.max_collision_probability),
+                "length_weight": float(self.length_weight),
+                "max_uncertainty": float(self.max_uncertainty) or None,
+                "dominance_tolerance": float(self.dominance_tolerance),
+                "label_budget": int(self.label_budget)}
 
 
 def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[str, Any],
@@ -103,7 +145,8 @@ class BeliefPlanner:
 
     def plan(self, start_pose, start_covariance, goal_xy, method: Optional[str] = None,
              measure: Optional[str] = None, block: Optional[str] = None,
-             max_planning_time: Optional[float] = None, query: Optional[Query] = None) -> Plan:
+             max_planning_time: Optional[float] = None, query: Optional[Query] = None,
+             search: Optional[SearchParams] = None) -> Plan:
         """Plan from a start belief N(start_pose, start_covariance) to a goal position.
 
         Parameters
@@ -117,6 +160,8 @@ class BeliefPlanner:
             Seconds (0 or None: the default; the default 0 means no limit).
         query : Query, optional
             Reuse an attached query (same start and goal, e.g. to compare methods).
+        search : SearchParams, optional
+            Search settings instead of :attr:`search` (constraints, exact-search options).
 
         Returns
         -------
@@ -128,10 +173,11 @@ class BeliefPlanner:
             With a Nav2-style ``code``.
         """
         query = query or self.attach(start_pose, goal_xy)
-        limit = self.search.max_planning_time if max_planning_time is None else max_planning_time
-        return plan_query(query, start_covariance, method or self.search.method,
-                          measure or self.search.measure, block or self.search.measure_block,
-                          max_planning_time=limit or None)
+        search = search or self.search
+        limit = search.max_planning_time if max_planning_time is None else max_planning_time
+        return plan_query(query, start_covariance, method or search.method,
+                          measure or search.measure, block or search.measure_block,
+                          max_planning_time=limit or None, **search.plan_options())
 
 
 def plan_steps(query: Query, plan: Plan) -> list[dict]:
