@@ -113,6 +113,7 @@ def step_and_settle(sim, localizer, probe, executor):
         and localizer.fusion.pending == 0
         and len(probe.truth) >= sim.odometry_published
         and len(probe.odometry) >= sim.odometry_published
+        and len(probe.clock) > 0 and time_to_seconds(probe.clock[-1].clock) >= result.time - 1e-6
         and len(probe.beliefs) == localizer.beliefs_published - probe.beliefs_before))
     return result
 
