@@ -36,7 +36,7 @@ from brm_ros.planning.roadmap import RoadmapParams
 from brm_ros.sim.settings import config_directory
 from msg_adapters import (beacons_to_pose_array, cloud_to_covariances, gaussian_to_pose_with_covariance_stamped,
                           map_to_occupancy_grid, occupancy_grid_to_map, path_to_poses,
-                          pose_with_covariance_stamped_to_gaussian, time_to_seconds, xytheta_to_pose)
+                          pose_with_covariance_stamped_to_gaussian, time_to_seconds)
 from test_planner_core import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid, corridor_map
 
 DISCOVERY_TIMEOUT = 20.0

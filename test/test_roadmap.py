@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from brm_ros.core import ekf, star_product
+from brm_ros.core import star_product
 from brm_ros.planning import collision
 from brm_ros.planning.edges import discretise_edges, edge_transfers
 from brm_ros.planning.query import attach_query
