@@ -401,10 +401,11 @@ def test_replay_reproduces_the_recorded_plans_and_beliefs(recorded):
 
 
 def test_replay_at_four_times_the_rate_gives_the_same_plans_and_beliefs(recorded):
-    from brm_ros.bag import BagReader
-
     replayed, info = replay(rate=4.0)
     check_planning(replayed, recorded, info)
     check_beliefs(replayed, recorded, info)
-    # Faster than the simulated clock (4x unless the gate had to hold the player often).
-    assert info["drive_wall_s"] < BagReader(BAG).duration_ns * 1e-9 / 4.0 + 10.0, info
+    # No wall-clock bound on the drive: the gate holds the player until the
+    # localizer has taken each period, so on a loaded machine a 4x replay can
+    # take longer than the recording. What the test asserts is that the rate
+    # does not change the plans and beliefs.
+    assert info["drive_wall_s"] > 0.0, info

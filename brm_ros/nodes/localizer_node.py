@@ -31,6 +31,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from brm_ros.nodes.entry import run_node
+from brm_ros.nodes.qos import LATCHED_QOS, reliable_volatile
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
 from std_msgs.msg import Header
@@ -46,10 +47,7 @@ from msg_adapters import (
     time_to_seconds,
 )
 
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-INITIALPOSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
+INITIALPOSE_QOS = reliable_volatile(10)
 #: History depth of the sensor subscriptions (a sweep is one message per beacon).
 SENSOR_DEPTH = 200
 

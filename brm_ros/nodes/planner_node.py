@@ -44,7 +44,7 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from brm_ros.nodes.entry import run_node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from brm_ros.nodes.qos import KEEP_ALL_QOS, LATCHED_QOS, reliable_volatile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
@@ -64,16 +64,12 @@ from msg_adapters import (
 )
 
 #: Latched outputs and the map/beacons/belief inputs.
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# LATCHED_QOS (brm_ros.nodes.qos) for latched outputs and the map/beacons/belief inputs.
 #: ``/initialpose`` and ``/goal_pose`` (as RViz publishes them).
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = reliable_volatile(10)
+DIAGNOSTICS_QOS = reliable_volatile(100)
 #: ``~/plan`` service: keep every request of a burst (the default depth 10 may drop some).
-SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+SERVICE_QOS = KEEP_ALL_QOS
 #: Failures of these triggers clear the latched topics (a new goal, the active goal on a new roadmap).
 CLEARING_TRIGGERS = ("goal", "roadmap")
 #: Ellipses drawn on ``~/plan_markers`` [σ].

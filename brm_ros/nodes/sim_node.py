@@ -36,7 +36,7 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 
 from brm_ros.nodes.entry import run_node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from brm_ros.nodes.qos import LATCHED_QOS, reliable_volatile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Range
 from std_msgs.msg import Header
@@ -63,16 +63,10 @@ RADIATION_TYPE = Range.ULTRASOUND
 #: A UWB range is omnidirectional.
 FIELD_OF_VIEW = 2.0 * np.pi
 
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-ODOMETRY_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-RANGE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-BELIEF_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
+ODOMETRY_QOS = reliable_volatile(50)
+RANGE_QOS = reliable_volatile(200)
+CLOCK_QOS = reliable_volatile(10)
+BELIEF_QOS = reliable_volatile(1)
 
 
 def declare_parameters_from(node: Node, defaults: Mapping[str, Any]) -> dict[str, Any]:
