@@ -104,11 +104,21 @@ def run(runs: int = 20, workers: int = 2, say=print):
     plans = {m: planner.plan(START, covariance, GOAL, method=m, query=query) for m in ("brm", "shortest")}
     jobs = [(m, plans[m].waypoints, seed) for seed in range(runs) for m in plans]
     executions = []
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for done, result in enumerate(pool.map(_execute, jobs), start=1):
+    if workers <= 1:
+        results = map(_execute, jobs)
+        pool = None
+    else:
+        from ..experiments.runner import safe_process_context
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=safe_process_context())
+        results = pool.map(_execute, jobs)
+    try:
+        for done, result in enumerate(results, start=1):
             executions.append(result)
             if done % 10 == 0 or done == len(jobs):
                 say(f"  {done}/{len(jobs)} runs")
+    finally:
+        if pool is not None:
+            pool.shutdown()
     return plans, executions
 
 

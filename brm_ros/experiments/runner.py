@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+import multiprocessing
 import os
 import sys
 import time
@@ -18,6 +19,17 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_complet
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Optional, Sequence, TextIO
+
+
+def safe_process_context():
+    """A process start method that does not fork the caller.
+
+    Forking a process that runs threads (DDS threads of rclpy, BLAS pools) can
+    leave the child with locked state; it crashed worker processes in the test
+    suite after ROS tests had run. ``forkserver`` forks from a clean server.
+    """
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
 class InlineExecutor(Executor):
@@ -74,7 +86,7 @@ def open_executor(workers: Optional[int] = None, dask_address: Optional[str] = N
     if count <= 1:
         yield InlineExecutor()
         return
-    with ProcessPoolExecutor(max_workers=count) as pool:
+    with ProcessPoolExecutor(max_workers=count, mp_context=safe_process_context()) as pool:
         yield pool
 
 
