@@ -212,9 +212,7 @@ def process_noise(state, control, noise: ControlNoise) -> np.ndarray:
     -------
     ndarray, shape (..., 3, 3)
     """
-    _, V = motion_jacobians(state, control)
-    W = control_noise_covariance(control, noise)
-    return V @ W @ np.swapaxes(V, -1, -2)
+    return linearize_motion(state, control, noise)[2]
 
 
 def linearize_motion(state, control, noise: ControlNoise) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
