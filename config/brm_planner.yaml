@@ -43,8 +43,8 @@ brm_planner:
       robot_radius: 0.2           # [m] obstacles are inflated by this
       unknown_is_occupied: true   # unknown cells (-1) count as obstacles
       occupied_min: 65            # [%] a cell at or above this is an obstacle
-      step_length: 0.2            # [m] EKF step along an edge
-      turn_charge: 3.141592653589793  # [rad] turn charged at every node (worst case, keeps transfers per edge)
+      step_length: 0.2            # [m] driven between two UWB sweeps (speed / range rate; EKF step along an edge)
+      turn_step: 0.4              # [rad] turned in place between two UWB sweeps (turn rate / range rate)
       tile_size: 5.0              # [m] sampling tiles (own seed each), so map changes resample locally
 
     # Belief search (paper Alg. 2 / 3)

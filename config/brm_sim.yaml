@@ -35,7 +35,8 @@ brm_sim:
     # law (with per-step floors) is per control period.
     control_rate: 10.0
     odometry_rate: 10.0
-    range_rate: 5.0
+    range_rate: 2.5               # one sweep per 0.2 m at 0.5 m/s and per 0.4 rad at 1 rad/s: the planner's
+                                  # roadmap.step_length and roadmap.turn_step (keep them consistent)
 
     simulated_time: true          # stamp with simulated time and publish /clock (others: use_sim_time:=true)
     step_mode: false              # true: no timer; the simulation advances only through SimNode.step()

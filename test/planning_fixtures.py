@@ -43,3 +43,33 @@ def random_world(seed: int, beacons: int = 6, obstacles: int = 6) -> World:
     cells = free[rng.choice(len(free), beacons, replace=False)]
     xy = (cells[:, ::-1] + 0.5) * resolution
     return World(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), xy, range_model=RangeModel(max_range=8.0))
+
+
+def reference_turn(query, node, heading_in, heading_out, covariance):
+    """The turn in place at ``node``, written from the model: n = max(round(|T| / turn_step), 1) steps of
+    T / n with G = I and R = V W Vᵀ, each followed by one sweep (information of the node's beacons) when
+    round(|T| / turn_step) >= 1; no step at all for T = 0."""
+    noise, turn_step = query.roadmap.world.noise, query.roadmap.params.turn_step
+    turn = (heading_out - heading_in + np.pi) % (2 * np.pi) - np.pi
+    if turn == -np.pi:
+        turn = np.pi
+    if turn == 0.0:
+        return covariance
+    sweeps = int(np.rint(abs(turn) / turn_step))
+    n = max(sweeps, 1)
+    xy = query.position(node)
+    M = query.roadmap.world.information(np.array([[xy[0], xy[1], 0.0]]))[0] if sweeps else np.zeros((3, 3))
+    for k in range(n):
+        phi = heading_in + k * turn / n + 0.5 * turn / n
+        V = np.array([[np.cos(phi), np.cos(phi + np.pi / 2), 0.0], [np.sin(phi), np.sin(phi + np.pi / 2), 0.0],
+                      [0.0, 0.0, 1.0]])
+        W = np.diag([noise.down_floor ** 2, noise.cross_floor ** 2,
+                     noise.turn_floor ** 2 + noise.turn_per_sqrt_radian ** 2 * abs(turn / n)])
+        predicted = covariance + V @ W @ V.T
+        covariance = np.linalg.inv(np.linalg.inv(predicted) + M)
+    return covariance
+
+
+def edge_heading(query, a, b):
+    delta = query.position(b) - query.position(a)
+    return float(np.arctan2(delta[1], delta[0]))

@@ -9,7 +9,7 @@ from brm_ros.planning.measures import make_measure
 from brm_ros.planning.query import attach_query
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search import METHODS, plan_query
-from planning_fixtures import random_world
+from planning_fixtures import edge_heading, random_world, reference_turn
 
 START_COV = np.diag([0.02, 0.02, 0.005])
 
@@ -38,7 +38,7 @@ def brute_force(query, start_cov, max_edges, measure, length_weight=0.0, max_unc
     """Best cost over ALL walks start → goal of at most ``max_edges`` edges (revisits allowed), by DFS."""
     best = [np.inf, None]
 
-    def visit(node, covariance, length, walk):
+    def visit(node, covariance, heading, length, walk):
         if node == query.goal:
             cost = float(measure(covariance)) + length_weight * length
             if cost < best[0]:
@@ -48,14 +48,16 @@ def brute_force(query, start_cov, max_edges, measure, length_weight=0.0, max_unc
             return
         ids, targets = query.out_edges(node)
         for edge, target in zip(ids.tolist(), targets.tolist()):
-            if risk is not None and not risk.admissible(np.array([edge]), covariance[None])[0]:
+            out = edge_heading(query, node, target)
+            turned = reference_turn(query, node, heading, out, covariance)
+            if risk is not None and not risk.admissible(np.array([edge]), turned[None])[0]:
                 continue
-            after = apply_scattering(query.transfers(np.array([edge])), covariance[None], validate=False)[0]
+            after = apply_scattering(query.transfers(np.array([edge])), turned[None], validate=False)[0]
             if float(measure(after)) > max_uncertainty:
                 continue
-            visit(target, after, length + query.edge_length(edge), walk + (target,))
+            visit(target, after, out, length + query.edge_length(edge), walk + (target,))
 
-    visit(query.start, start_cov, 0.0, (query.start,))
+    visit(query.start, start_cov, query.start_pose[2], 0.0, (query.start,))
     return best[0], best[1]
 
 
@@ -166,8 +168,10 @@ def test_exact_is_never_worse_than_brm(seed):
     if not exact.complete:
         assert exact.stop_reason == "LABEL_BUDGET"
     # The reported covariances are the plain propagation along the returned walk.
-    covariance = START_COV
-    for edge in exact.edges:
+    covariance, heading = START_COV, query.start_pose[2]
+    for a, b, edge in zip(exact.nodes[:-1], exact.nodes[1:], exact.edges):
+        covariance = reference_turn(query, a, heading, edge_heading(query, a, b), covariance)
+        heading = edge_heading(query, a, b)
         store, run = query.edge_steps(edge)
         for t in range(run.start, run.stop):
             covariance = np.linalg.inv(np.linalg.inv(store.G[t] @ covariance @ store.G[t].T + store.R[t])

@@ -102,25 +102,28 @@ def test_stored_transfers_equal_sequential_ekf_along_each_edge():
 
 def test_edge_discretisation_geometry():
     world = two_corridor_world()
-    steps = discretise_edges(world, [[1.0, 1.0]], [[2.0, 2.0]], step_length=0.3, turn_charge=np.pi)
+    steps = discretise_edges(world, [[1.0, 1.0]], [[2.0, 2.0]], step_length=0.3)
     length = np.sqrt(2)
     n = int(np.ceil(length / 0.3))
-    assert steps.lengths[0] == n + 1
-    np.testing.assert_allclose(steps.controls[0], [0, 0, np.pi])            # the charged turn
-    np.testing.assert_allclose(steps.controls[1:, 0], length / n)            # equal straight steps
-    np.testing.assert_allclose(steps.states_after[-1, :2], [2.0, 2.0])       # ends on the node
-    np.testing.assert_allclose(steps.states_after[:, 2], np.pi / 4)          # edge heading after the turn
+    assert steps.lengths[0] == n                                             # no turn: straight steps only
+    np.testing.assert_allclose(steps.controls[:, 0], length / n)             # equal straight steps
+    np.testing.assert_array_equal(steps.controls[:, 1:], 0.0)
+    np.testing.assert_array_equal(steps.states_before[0], [1.0, 1.0, np.arctan2(1.0, 1.0)])
+    np.testing.assert_array_equal(steps.states_after[-1, :2], [2.0, 2.0])   # ends exactly on the node
+    np.testing.assert_array_equal(steps.states_before[1:], steps.states_after[:-1])   # one continuous drive
+    np.testing.assert_allclose(steps.states_after[:, 2], np.pi / 4)
 
 
 def test_paired_discretisation_equals_general_one():
     roadmap = build_roadmap(random_world(4), RoadmapParams(samples=50, k=5, seed=2))
     general = discretise_edges(roadmap.world, roadmap.nodes[roadmap.edge_source],
-                               roadmap.nodes[roadmap.edge_target], 0.2, np.pi)
+                               roadmap.nodes[roadmap.edge_target], 0.2)
     np.testing.assert_array_equal(general.lengths, roadmap.steps.lengths)
     np.testing.assert_array_equal(general.visible, roadmap.steps.visible)
     np.testing.assert_allclose(general.states_after, roadmap.steps.states_after, atol=1e-12)
     np.testing.assert_allclose(general.M, roadmap.steps.M, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(edge_transfers(general), roadmap.transfers, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(roadmap.edge_heading, general.states_after[roadmap.steps.offsets[:-1], 2])
 
 
 def test_sphere_traced_line_of_sight_equals_exact_traversal():

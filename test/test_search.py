@@ -10,7 +10,7 @@ from brm_ros.planning.planner import BeliefPlanner, plan_steps, step_covariances
 from brm_ros.planning.query import attach_query
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search import plan_query
-from planning_fixtures import random_world, two_corridor_world
+from planning_fixtures import edge_heading, random_world, reference_turn, two_corridor_world
 
 START_COV = np.diag([0.02, 0.02, 0.005])
 
@@ -21,6 +21,15 @@ def _ekf_along(query, edge, covariance):
     for t in range(run.start, run.stop):
         predicted = store.G[t] @ covariance @ store.G[t].T + store.R[t]
         covariance = np.linalg.inv(np.linalg.inv(predicted) + store.M[t])
+    return covariance
+
+
+def _along_path(query, nodes, edges, covariance):
+    """Reference propagation along a node path: the turn at each node, then the edge."""
+    heading = query.start_pose[2]
+    for a, b, edge in zip(nodes[:-1], nodes[1:], edges):
+        covariance = _ekf_along(query, edge, reference_turn(query, a, heading, edge_heading(query, a, b), covariance))
+        heading = edge_heading(query, a, b)
     return covariance
 
 
@@ -41,10 +50,12 @@ def reference_alg2(query, start_cov, minmax=False):
     while queue:
         node = queue.popleft()
         covariance, path, worst = label[node]
+        arrival = query.start_pose[2] if len(path) == 1 else edge_heading(query, path[-2], node)
         for edge, target in edges[node]:
             if target in path:
                 continue
-            new = _ekf_along(query, edge, covariance)
+            turned = reference_turn(query, node, arrival, edge_heading(query, node, target), covariance)
+            new = _ekf_along(query, edge, turned)
             value = trace(new)
             if minmax:
                 key = (max(value, worst), value)
@@ -125,9 +136,7 @@ def test_shortest_is_the_shortest_by_brute_force(seed):
     plan = plan_query(query, START_COV, "shortest")
     assert plan.length_m == pytest.approx(best, rel=1e-12)
     # Its covariance is propagated along the path afterwards.
-    covariance = START_COV
-    for edge in plan.edges:
-        covariance = _ekf_along(query, edge, covariance)
+    covariance = _along_path(query, plan.nodes, plan.edges, START_COV)
     np.testing.assert_allclose(plan.goal_covariance, covariance, rtol=1e-9)
 
 

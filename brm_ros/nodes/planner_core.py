@@ -84,7 +84,7 @@ ROADMAP_DEFAULTS: dict[str, Any] = {
     "roadmap.unknown_is_occupied": True,
     "roadmap.occupied_min": 65,
     "roadmap.step_length": 0.2,
-    "roadmap.turn_charge": math.pi,
+    "roadmap.turn_step": 0.4,
     "roadmap.tile_size": 5.0,
 }
 
@@ -245,9 +245,10 @@ def _validate_model(params: Mapping[str, Any]) -> RoadmapParams:
     for key in ("roadmap.samples", "roadmap.k", "roadmap.seed"):
         pv.integer(params, key, minimum=0 if key == "roadmap.seed" else 1)
     pv.text(params, "roadmap.sampler")
-    for key in ("roadmap.connection_radius", "roadmap.robot_radius", "roadmap.turn_charge"):
+    for key in ("roadmap.connection_radius", "roadmap.robot_radius"):
         _nonnegative_number(params, key)
     pv.positive_number(params, "roadmap.step_length")
+    pv.positive_number(params, "roadmap.turn_step")
     pv.boolean(params, "roadmap.unknown_is_occupied")
     occupied_min = pv.integer(params, "roadmap.occupied_min")
     if not 1 <= occupied_min <= 100:

@@ -40,9 +40,23 @@ f(Σ) = u(GΣGᵀ + R) with u(Σ̄) = (I + Σ̄M)⁻¹Σ̄ = (Σ̄⁻¹ + M)⁻�
   (Σa ⪯ Σb ⇒ λ_i(Σa) ≤ λ_i(Σb) for every i, Courant–Fischer), and so is any
   principal block (the ``position`` measures).
 
+States: a node and the edge the robot arrived on
+------------------------------------------------
+What happens after a node depends on the heading the robot arrives with: the
+turn onto the next edge (:mod:`brm_ros.planning.turns`) is that of the pair
+(arrival edge, next edge). So labels live on the states (node, arrival edge)
+(the start: its own state with the requested heading), and only labels of the
+same state are compared: two labels at one node that arrived along different
+edges face different turns, and one of them being smaller says nothing about
+their continuations. The turn is itself a sequence of EKF steps (G = I, R,
+and the sweeps at the node), so the map "turn onto e, then drive e" is
+monotone like any EKF step sequence, and the argument below holds per state.
+(Keying by the arrival heading would merge collinear arrivals too; keying by
+the edge is simpler and equally exact.)
+
 Dominance is exact
 ------------------
-Label a dominates label b at the same node when Σa ⪯ Σb, and (if the objective
+Label a dominates label b at the same state when Σa ⪯ Σb, and (if the objective
 weighs length) length_a ≤ length_b, and (if a hop limit is set) hops_a ≤ hops_b.
 Then for every continuation W from that node: every node constraint holds for
 a·W if it holds for b·W (the measure at each later node is no larger), every
@@ -54,7 +68,7 @@ there, and at the goal the search finds an objective no larger than the
 optimum; since it only ever finds feasible walks, it finds the optimum.
 
 Lower bound pruning. Every arrival at the goal is Σ_goal = f_e(Σ) over one of
-the goal's in-edges e from some Σ ⪰ 0, so by monotonicity measure(Σ_goal) ≥
+the goal's in-edges e from some Σ ⪰ 0 (the belief after the turn onto e), so by monotonicity measure(Σ_goal) ≥
 h0 = min_e measure(f_e(0)); and the remaining path is at least the Euclidean
 distance to the goal. So LB = uncertainty_weight·h0 + length_weight·(length +
 distance to goal) never exceeds the cost of any completion, and a label with
@@ -119,7 +133,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ..core.star_product import apply_scattering
 from .measures import Measure
-from .query import Query
+from .query import Query, turn_onto_edges
 
 #: Relative round-off allowance τ of the "exact" dominance tests.
 ROUND_OFF = 1e-12
@@ -186,13 +200,16 @@ class _Labels:
         self.trace = np.empty(capacity)
         self.diag = np.empty((capacity, 3))
         self.alive = np.empty(capacity, bool)
+        self.edge = np.empty(capacity, np.int64)        # arrival edge (-1: the start)
+        self.heading = np.empty(capacity)               # arrival heading
 
-    def add(self, cov, node, length, hops, parent, value) -> np.ndarray:
+    def add(self, cov, node, length, hops, parent, value, edge, heading) -> np.ndarray:
         count = len(node)
         need = self.size + count
         if need > len(self.node):
             capacity = max(need, 2 * len(self.node))
-            for name in ("cov", "node", "length", "hops", "parent", "value", "trace", "diag", "alive"):
+            for name in ("cov", "node", "length", "hops", "parent", "value", "trace", "diag", "alive", "edge",
+                         "heading"):
                 old = getattr(self, name)
                 new = np.empty((capacity,) + old.shape[1:], old.dtype)
                 new[:self.size] = old[:self.size]
@@ -207,6 +224,8 @@ class _Labels:
         self.trace[ids] = np.trace(cov, axis1=1, axis2=2)
         self.diag[ids] = np.einsum("nii->ni", cov)
         self.alive[ids] = True
+        self.edge[ids] = edge
+        self.heading[ids] = heading
         self.size = need
         return ids
 
@@ -321,7 +340,8 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
         h0 = 0.0
 
     labels = _Labels()
-    at: list[list[int]] = [[] for _ in range(query.node_count)]
+    # Stored labels per state (arrival edge; -1 is the start's own state).
+    at: dict[int, list[int]] = {}
     heap: list = []
     best = {"J": np.inf, "label": -1, "nodes": None, "incumbent": False}
     stats = {"created": 0, "pruned": 0, "expansions": 0}
@@ -361,12 +381,12 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
                                     labels.hops[stored[index]], tolerance)
         return mask
 
-    def insert(parent, node, cov, length, hops, value) -> np.ndarray:
-        """Dominance filtering against stored labels and within the batch; store and queue survivors."""
+    def insert(parent, node, cov, length, hops, value, edge) -> np.ndarray:
+        """Dominance filtering against stored labels of the same state and within the batch; store and queue survivors."""
         count = len(node)
         if count == 0:
             return np.empty(0, np.int64)
-        lists = [at[t] for t in node.tolist()]
+        lists = [at.get(e, []) for e in edge.tolist()]
         sizes = [len(entry) for entry in lists]
         total = sum(sizes)
         drop = np.zeros(count, bool)
@@ -377,7 +397,7 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
             drop[owner[hit]] = True
         # Within the batch: exact dominance, the lower index wins ties.
         alive = np.flatnonzero(~drop)
-        i, j = _group_pairs(node[alive])
+        i, j = _group_pairs(edge[alive])
         if i.size:
             i, j = alive[i], alive[j]
             i_over_j = dominated(cov[j], length[j], hops[j], cov[i], length[i], hops[i], 0.0)
@@ -403,13 +423,15 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
                 if removed.size:
                     labels.alive[removed] = False
                     stats["pruned"] += removed.size
-                    for t in np.unique(labels.node[removed]).tolist():
-                        at[t] = [label for label in at[t] if labels.alive[label]]
-        ids = labels.add(cov[keep], node[keep], length[keep], hops[keep], parent[keep], value[keep])
+                    for e in np.unique(labels.edge[removed]).tolist():
+                        at[e] = [label for label in at[e] if labels.alive[label]]
+        heading = np.where(edge[keep] >= 0, query.headings(np.maximum(edge[keep], 0)), query.start_pose[2])
+        ids = labels.add(cov[keep], node[keep], length[keep], hops[keep], parent[keep], value[keep], edge[keep],
+                         heading)
         stats["created"] += ids.size
         keys = bound(length[keep], node[keep])
-        for label, key, v, t in zip(ids.tolist(), keys.tolist(), value[keep].tolist(), node[keep].tolist()):
-            at[t].append(label)
+        for label, key, v, e in zip(ids.tolist(), keys.tolist(), value[keep].tolist(), edge[keep].tolist()):
+            at.setdefault(e, []).append(label)
             heapq.heappush(heap, (key, v, label))
         return ids
 
@@ -426,7 +448,8 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
 
     start_cov = np.asarray(start_covariance, float)[None]
     start_value = measure(start_cov)
-    insert(np.array([-1]), np.array([start]), start_cov, np.zeros(1), np.zeros(1, np.int64), start_value)
+    insert(np.array([-1]), np.array([start]), start_cov, np.zeros(1), np.zeros(1, np.int64), start_value,
+           np.array([-1]))
 
     if incumbent is not None:
         _seed(query, labels, np.asarray(incumbent, np.int64), start_cov[0], measure, edge_length, upper, risk,
@@ -469,13 +492,17 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
         keep = np.ones(len(edge_ids), bool)
         if hop_bound is not None:
             keep &= hops + hop_bound[targets] <= max_edges
-        if risk_active and keep.any():
-            index = np.flatnonzero(keep)
-            keep[index] = risk.admissible(edge_ids[index], labels.cov[parent[index]])
         if not keep.any():
             continue
         edge_ids, targets, parent, hops = edge_ids[keep], targets[keep], parent[keep], hops[keep]
-        cov = apply_scattering(query.transfers(edge_ids), labels.cov[parent], validate=False)
+        turned = turn_onto_edges(query, edge_ids, labels.node[parent], labels.cov[parent], labels.heading[parent])
+        if risk_active:
+            keep = risk.admissible(edge_ids, turned)
+            edge_ids, targets, parent, hops, turned = (edge_ids[keep], targets[keep], parent[keep], hops[keep],
+                                                       turned[keep])
+            if edge_ids.size == 0:
+                continue
+        cov = apply_scattering(query.transfers(edge_ids), turned, validate=False)
         value = measure(cov)
         length = labels.length[parent] + edge_length[edge_ids]
         ok = value <= upper
@@ -489,7 +516,7 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
         rest_index = rest_index[~cut]
         if rest_index.size:
             rank = rest_index[np.lexsort((value[rest_index], targets[rest_index]))]
-            insert(parent[rank], targets[rank], cov[rank], length[rank], hops[rank], value[rank])
+            insert(parent[rank], targets[rank], cov[rank], length[rank], hops[rank], value[rank], edge_ids[rank])
 
     return ExactResult(best["nodes"], best["J"], complete, reason, stats["created"], stats["pruned"],
                        stats["expansions"], bool(best["incumbent"]))
@@ -519,7 +546,8 @@ def _seed_labels(seeds, start, goal, measure, positions, max_edges, hop_bound, l
         return
     cov = np.asarray(seeds["covariance"])[nodes[index]]
     first = labels.size
-    ids = insert(np.full(index.size, -1), nodes[index], cov, lengths[index], hops[index], measure(cov))
+    ids = insert(np.full(index.size, -1), nodes[index], cov, lengths[index], hops[index], measure(cov),
+                 np.asarray(seeds["edge"])[nodes[index]])
     # insert() keeps the survivors in order: map them back to their walks.
     survivors = labels.node[first:labels.size]
     walk_of = {int(n): walks[i] for i, n in zip(index.tolist(), nodes[index].tolist())}
@@ -541,23 +569,26 @@ def _seed(query, labels, walk, start_cov, measure, edge_length, upper, risk, max
         if hit.size == 0:
             return
         edges.append(int(ids[hit[0]]))
-    covariance, length, chain = start_cov, 0.0, []
-    for edge, node in zip(edges, walk[1:]):
-        if risk is not None and risk.active and not risk.admissible(np.array([edge]), covariance[None])[0]:
+    covariance, heading, length, chain = start_cov, float(query.start_pose[2]), 0.0, []
+    for source, edge, node in zip(walk[:-1], edges, walk[1:]):
+        edge_id = np.array([edge])
+        turned = turn_onto_edges(query, edge_id, np.array([source]), covariance[None], np.array([heading]))
+        if risk is not None and risk.active and not risk.admissible(edge_id, turned)[0]:
             return
-        covariance = apply_scattering(query.transfers(np.array([edge])), covariance[None], validate=False)[0]
+        covariance = apply_scattering(query.transfers(edge_id), turned, validate=False)[0]
+        heading = float(query.headings(edge_id)[0])
         value = float(measure(covariance[None])[0])
         if value > upper:
             return
         length += edge_length[edge]
-        chain.append((int(node), covariance, length, value))
-    cost = uncertainty_weight * chain[-1][3] + length_weight * chain[-1][2]
+        chain.append((int(node), edge, covariance, length, value))
+    cost = uncertainty_weight * chain[-1][4] + length_weight * chain[-1][3]
     if cost < best["J"]:
         best.update(J=float(cost), nodes=tuple(int(n) for n in walk), incumbent=True)
     parent = 0                                   # the start label
-    for hops, (node, covariance, length, value) in enumerate(chain[:-1], start=1):
+    for hops, (node, edge, covariance, length, value) in enumerate(chain[:-1], start=1):
         ids = insert(np.array([parent]), np.array([node]), covariance[None], np.array([length]),
-                     np.array([hops]), np.array([value]))
+                     np.array([hops]), np.array([value]), np.array([edge]))
         if ids.size == 0:                        # dominated: the rest of the chain is covered by others
             break
         parent = int(ids[0])

@@ -372,7 +372,7 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     rank = np.full(count, -1, dtype=np.int64)
     rank[fresh_pairs] = np.arange(len(fresh_pairs))
     fresh_steps = discretise_edge_pairs(world, nodes[final_pairs[fresh_pairs, 0]], nodes[final_pairs[fresh_pairs, 1]],
-                                        params.step_length, params.turn_charge)
+                                        params.step_length)
     fresh_edge = np.where(is_forward, rank[pair_of_edge], len(fresh_pairs) + rank[pair_of_edge])[from_new]
     fresh_steps = select_edges(fresh_steps, fresh_edge)
     steps, old_edge_to_new = _assemble_steps(roadmap.steps, fresh_steps, old_edge, from_new)

@@ -13,6 +13,7 @@ import numpy as np
 from ..core.validation import finite_array
 from .edges import EdgeSteps, discretise_edges, edge_transfers
 from .roadmap import BeliefRoadmap, PlanningError
+from .turns import propagate_turns, turn_angle
 
 
 @dataclass
@@ -32,6 +33,9 @@ class Query:
     extra_length: np.ndarray        # (X,)
     extra_transfers: np.ndarray     # (X, 6, 6)
     extra_steps: EdgeSteps
+    extra_heading: np.ndarray       # (X,)
+    end_information: np.ndarray     # (2, 3, 3): M of one sweep at the start and at the goal
+    end_visible: np.ndarray         # (2, B)
     _out: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -96,29 +100,30 @@ class Query:
             return self.roadmap.steps, self.roadmap.steps.edge(edge_id)
         return self.extra_steps, self.extra_steps.edge(edge_id - base)
 
-    def padded_steps(self, node: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(G, R, M) of ``node``'s out-edges padded with identity steps, shape (d, L_max, 3, 3).
+    def headings(self, edge_ids: np.ndarray) -> np.ndarray:
+        """(d,) heading (rad) of the given edges."""
+        edge_ids = np.asarray(edge_ids, np.int64)
+        base = self.roadmap.edge_count
+        is_base = edge_ids < base
+        out = np.empty(edge_ids.shape)
+        out[is_base] = self.roadmap.edge_heading[edge_ids[is_base]]
+        out[~is_base] = self.extra_heading[edge_ids[~is_base] - base]
+        return out
 
-        Used by the sequential-EKF baseline; roadmap nodes' blocks are cached on
-        the roadmap (they do not depend on the query).
-        """
-        ids, _ = self.out_edges(node)
-        cache = self.roadmap.__dict__.setdefault("_padded_steps", {})
-        key = node if (node < self.roadmap.node_count and (ids < self.roadmap.edge_count).all()) else None
-        if key is not None and key in cache:
-            return cache[key]
-        runs = [self.edge_steps(int(e)) for e in ids]
-        longest = max((s.stop - s.start for _, s in runs), default=1)
-        G = np.broadcast_to(np.eye(3), (len(ids), longest, 3, 3)).copy()
-        R = np.zeros((len(ids), longest, 3, 3))
-        M = np.zeros((len(ids), longest, 3, 3))
-        for row, (store, run) in enumerate(runs):
-            count = run.stop - run.start
-            G[row, :count], R[row, :count], M[row, :count] = store.G[run], store.R[run], store.M[run]
-        block = (G, R, M)
-        if key is not None:
-            cache[key] = block
-        return block
+    def sweep_information(self, nodes: np.ndarray) -> np.ndarray:
+        """(d, 3, 3) M of one UWB sweep at each query node (the sweeps of a turn there)."""
+        nodes = np.asarray(nodes, np.int64)
+        count = self.roadmap.node_count
+        out = np.empty(nodes.shape + (3, 3))
+        is_base = nodes < count
+        out[is_base] = self.roadmap.node_information[nodes[is_base]]
+        out[~is_base] = self.end_information[nodes[~is_base] - count]
+        return out
+
+    def sweep_visible(self, node: int) -> np.ndarray:
+        """(B,) beacons seen from a query node."""
+        count = self.roadmap.node_count
+        return self.roadmap.node_visible[node] if node < count else self.end_visible[node - count]
 
 
 def _nearest_connectable(roadmap: BeliefRoadmap, xy: np.ndarray, towards: bool) -> np.ndarray:
@@ -134,6 +139,8 @@ def _nearest_connectable(roadmap: BeliefRoadmap, xy: np.ndarray, towards: bool) 
     here = np.broadcast_to(xy, (len(candidates), 2))
     there = roadmap.nodes[candidates]
     free = roadmap.world.segments_free(there, here) if towards else roadmap.world.segments_free(here, there)
+    # A node on the very point has no edge heading; its neighbours are connected instead.
+    free &= np.any(there != here, axis=1)
     return candidates[free][:k]
 
 
@@ -203,10 +210,37 @@ def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy) -> Query:
         return out
 
     p0, p1 = where(source), where(target)
-    params = roadmap.params
-    steps = discretise_edges(roadmap.world, p0, p1, params.step_length, params.turn_charge)
-    return Query(roadmap, start_pose, goal_xy, source, target, np.linalg.norm(p1 - p0, axis=1),
-                 edge_transfers(steps), steps)
+    steps = discretise_edges(roadmap.world, p0, p1, roadmap.params.step_length)
+    ends = np.array([[*start_pose[:2], 0.0], [*goal_xy, 0.0]])
+    end_visible = roadmap.world.visible(ends)
+    delta = p1 - p0
+    return Query(roadmap, start_pose, goal_xy, source, target, np.linalg.norm(delta, axis=1),
+                 edge_transfers(steps), steps, np.arctan2(delta[:, 1], delta[:, 0]),
+                 roadmap.world.information(ends, end_visible), end_visible)
 
 
-__all__ = ["Query", "attach_query", "check_position"]
+def turn_onto_edges(query: Query, edge_ids: np.ndarray, sources: np.ndarray, covariances: np.ndarray,
+                    headings: np.ndarray) -> np.ndarray:
+    """Beliefs after turning in place at each edge's source onto the edge (:mod:`.turns`).
+
+    Parameters
+    ----------
+    query : Query
+    edge_ids, sources : ndarray of int, shape (d,)
+        Edges and their source nodes.
+    covariances : ndarray, shape (d, 3, 3)
+        Σ on arrival at the source.
+    headings : ndarray, shape (d,)
+        Arrival heading at the source (rad).
+
+    Returns
+    -------
+    ndarray, shape (d, 3, 3)
+    """
+    roadmap = query.roadmap
+    turn = turn_angle(headings, query.headings(edge_ids))
+    return propagate_turns(covariances, headings, turn, query.sweep_information(sources), roadmap.world.noise,
+                           roadmap.params.turn_step)
+
+
+__all__ = ["Query", "attach_query", "check_position", "turn_onto_edges"]

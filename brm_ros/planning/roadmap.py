@@ -50,9 +50,11 @@ class RoadmapParams:
     seed : int
         Random seed: same seed, same roadmap.
     step_length : float
-        EKF step along an edge (m).
-    turn_charge : float
-        Turn charged at each node (rad), see :mod:`brm_ros.planning.edges`.
+        Distance driven between two UWB sweeps (m): the EKF step along an
+        edge (the robot's speed divided by its range rate).
+    turn_step : float
+        Angle turned in place between two UWB sweeps (rad): the turn rate
+        divided by the range rate (see :mod:`brm_ros.planning.turns`).
     tile_size : float
         Side (m) of the sampling tiles: each tile has its own random generator
         and node count, so a map change resamples only the tiles it touches.
@@ -64,7 +66,7 @@ class RoadmapParams:
     connection_radius: float = 0.0
     seed: int = 1
     step_length: float = 0.2
-    turn_charge: float = float(np.pi)
+    turn_step: float = 0.4
     tile_size: float = DEFAULT_TILE_SIZE
 
     def __post_init__(self) -> None:
@@ -76,7 +78,7 @@ class RoadmapParams:
             raise ValueError(f"k: must be a positive integer, got {self.k!r}")
         nonnegative("connection_radius", self.connection_radius)
         positive("step_length", self.step_length)
-        nonnegative("turn_charge", self.turn_charge)
+        positive("turn_step", self.turn_step)
         positive("tile_size", self.tile_size)
 
     @classmethod
@@ -125,6 +127,8 @@ class BeliefRoadmap:
     timing: dict = field(default_factory=dict)
     _tree: Optional[cKDTree] = field(default=None, repr=False)
     sampling: Optional[TileSampling] = field(default=None, repr=False)
+    _edge_heading: Optional[np.ndarray] = field(default=None, repr=False)
+    _node_sweep: Optional[tuple] = field(default=None, repr=False)
 
     @property
     def node_count(self) -> int:
@@ -139,6 +143,30 @@ class BeliefRoadmap:
         if self._tree is None:
             self._tree = cKDTree(self.nodes if len(self.nodes) else np.empty((0, 2)))
         return self._tree
+
+    @property
+    def edge_heading(self) -> np.ndarray:
+        """Heading (rad) of every edge, atan2 of target − source. Shape (E,)."""
+        if self._edge_heading is None:
+            self._edge_heading = edge_headings(self.nodes, self.edge_source, self.edge_target)
+        return self._edge_heading
+
+    @property
+    def node_information(self) -> np.ndarray:
+        """M of one UWB sweep at every node (the sweeps taken while turning there). Shape (N, 3, 3)."""
+        return self._sweep()[0]
+
+    @property
+    def node_visible(self) -> np.ndarray:
+        """Beacons seen from every node. Shape (N, B), bool."""
+        return self._sweep()[1]
+
+    def _sweep(self) -> tuple:
+        if self._node_sweep is None:
+            poses = np.column_stack([self.nodes.reshape(-1, 2), np.zeros(self.node_count)])
+            visible = self.world.visible(poses)
+            self._node_sweep = (self.world.information(poses, visible), visible)
+        return self._node_sweep
 
     @property
     def density(self) -> Optional[float]:
@@ -235,8 +263,7 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     report("connect", 2 / 3)
 
     clock = time.perf_counter()
-    steps = discretise_edge_pairs(world, nodes[pairs[:, 0]], nodes[pairs[:, 1]],
-                                  params.step_length, params.turn_charge)
+    steps = discretise_edge_pairs(world, nodes[pairs[:, 0]], nodes[pairs[:, 1]], params.step_length)
     steps = select_edges(steps, order)
     transfers = edge_transfers(steps)
     timing["transfers"] = time.perf_counter() - clock
@@ -244,6 +271,14 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     length = edge_lengths(nodes, source, target)
     return BeliefRoadmap(world, params, nodes, source, target, length, out_start, transfers, steps, timing,
                          sampling=sampling)
+
+
+def edge_headings(nodes: np.ndarray, source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """atan2 of nodes[target] - nodes[source] per edge (rad). Shape (E,)."""
+    if not len(source):
+        return np.empty(0)
+    delta = nodes[target] - nodes[source]
+    return np.arctan2(delta[:, 1], delta[:, 0])
 
 
 def edge_lengths(nodes: np.ndarray, source: np.ndarray, target: np.ndarray) -> np.ndarray:

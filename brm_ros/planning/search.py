@@ -46,17 +46,22 @@ from scipy.sparse.csgraph import dijkstra
 from ..core import ekf
 from ..core.star_product import apply_scattering
 from ..core.validation import covariance_array
-from .collision_risk import QueryRisk, filter_propagate
+from .collision_risk import QueryRisk
 from .exact_search import exact_search
 from .measures import Measure, make_measure
-from .query import Query
+from .query import Query, turn_onto_edges
 from .roadmap import PlanningError
 
 METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
 
-#: ``propagate(query, nodes (w,), covariances (w, 3, 3)) -> [(targets (d,), covariances (d, 3, 3)), ...]``:
-#: the beliefs after every out-edge of each node, for a batch of nodes at once.
-Propagate = Callable[[Query, list, np.ndarray], list]
+#: ``propagate(query, nodes (w,), covariances (w, 3, 3), headings (w,)) ->
+#: [(edge_ids (d,), targets (d,), covariances (d, 3, 3)), ...]``: the beliefs after
+#: turning at each node (from its label's arrival heading) onto every out-edge and
+#: driving it, for a batch of nodes at once.
+Propagate = Callable[[Query, list, np.ndarray, np.ndarray], list]
+#: ``drive(query, edge_ids (d,), covariances (d, 3, 3)) -> (d, 3, 3)``: Σ after each
+#: edge's straight drive from Σ at its start (after the turn).
+Drive = Callable[[Query, np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass
@@ -117,9 +122,10 @@ class Plan:
         return float(self.uncertainty[-1])
 
 
-def _split(targets_per_node: list, counts: list, covariances: np.ndarray) -> list:
-    bounds = np.cumsum([0] + counts)
-    return [(targets, covariances[bounds[i]:bounds[i + 1]]) for i, targets in enumerate(targets_per_node)]
+def _split(ids_per_node: list, targets_per_node: list, covariances: np.ndarray) -> list:
+    bounds = np.cumsum([0] + [len(ids) for ids in ids_per_node])
+    return [(ids, targets, covariances[bounds[i]:bounds[i + 1]])
+            for i, (ids, targets) in enumerate(zip(ids_per_node, targets_per_node))]
 
 
 def _out_edges_of(query: Query, nodes: list):
@@ -128,14 +134,41 @@ def _out_edges_of(query: Query, nodes: list):
     return [ids for ids, _ in pairs], [targets for _, targets in pairs], counts
 
 
-def propagate_by_transfer(query: Query, nodes: list, covariances: np.ndarray) -> list:
-    """Beliefs after every out-edge of each node: one transfer application per edge, all in one call."""
+def _expand(query: Query, nodes: list, covariances: np.ndarray, headings: np.ndarray, drive: "Drive",
+            risk: Optional[QueryRisk] = None) -> list:
+    """Turn onto every out-edge of each node and drive it; edges inadmissible under ``risk`` are left out."""
     ids, targets, counts = _out_edges_of(query, nodes)
     edge_ids = np.concatenate(ids) if ids else np.empty(0, np.int64)
     if edge_ids.size == 0:
-        return _split(targets, counts, np.empty((0, 3, 3)))
-    starts = np.repeat(np.asarray(covariances), counts, axis=0)
-    return _split(targets, counts, apply_scattering(query.transfers(edge_ids), starts, validate=False))
+        return _split(ids, targets, np.empty((0, 3, 3)))
+    sources = np.repeat(np.asarray(nodes, np.int64), counts)
+    turned = turn_onto_edges(query, edge_ids, sources, np.repeat(np.asarray(covariances), counts, axis=0),
+                             np.repeat(np.asarray(headings, float), counts))
+    if risk is not None and risk.active:
+        keep = risk.admissible(edge_ids, turned)
+        bounds = np.cumsum([0] + counts)
+        ids = [i[keep[bounds[n]:bounds[n + 1]]] for n, i in enumerate(ids)]
+        targets = [t[keep[bounds[n]:bounds[n + 1]]] for n, t in enumerate(targets)]
+        edge_ids, turned = edge_ids[keep], turned[keep]
+    return _split(ids, targets, drive(query, edge_ids, turned) if edge_ids.size else np.empty((0, 3, 3)))
+
+
+def make_propagate(drive: "Drive", risk: Optional[QueryRisk] = None) -> Propagate:
+    """The search's ``propagate`` for a way of driving edges and an optional collision bound.
+
+    Inadmissible edges (from the belief after the turn at their start) do not
+    exist for the search, which is how the bound enters ``brm``, ``brm-ekf``
+    and ``minmax`` without touching their logic.
+    """
+    def propagate(query: Query, nodes: list, covariances: np.ndarray, headings: np.ndarray) -> list:
+        return _expand(query, nodes, covariances, headings, drive, risk)
+
+    return propagate
+
+
+def drive_by_transfer(query: Query, edge_ids: np.ndarray, covariances: np.ndarray) -> np.ndarray:
+    """Σ after driving each edge from Σ at its start: one transfer application per edge. Shape (d, 3, 3)."""
+    return apply_scattering(query.transfers(edge_ids), covariances, validate=False)
 
 
 def _sequential_ekf(store, edges: np.ndarray, covariances: np.ndarray) -> np.ndarray:
@@ -154,25 +187,31 @@ def _sequential_ekf(store, edges: np.ndarray, covariances: np.ndarray) -> np.nda
     return out
 
 
-def propagate_by_ekf(query: Query, nodes: list, covariances: np.ndarray) -> list:
-    """Beliefs after every out-edge of each node by sequential EKF steps (the paper's baseline).
-
-    Batched exactly like :func:`propagate_by_transfer` (all out-edges of all
-    nodes advance together, step by step), so that the two differ only in how
-    an edge is propagated.
-    """
-    ids, targets, counts = _out_edges_of(query, nodes)
-    edge_ids = np.concatenate(ids) if ids else np.empty(0, np.int64)
+def drive_by_ekf(query: Query, edge_ids: np.ndarray, covariances: np.ndarray) -> np.ndarray:
+    """Σ after driving each edge by its sequential EKF steps (the paper's baseline). Shape (d, 3, 3)."""
     out = np.empty((edge_ids.size, 3, 3))
-    if edge_ids.size == 0:
-        return _split(targets, counts, out)
-    starts = np.repeat(np.asarray(covariances), counts, axis=0)
     base = edge_ids < query.roadmap.edge_count
     if base.any():
-        out[base] = _sequential_ekf(query.roadmap.steps, edge_ids[base], starts[base])
+        out[base] = _sequential_ekf(query.roadmap.steps, edge_ids[base], covariances[base])
     if (~base).any():
-        out[~base] = _sequential_ekf(query.extra_steps, edge_ids[~base] - query.roadmap.edge_count, starts[~base])
-    return _split(targets, counts, out)
+        out[~base] = _sequential_ekf(query.extra_steps, edge_ids[~base] - query.roadmap.edge_count,
+                                     covariances[~base])
+    return out
+
+
+def propagate_by_transfer(query: Query, nodes: list, covariances: np.ndarray, headings: np.ndarray) -> list:
+    """Beliefs after every out-edge of each node: the turn, then one transfer application per edge."""
+    return _expand(query, nodes, covariances, headings, drive_by_transfer)
+
+
+def propagate_by_ekf(query: Query, nodes: list, covariances: np.ndarray, headings: np.ndarray) -> list:
+    """Beliefs after every out-edge of each node by sequential EKF steps (the paper's baseline).
+
+    Batched exactly like :func:`propagate_by_transfer` (the same turn; all
+    out-edges of all nodes advance together, step by step), so that the two
+    differ only in how an edge is driven.
+    """
+    return _expand(query, nodes, covariances, headings, drive_by_ekf)
 
 
 def _edge_between(query: Query, source: int, target: int) -> int:
@@ -190,6 +229,10 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
                  deadline: Optional[float] = None, labels_out: Optional[dict] = None) -> tuple[tuple[int, ...], int]:
     """Paper Alg. 2 (``minmax=False``) or Alg. 3 (``minmax=True``).
 
+    A label is (covariance, path) as in the paper; the path's last edge fixes
+    the heading the robot arrives with (the start: the requested heading), from
+    which the turn onto each out-edge is applied when the node is expanded.
+
     The FIFO order of the paper is kept exactly. For speed, the beliefs after
     the out-edges of every node waiting in the queue are computed in one
     vectorised batch ("wave"); a node whose label improves while it waits is
@@ -197,8 +240,9 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
     moment it is popped, as in the sequential algorithm.
 
     ``labels_out``, when given a dict, receives every node's final label:
-    ``{"path": {node: path}, "covariance": (N, 3, 3)}`` (the exact search
-    seeds its label sets with them).
+    ``{"path": {node: path}, "covariance": (N, 3, 3), "edge": (N,)}`` (the
+    arrival edge, -1 for the start and unreached nodes; the exact search seeds
+    its label sets with them).
 
     Returns
     -------
@@ -217,8 +261,11 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
     worst = np.full(count, np.inf)       # Alg. 3: largest measure along the label's path
     version = np.zeros(count, np.int64)  # bumped whenever a node's label changes
     covariance = np.zeros((count, 3, 3))
+    heading = np.zeros(count)            # arrival heading of each node's label
+    arrival = np.full(count, -1, np.int64)
     path: dict[int, tuple[int, ...]] = {start: (start,)}
     covariance[start] = start_covariance
+    heading[start] = query.start_pose[2]
     value[start] = worst[start] = float(measure(start_covariance))
     queue = deque([start])
     queued = np.zeros(count, dtype=bool)
@@ -231,8 +278,8 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
             return (new_worst < worst[targets]) | ((new_worst == worst[targets]) & (values < value[targets]))
         return values < value[targets]
 
-    def relax(node: int, targets: list, values: list, new_worst: list, covariances: np.ndarray,
-              candidates) -> None:
+    def relax(node: int, edges: list, headings: list, targets: list, values: list, new_worst: list,
+              covariances: np.ndarray, candidates) -> None:
         """Give each improving target its new label (Alg. 2 / 3 inner loop)."""
         own_path = path[node]
         for i in candidates:
@@ -247,23 +294,32 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
             value[target] = values[i]
             worst[target] = new_worst[i]
             covariance[target] = covariances[i]
+            arrival[target] = edges[i]
+            heading[target] = headings[i]
             version[target] += 1
             path[target] = own_path + (target,)
             if target != goal and not queued[target]:
                 queue.append(target)
                 queued[target] = True
 
+    def labels_after(results, nodes):
+        """Flat (edges, headings, targets, values, worst, covariances, bounds) of per-node results."""
+        counts = [len(t) for _, t, _ in results]
+        bounds = np.cumsum([0] + counts)
+        edges = np.concatenate([e for e, _, _ in results]).astype(np.int64) if results else np.empty(0, int)
+        targets = np.concatenate([t for _, t, _ in results]).astype(np.int64) if results else np.empty(0, int)
+        covariances = np.concatenate([c for _, _, c in results]) if results else np.empty((0, 3, 3))
+        values = measure(covariances)
+        new_worst = np.maximum(values, np.repeat(worst[nodes], counts)) if minmax else np.zeros_like(values)
+        return edges, query.headings(edges), targets, values, new_worst, covariances, bounds
+
     while queue:
         _deadline_check(deadline)
         wave = list(queue)
         wave_versions = version[wave].copy()
-        results = propagate(query, wave, covariance[wave])
-        counts = [len(t) for t, _ in results]
-        bounds = np.cumsum([0] + counts)
-        flat_targets = np.concatenate([t for t, _ in results]).astype(np.int64) if results else np.empty(0, int)
-        flat_covariances = np.concatenate([c for _, c in results]) if results else np.empty((0, 3, 3))
-        flat_values = measure(flat_covariances)
-        flat_worst = np.maximum(flat_values, np.repeat(worst[wave], counts)) if minmax else np.zeros_like(flat_values)
+        results = propagate(query, wave, covariance[wave], heading[wave])
+        flat_edges, flat_headings, flat_targets, flat_values, flat_worst, flat_covariances, bounds = \
+            labels_after(results, wave)
         # Labels only improve, so what does not beat a target's label now never
         # will during this wave: only these candidates are looked at below.
         candidates = np.flatnonzero(improves(flat_values, flat_worst, flat_targets))
@@ -271,7 +327,8 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
         last = np.searchsorted(candidates, bounds[1:]).tolist()
         candidates = candidates.tolist()
         refreshed: dict[int, tuple] = {}
-        targets_list, values_list, worst_list = flat_targets.tolist(), flat_values.tolist(), flat_worst.tolist()
+        lists = (flat_edges.tolist(), flat_headings.tolist(), flat_targets.tolist(), flat_values.tolist(),
+                 flat_worst.tolist())
         for position, node in enumerate(wave):
             queue.popleft()
             queued[node] = False
@@ -280,22 +337,22 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
                 relax(node, *refreshed.pop(position))
                 continue
             if version[node] == wave_versions[position]:
-                relax(node, targets_list, values_list, worst_list, flat_covariances,
-                      candidates[first[position]:last[position]])
+                relax(node, *lists, flat_covariances, candidates[first[position]:last[position]])
                 continue
             # Improved while waiting in the queue: expand from the new label. Every
             # later node of the wave that is stale by now is recomputed in the same batch.
             stale = [p for p in range(position, len(wave)) if version[wave[p]] != wave_versions[p]]
             stale_nodes = [wave[p] for p in stale]
-            for p, (targets, covariances) in zip(stale, propagate(query, stale_nodes, covariance[stale_nodes])):
+            fresh = propagate(query, stale_nodes, covariance[stale_nodes], heading[stale_nodes])
+            for p, result in zip(stale, fresh):
                 wave_versions[p] = version[wave[p]]
-                values = measure(covariances)
-                node_worst = np.maximum(values, worst[wave[p]]) if minmax else np.zeros_like(values)
-                refreshed[p] = (targets.tolist(), values.tolist(), node_worst.tolist(), covariances,
+                edges, headings, targets, values, node_worst, covariances, _ = labels_after([result], [wave[p]])
+                refreshed[p] = (edges.tolist(), headings.tolist(), targets.tolist(), values.tolist(),
+                                node_worst.tolist(), covariances,
                                 np.flatnonzero(improves(values, node_worst, targets)).tolist())
             relax(node, *refreshed.pop(position))
     if labels_out is not None:
-        labels_out["path"], labels_out["covariance"] = path, covariance
+        labels_out["path"], labels_out["covariance"], labels_out["edge"] = path, covariance, arrival
     if goal not in path:
         raise PlanningError("NO_VALID_PATH", "the goal is not reachable on the roadmap")
     return path[goal], expansions
@@ -319,17 +376,17 @@ def shortest_path(query: Query) -> tuple[tuple[int, ...], int]:
 
 
 def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarray, measure: Measure,
-                method: str, expansions: int, search_s: float,
-                propagate: Propagate = propagate_by_transfer) -> Plan:
-    """Propagate the belief along a node path and package it as a :class:`Plan`."""
+                method: str, expansions: int, search_s: float, drive: Drive = drive_by_transfer) -> Plan:
+    """Propagate the belief along a node path (turn at each node, then the edge) and package it as a :class:`Plan`."""
     edges = [_edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
-    covariances = [start_covariance]
+    covariances = [np.asarray(start_covariance, float)]
     waypoints = [query.start_pose.copy()]
-    for a, b, edge in zip(nodes[:-1], nodes[1:], edges):
-        targets, after = propagate(query, [a], covariances[-1][None])[0]
-        covariances.append(after[np.flatnonzero(targets == b)[0]])
-        delta = query.position(b) - query.position(a)
-        heading = np.arctan2(delta[1], delta[0]) if np.any(delta) else waypoints[-1][2]
+    headings = query.headings(np.array(edges, np.int64))
+    for a, b, edge, heading in zip(nodes[:-1], nodes[1:], edges, headings):
+        edge_id = np.array([edge])
+        turned = turn_onto_edges(query, edge_id, np.array([a]), covariances[-1][None],
+                                 np.array([waypoints[-1][2]]))
+        covariances.append(drive(query, edge_id, turned)[0])
         waypoints.append(np.array([*query.position(b), heading]))
     covariances = np.array(covariances)
     length = float(sum(query.edge_length(e) for e in edges))
@@ -394,8 +451,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     metric = make_measure(measure, block)
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
-    propagate = propagate_by_ekf if method == "brm-ekf" else propagate_by_transfer
-    search_propagate = filter_propagate(propagate, risk)
+    drive = drive_by_ekf if method == "brm-ekf" else drive_by_transfer
+    search_propagate = make_propagate(drive, risk)
     extra: dict = {"max_collision_probability": float(max_collision_probability)}
     if method == "shortest":
         nodes, expansions = shortest_path(query)
@@ -415,7 +472,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                 raise _no_path(risk) from None
             raise
     search_s = time.perf_counter() - clock
-    plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, propagate)
+    plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, drive)
     for name, value in extra.items():
         setattr(plan, name, value)
     return plan
@@ -445,7 +502,7 @@ def _exact(query, start_covariance, metric, risk, deadline, extra, length_weight
            dominance_tolerance, label_budget, max_edges):
     seeds: dict = {}
     try:
-        incumbent, _ = label_search(query, start_covariance, metric, filter_propagate(propagate_by_transfer, risk),
+        incumbent, _ = label_search(query, start_covariance, metric, make_propagate(drive_by_transfer, risk),
                                     deadline=deadline, labels_out=seeds)
     except PlanningError as error:
         if error.code != "NO_VALID_PATH":
@@ -481,20 +538,20 @@ def _admissible_shortest(query, nodes, start_covariance, metric, risk, deadline,
     can miss an admissible walk whose prefix is longer but better localised
     (``exact`` with a length weight covers that case).
     """
-    edges = [_edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
-    covariance, starts = start_covariance, []
-    for edge in edges:
-        starts.append(covariance)
-        covariance = apply_scattering(query.transfers(np.array([edge])), covariance[None], validate=False)[0]
-    if risk.path_admissible(edges, np.array(starts)):
+    plan = follow_path(query, nodes, start_covariance, metric, "shortest", 0, 0.0)
+    edges = np.array(plan.edges, np.int64)
+    sources = np.array(nodes[:-1], np.int64)
+    turned = turn_onto_edges(query, edges, sources, plan.covariances[:-1], plan.waypoints[:-1, 2])
+    if risk.path_admissible(edges, turned):
         return nodes, len(nodes), extra
     count = query.node_count
     distance = np.full(count, np.inf)
     parent = np.full(count, -1, np.int64)
     covariance = np.zeros((count, 3, 3))
+    heading = np.zeros(count)
     settled = np.zeros(count, bool)
     start, goal = query.start, query.goal
-    distance[start], covariance[start] = 0.0, start_covariance
+    distance[start], covariance[start], heading[start] = 0.0, start_covariance, query.start_pose[2]
     heap = [(0.0, start)]
     expansions = 0
     while heap:
@@ -509,16 +566,20 @@ def _admissible_shortest(query, nodes, start_covariance, metric, risk, deadline,
         ids, targets = query.out_edges(node)
         if ids.size == 0:
             continue
-        ok = risk.admissible(ids, np.broadcast_to(covariance[node], (ids.size, 3, 3))) & ~settled[targets]
+        unsettled = ~settled[targets]
+        ids, targets = ids[unsettled], targets[unsettled]
+        turned = turn_onto_edges(query, ids, np.full(ids.size, node), np.broadcast_to(covariance[node], (ids.size, 3, 3)),
+                                 np.full(ids.size, heading[node]))
+        ok = risk.admissible(ids, turned)
         lengths = np.array([query.edge_length(int(e)) for e in ids[ok]])
         better = d + lengths < distance[targets[ok]]
         if not better.any():
             continue
         chosen, to = ids[ok][better], targets[ok][better]
-        after = apply_scattering(query.transfers(chosen), np.broadcast_to(covariance[node], (chosen.size, 3, 3)),
-                                 validate=False)
-        for target, length, cov in zip(to.tolist(), (d + lengths[better]).tolist(), after):
-            distance[target], parent[target], covariance[target] = length, node, cov
+        after = drive_by_transfer(query, chosen, turned[ok][better])
+        for target, length, cov, edge_heading in zip(to.tolist(), (d + lengths[better]).tolist(), after,
+                                                     query.headings(chosen)):
+            distance[target], parent[target], covariance[target], heading[target] = length, node, cov, edge_heading
             heapq.heappush(heap, (length, target))
     if not settled[goal]:
         raise _no_path(risk)

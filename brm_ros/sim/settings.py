@@ -47,7 +47,7 @@ SIM_DEFAULTS: dict[str, Any] = {
     "initial_pose_variance": [0.01, 0.01, 0.0025],
     "control_rate": 10.0,
     "odometry_rate": 10.0,
-    "range_rate": 5.0,
+    "range_rate": 2.5,
     "simulated_time": True,
     "step_mode": False,
     "real_time_factor": 1.0,
