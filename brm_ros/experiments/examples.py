@@ -33,6 +33,9 @@ from .runner import finish, format_table, run_trials, write_csv
 #: Default plans of an example (``ExampleConfig.methods``); the first is drawn solid.
 METHODS = ("brm", "shortest")
 START_COVARIANCE = np.diag([0.01, 0.01, 0.0025])
+#: The follower's turn rate (rad/s): with one sweep per control period, the planner's turn_step is
+#: TURN_RATE × control period, as its step_length is speed × control period.
+TURN_RATE = 1.0
 
 
 @dataclass(frozen=True)
@@ -76,7 +79,7 @@ def execution_trial(task: tuple) -> dict:
     config, method, waypoints, run = task
     world, start, _ = example_world(config)
     seed = seed_int(trial_seed(config.seed, run))            # both methods share the run's noise streams
-    follower = FollowerParameters(speed=config.speed, max_turn_rate=1.0, waypoint_tolerance=0.1,
+    follower = FollowerParameters(speed=config.speed, max_turn_rate=TURN_RATE, waypoint_tolerance=0.1,
                                   heading_tolerance=0.05)
     result = execute_plan(waypoints, start, START_COVARIANCE, world.beacons, world.noise, world.range_model, seed,
                           line_of_sight=world.line_of_sight, follower=follower,
@@ -96,7 +99,8 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
     os.makedirs(out_dir, exist_ok=True)
     world, start, goal = example_world(config)
     params = RoadmapParams(samples=config.samples, sampler=config.sampler, k=config.k,
-                           seed=seed_int(trial_seed(config.seed, 10 ** 6)), step_length=config.step_length)
+                           seed=seed_int(trial_seed(config.seed, 10 ** 6)), step_length=config.step_length,
+                           turn_step=TURN_RATE * config.step_length / config.speed)
     clock = time.perf_counter()
     roadmap = build_roadmap(world, params)
     build_s = time.perf_counter() - clock

@@ -37,8 +37,10 @@ Design
   ``std_offset`` (``std_slope = 0``; 0.3 m when not swept); maximum range
   ``max_range`` (6 m when not swept); no walls, so no line-of-sight test.
 * **Motion model**: the project's defaults (5 % / 2 % of distance down- and
-  cross-range, 0.02 rad/m heading drift, 1 % of each turn); the planner
-  charges every node a turn of π (the project's default ``turn_charge``).
+  cross-range, 0.02 rad/m heading drift, 1 % of each turn). The planner
+  models the turns the executor drives (``turn_step`` = the follower's turn
+  rate × control period: one sweep per 0.2 rad of turning, as per 0.2 m of
+  driving).
 """
 from __future__ import annotations
 
@@ -83,7 +85,7 @@ class QualityConfig:
     samples: int = 500             # roadmap nodes
     k: int = 10
     step_length: float = 0.2
-    turn_charge: float = float(np.pi)  # turn charged per node by the planner (the project default)
+    turn_step: float = EXPERIMENT_FOLLOWER.max_turn_rate * 0.2 / EXPERIMENT_FOLLOWER.speed  # rad per sweep
     std_offset: float = 0.3        # noise std when not swept (m)
     max_range: float = 6.0         # max range when not swept (m)
     measure_block: str = "position"
@@ -152,7 +154,7 @@ def plan_layout(config: QualityConfig, index: int, level: float):
     world = World(_free_map(config.size, config.resolution), spec["beacons"], ControlNoise(),
                   config.range_model(level), robot_radius=0.2)
     params = RoadmapParams(samples=config.samples, sampler="uniform", k=config.k, seed=spec["roadmap_seed"],
-                           step_length=config.step_length, turn_charge=config.turn_charge)
+                           step_length=config.step_length, turn_step=config.turn_step)
     roadmap = build_roadmap(world, params)
     query = attach_query(roadmap, config.start, config.goal)
     plans = {method: plan_query(query, START_COVARIANCE, method, measure="trace", block=config.measure_block)
