@@ -89,6 +89,16 @@ class Query:
         out[~is_base] = self.extra_transfers[edge_ids[~is_base] - base]
         return out
 
+    def edge_lengths(self, edge_ids: np.ndarray) -> np.ndarray:
+        """(d,) length (m) of the given edges."""
+        edge_ids = np.asarray(edge_ids, np.int64)
+        base = self.roadmap.edge_count
+        is_base = edge_ids < base
+        out = np.empty(edge_ids.shape)
+        out[is_base] = self.roadmap.edge_length[edge_ids[is_base]]
+        out[~is_base] = self.extra_length[edge_ids[~is_base] - base]
+        return out
+
     def edge_length(self, edge_id: int) -> float:
         base = self.roadmap.edge_count
         return float(self.roadmap.edge_length[edge_id] if edge_id < base else self.extra_length[edge_id - base])

@@ -262,10 +262,12 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
     version = np.zeros(count, np.int64)  # bumped whenever a node's label changes
     covariance = np.zeros((count, 3, 3))
     heading = np.zeros(count)            # arrival heading of each node's label
+    distance = np.full(count, np.inf)    # path length of each node's label (breaks exact ties)
     arrival = np.full(count, -1, np.int64)
     path: dict[int, tuple[int, ...]] = {start: (start,)}
     covariance[start] = start_covariance
     heading[start] = query.start_pose[2]
+    distance[start] = 0.0
     value[start] = worst[start] = float(measure(start_covariance))
     queue = deque([start])
     queued = np.zeros(count, dtype=bool)
@@ -273,24 +275,30 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
     expansions = 0
 
     def improves(values, new_worst, targets):
-        """Mask of candidate labels better than the targets' current ones."""
+        """Mask of candidate labels at least as good as the targets' current ones (ties: see relax)."""
         if minmax:
-            return (new_worst < worst[targets]) | ((new_worst == worst[targets]) & (values < value[targets]))
-        return values < value[targets]
+            return (new_worst < worst[targets]) | ((new_worst == worst[targets]) & (values <= value[targets]))
+        return values <= value[targets]
 
-    def relax(node: int, edges: list, headings: list, targets: list, values: list, new_worst: list,
-              covariances: np.ndarray, candidates) -> None:
-        """Give each improving target its new label (Alg. 2 / 3 inner loop)."""
+    def relax(node: int, edges: list, headings: list, lengths: list, targets: list, values: list,
+              new_worst: list, covariances: np.ndarray, candidates) -> None:
+        """Give each improving target its new label (Alg. 2 / 3 inner loop).
+
+        A label improves on the target's when its measure is lower (Alg. 3: its
+        path maximum, then its measure); an exact tie goes to the shorter path,
+        so that the answer does not depend on the queue order.
+        """
         own_path = path[node]
         for i in candidates:
             target = targets[i]
             if target in own_path:                      # no node twice on a path
                 continue
             if minmax:
-                if not (new_worst[i], values[i]) < (worst[target], value[target]):
+                if not (new_worst[i], values[i], lengths[i]) < (worst[target], value[target], distance[target]):
                     continue
-            elif not values[i] < value[target]:
+            elif not (values[i], lengths[i]) < (value[target], distance[target]):
                 continue
+            distance[target] = lengths[i]
             value[target] = values[i]
             worst[target] = new_worst[i]
             covariance[target] = covariances[i]
@@ -303,7 +311,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
                 queued[target] = True
 
     def labels_after(results, nodes):
-        """Flat (edges, headings, targets, values, worst, covariances, bounds) of per-node results."""
+        """Flat (edges, headings, lengths, targets, values, worst, covariances, bounds) of per-node results."""
         counts = [len(t) for _, t, _ in results]
         bounds = np.cumsum([0] + counts)
         edges = np.concatenate([e for e, _, _ in results]).astype(np.int64) if results else np.empty(0, int)
@@ -311,14 +319,15 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
         covariances = np.concatenate([c for _, _, c in results]) if results else np.empty((0, 3, 3))
         values = measure(covariances)
         new_worst = np.maximum(values, np.repeat(worst[nodes], counts)) if minmax else np.zeros_like(values)
-        return edges, query.headings(edges), targets, values, new_worst, covariances, bounds
+        lengths = np.repeat(distance[nodes], counts) + query.edge_lengths(edges)
+        return edges, query.headings(edges), lengths, targets, values, new_worst, covariances, bounds
 
     while queue:
         _deadline_check(deadline)
         wave = list(queue)
         wave_versions = version[wave].copy()
         results = propagate(query, wave, covariance[wave], heading[wave])
-        flat_edges, flat_headings, flat_targets, flat_values, flat_worst, flat_covariances, bounds = \
+        flat_edges, flat_headings, flat_lengths, flat_targets, flat_values, flat_worst, flat_covariances, bounds = \
             labels_after(results, wave)
         # Labels only improve, so what does not beat a target's label now never
         # will during this wave: only these candidates are looked at below.
@@ -327,8 +336,8 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
         last = np.searchsorted(candidates, bounds[1:]).tolist()
         candidates = candidates.tolist()
         refreshed: dict[int, tuple] = {}
-        lists = (flat_edges.tolist(), flat_headings.tolist(), flat_targets.tolist(), flat_values.tolist(),
-                 flat_worst.tolist())
+        lists = (flat_edges.tolist(), flat_headings.tolist(), flat_lengths.tolist(), flat_targets.tolist(),
+                 flat_values.tolist(), flat_worst.tolist())
         for position, node in enumerate(wave):
             queue.popleft()
             queued[node] = False
@@ -346,9 +355,10 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: Measure,
             fresh = propagate(query, stale_nodes, covariance[stale_nodes], heading[stale_nodes])
             for p, result in zip(stale, fresh):
                 wave_versions[p] = version[wave[p]]
-                edges, headings, targets, values, node_worst, covariances, _ = labels_after([result], [wave[p]])
-                refreshed[p] = (edges.tolist(), headings.tolist(), targets.tolist(), values.tolist(),
-                                node_worst.tolist(), covariances,
+                edges, headings, lengths, targets, values, node_worst, covariances, _ = \
+                    labels_after([result], [wave[p]])
+                refreshed[p] = (edges.tolist(), headings.tolist(), lengths.tolist(), targets.tolist(),
+                                values.tolist(), node_worst.tolist(), covariances,
                                 np.flatnonzero(improves(values, node_worst, targets)).tolist())
             relax(node, *refreshed.pop(position))
     if labels_out is not None:
