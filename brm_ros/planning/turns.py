@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import ekf
+from ..core.star_product import _inverse
 from ..core.motion_model import ControlNoise, linearize_motion, wrap_angle
 
 
@@ -121,8 +121,12 @@ def propagate_turns(covariances, heading_in, turn, information, noise: ControlNo
                     turn_step: float) -> np.ndarray:
     """Covariances after turning in place, for a batch of (belief, turn) pairs.
 
-    Exactly the EKF steps of :func:`turn_steps` (same linearisation, same
-    :func:`brm_ros.core.ekf.covariance_step`), all pairs advanced together.
+    The EKF steps of :func:`turn_steps`, all pairs advanced together and
+    written out for a pure turn (the search's hot path): G = I, so the
+    prediction adds R, whose x-y block is the floors rotated to the step's
+    mid heading φ (V = [[cos φ, −sin φ, 0], [sin φ, cos φ, 0], [0, 0, 1]] when
+    D = C = 0) and whose heading variance is turn_floor² +
+    turn_per_sqrt_radian² |T/n|; the update is (I + Σ̄M)⁻¹Σ̄.
 
     Parameters
     ----------
@@ -144,22 +148,39 @@ def propagate_turns(covariances, heading_in, turn, information, noise: ControlNo
     """
     out = np.array(covariances, dtype=float, copy=True).reshape(-1, 3, 3)
     turn = np.asarray(turn, float).reshape(-1)
-    heading_in = np.broadcast_to(np.asarray(heading_in, float), turn.shape)
     count = turn_step_count(turn, turn_step)
     if not count.any():
         return out
+    heading_in = np.broadcast_to(np.asarray(heading_in, float), turn.shape)
     information = np.broadcast_to(np.asarray(information, float), out.shape)
-    reads = turn_readings(turn, turn_step) >= 1
-    delta = turn / np.maximum(count, 1)
-    for k in range(int(count.max())):
-        active = np.flatnonzero(count > k)
-        state = np.zeros((active.size, 3))
-        state[:, 2] = heading_in[active] + k * delta[active]
-        control = np.zeros((active.size, 3))
-        control[:, 2] = delta[active]
-        _, G, R = linearize_motion(state, control, noise)
-        M = np.where(reads[active, None, None], information[active], 0.0)
-        out[active] = ekf.covariance_step(out[active], G, R, M)
+    order = np.argsort(-count, kind="stable")             # most steps first: the active pairs are a prefix
+    count = count[order]
+    moving = int(np.count_nonzero(count))
+    order, count = order[:moving], count[:moving]
+    current = out[order]
+    delta = turn[order] / count
+    start = heading_in[order]
+    M = information[order]
+    reads = turn_readings(turn[order], turn_step) >= 1
+    down2, cross2 = noise.down_floor ** 2, noise.cross_floor ** 2
+    heading_noise = noise.turn_floor ** 2 + noise.turn_per_sqrt_radian ** 2 * np.abs(delta)
+    identity = np.eye(3)
+    for k in range(int(count[0])):
+        active = int(np.count_nonzero(count > k))
+        phi = start[:active] + (k + 0.5) * delta[:active]
+        c, s = np.cos(phi), np.sin(phi)
+        block = current[:active]
+        block[:, 0, 0] += down2 * c * c + cross2 * s * s
+        block[:, 1, 1] += down2 * s * s + cross2 * c * c
+        block[:, 0, 1] += (down2 - cross2) * c * s
+        block[:, 1, 0] += (down2 - cross2) * c * s
+        block[:, 2, 2] += heading_noise[:active]
+        sweep = np.flatnonzero(reads[:active])
+        if sweep.size:
+            predicted = block[sweep]
+            updated = _inverse(identity + predicted @ M[sweep]) @ predicted
+            block[sweep] = 0.5 * (updated + np.swapaxes(updated, -1, -2))
+    out[order] = current
     return out
 
 
