@@ -213,3 +213,15 @@ def test_search_failures_have_reasons():
     q = attach_query(big, [*big.nodes[0], 0.0], big.nodes[1])
     with pytest.raises(PlanningError, match="TIMEOUT"):
         plan_query(q, START_COV, "brm-ekf", max_planning_time=1e-6)
+
+
+def test_query_transfers_follow_the_order_of_the_ids():
+    # Out-edges of several nodes can cover a run of consecutive ids out of order; each id must get its own
+    # transfer (a view of the run is only right when the ids are consecutive and increasing).
+    roadmap = build_roadmap(random_world(3), RoadmapParams(samples=30, k=4, seed=1))
+    query = attach_query(roadmap, [*roadmap.nodes[0] + 0.01, 0.0], roadmap.nodes[1] - 0.01)
+    ids = np.concatenate([np.arange(roadmap.out_start[2], roadmap.out_start[3]),
+                          np.arange(roadmap.out_start[1], roadmap.out_start[2])])
+    np.testing.assert_array_equal(query.transfers(ids), roadmap.transfers[ids])
+    run = np.arange(roadmap.out_start[1], roadmap.out_start[3])
+    np.testing.assert_array_equal(query.transfers(run), roadmap.transfers[run])

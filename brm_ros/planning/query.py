@@ -80,9 +80,11 @@ class Query:
     def transfers(self, edge_ids: np.ndarray) -> np.ndarray:
         """(d, 6, 6) scattering matrices of the given edges."""
         base = self.roadmap.edge_count
-        if edge_ids.size and edge_ids[-1] < base and edge_ids[0] >= 0 and \
-                edge_ids[-1] - edge_ids[0] + 1 == edge_ids.size:
-            return self.roadmap.transfers[edge_ids[0]:edge_ids[-1] + 1]  # contiguous: a view
+        # One node's out-edges are a run of consecutive ids: a view. (The first and last id spanning
+        # edge_ids.size ids is not enough: the out-edges of several nodes can cover a run out of order.)
+        if edge_ids.size and edge_ids[0] >= 0 and edge_ids[-1] < base and \
+                edge_ids[-1] - edge_ids[0] + 1 == edge_ids.size and np.all(np.diff(edge_ids) == 1):
+            return self.roadmap.transfers[edge_ids[0]:edge_ids[-1] + 1]
         out = np.empty((edge_ids.size, 6, 6))
         is_base = edge_ids < base
         out[is_base] = self.roadmap.transfers[edge_ids[is_base]]

@@ -46,6 +46,7 @@ from scipy.sparse.csgraph import dijkstra
 from ..core import ekf
 from ..core.star_product import apply_scattering
 from ..core.validation import covariance_array
+from . import compiled_search
 from .collision_risk import QueryRisk
 from .exact_search import exact_search
 from .measures import Measure, make_measure
@@ -408,7 +409,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                block: str = "full", max_planning_time: Optional[float] = None, *,
                max_collision_probability: float = 1.0, length_weight: float = 0.0,
                max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
-               label_budget: int = 20_000, max_edges: Optional[int] = None) -> Plan:
+               label_budget: int = 20_000, max_edges: Optional[int] = None,
+               compiled: Optional[bool] = None) -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -436,6 +438,11 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         ``exact``: stop after this many labels (incomplete plan).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
+    compiled : bool, optional
+        ``brm`` / ``minmax`` (and ``exact``'s incumbent): None (default) runs
+        the compiled loop (:mod:`brm_ros.planning.compiled_search`) where it
+        applies, False always the Python reference, True requires the
+        compiled loop (INVALID_PARAMETER where it does not apply).
 
     Returns
     -------
@@ -470,13 +477,14 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
             nodes, expansions, extra = _admissible_shortest(query, nodes, start_covariance, metric, risk,
                                                             deadline, extra)
     elif method == "exact":
-        nodes, expansions, extra = _exact(query, start_covariance, metric, risk, deadline, extra,
-                                          length_weight, max_uncertainty, dominance_tolerance, label_budget,
-                                          max_edges)
+        nodes, expansions, extra = _exact(query, start_covariance, metric, (measure, block), risk, deadline, extra,
+                                          compiled, length_weight, max_uncertainty, dominance_tolerance,
+                                          label_budget, max_edges)
     else:
         try:
-            nodes, expansions = label_search(query, start_covariance, metric, search_propagate,
-                                             minmax=(method == "minmax"), deadline=deadline)
+            nodes, expansions = _best_label_search(query, start_covariance, metric, (measure, block), risk,
+                                                   method == "minmax", deadline, compiled,
+                                                   propagate=search_propagate if method == "brm-ekf" else None)
         except PlanningError as error:
             if error.code == "NO_VALID_PATH" and risk.active:
                 raise _no_path(risk) from None
@@ -508,12 +516,33 @@ def _no_path(risk, what: str = "") -> PlanningError:
     return PlanningError("NO_VALID_PATH", f"the goal is not reachable on the roadmap{what}")
 
 
-def _exact(query, start_covariance, metric, risk, deadline, extra, length_weight, max_uncertainty,
-           dominance_tolerance, label_budget, max_edges):
+def _best_label_search(query, start_covariance, metric, measure_block, risk, minmax, deadline, compiled,
+                       propagate=None, labels_out=None):
+    """Alg. 2 / 3 by the compiled loop when it applies (and ``compiled`` is not False), else the reference.
+
+    ``propagate`` given (``brm-ekf``'s sequential baseline) always runs the reference loop with it.
+    """
+    use_compiled = (propagate is None and compiled is not False and not risk.active
+                    and compiled_search.available() and compiled_search.supports(*measure_block))
+    if compiled and not use_compiled:
+        raise PlanningError("INVALID_PARAMETER", "the compiled search does not cover this request "
+                                                 "(numba missing, a collision bound, brm-ekf or this measure)")
+    if not use_compiled:
+        return label_search(query, start_covariance, metric, propagate or make_propagate(drive_by_transfer, risk),
+                            minmax=minmax, deadline=deadline, labels_out=labels_out)
+    result = compiled_search.label_search(query, start_covariance, *measure_block, minmax, labels_out)
+    _deadline_check(deadline)
+    if result is None:
+        raise PlanningError("NO_VALID_PATH", "the goal is not reachable on the roadmap")
+    return result
+
+
+def _exact(query, start_covariance, metric, measure_block, risk, deadline, extra, compiled, length_weight,
+           max_uncertainty, dominance_tolerance, label_budget, max_edges):
     seeds: dict = {}
     try:
-        incumbent, _ = label_search(query, start_covariance, metric, make_propagate(drive_by_transfer, risk),
-                                    deadline=deadline, labels_out=seeds)
+        incumbent, _ = _best_label_search(query, start_covariance, metric, measure_block, risk, False, deadline,
+                                          compiled, labels_out=seeds)
     except PlanningError as error:
         if error.code != "NO_VALID_PATH":
             raise
