@@ -9,7 +9,9 @@ import pytest
 from brm_ros.planning import compiled_search
 from brm_ros.planning.query import attach_query
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import label_search, make_propagate, drive_by_transfer, plan_query
+from brm_ros.planning.label_search import label_search
+from brm_ros.planning.propagation import drive_by_transfer, make_propagate
+from brm_ros.planning.search import plan_query
 from brm_ros.planning.measures import make_measure
 from planning_fixtures import random_world, two_corridor_world
 

@@ -64,7 +64,7 @@ SOURCE_MAP = REPO / "config" / "maps" / "office.yaml"
 #: The leg: west lobby (3, 12) east along the central corridor (about 21 s simulated).
 GOAL = (11.0, 12.0)
 SEED = 3
-MAX_SIM_TIME_S = 30.0
+MAX_SIM_TIME_S = 60.0
 METHOD = "brm"
 PLANNER_OVERRIDES = {
     "map_yaml": "office_map.yaml",                 # relative to the bag directory (see scenario.yaml)

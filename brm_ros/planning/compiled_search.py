@@ -1,8 +1,8 @@
-"""The label searches of :mod:`brm_ros.planning.search` (paper Alg. 2 and 3) as one compiled loop.
+"""The label searches of :mod:`brm_ros.planning.label_search` (paper Alg. 2 and 3) as one compiled loop.
 
 Why
 ---
-The reference implementation (:func:`brm_ros.planning.search.label_search`)
+The reference implementation (:func:`brm_ros.planning.label_search.label_search`)
 is a Python queue loop around vectorised numpy calls; on a 2,000-node roadmap
 it spends most of its time in interpreter and numpy call overhead, not in the
 ~300 flops of one relaxation (turn, 3 × 3 scattering apply, measure). Here the
@@ -305,7 +305,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
                  labels_out: Optional[dict] = None) -> Optional[tuple[tuple[int, ...], int]]:
     """Compiled Alg. 2 / 3 on an attached query: (path, expansions), or None if the goal is never reached.
 
-    Same contract as :func:`brm_ros.planning.search.label_search` (see the module
+    Same contract as :func:`brm_ros.planning.label_search.label_search` (see the module
     docstring for what is supported); ``labels_out`` receives the same
     ``{"path", "covariance", "edge"}`` labels.
     """

@@ -16,9 +16,10 @@ from ..config import control_noise_from, range_model_from
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
 from .query import Query, attach_query
-from .roadmap import BeliefRoadmap, PlanningError, Progress, RoadmapParams, build_roadmap
-from .search import METHODS, Plan, plan_query
-from .turns import turn_steps
+from .errors import PlanningError
+from .roadmap import BeliefRoadmap, Progress, RoadmapParams, build_roadmap
+from .plan import Plan, plan_steps, step_covariances
+from .search import METHODS, plan_query
 from .world import World
 
 
@@ -179,67 +180,6 @@ class BeliefPlanner:
         return plan_query(query, start_covariance, method or search.method,
                           measure or search.measure, block or search.measure_block,
                           max_planning_time=limit or None, **search.plan_options())
-
-
-def plan_steps(query: Query, plan: Plan) -> list[dict]:
-    """Every EKF step along a plan, one continuous trajectory, with what is needed to re-run the filter.
-
-    From the requested start pose: at each waypoint the turn in place onto the
-    next edge (:mod:`brm_ros.planning.turns`: steps with D = C = 0, a sweep
-    after each when the turn takes sweeps), then the edge's straight steps.
-    Every step's ``pose_before`` is the previous step's ``pose_after``.
-
-    Returns
-    -------
-    list of dict
-        Per step: ``leg`` (index into the plan's edges), ``kind`` (``turn`` or
-        ``drive``), ``pose_before``, ``control`` (D, C, T), ``pose_after``,
-        ``G``, ``R``, ``M``, ``visible_beacons`` (ids of the beacons read after
-        the step) and ``covariance`` (after the step), as lists.
-    """
-    ids = query.roadmap.world.beacon_ids
-    steps: list[dict] = []
-    for record in _trajectory(query, plan):
-        record = dict(record)
-        record["visible_beacons"] = [ids[i] for i in np.flatnonzero(record.pop("visible"))]
-        steps.append({key: value.tolist() if isinstance(value, np.ndarray) else value
-                      for key, value in record.items()})
-    return steps
-
-
-def step_covariances(query: Query, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
-    """Mean positions (T, 2) and covariances (T, 3, 3) after every EKF step of a plan (turns included)."""
-    records = list(_trajectory(query, plan))
-    positions = np.array([r["pose_after"][:2] for r in records]).reshape(-1, 2)
-    return positions, np.array([r["covariance"] for r in records]).reshape(-1, 3, 3)
-
-
-def _trajectory(query: Query, plan: Plan):
-    """Yield every EKF step of a plan (turns and drives) as a dict of arrays, with the covariance after it."""
-    from ..core import ekf
-
-    roadmap = query.roadmap
-    covariance = plan.covariances[0]
-    heading = float(query.start_pose[2])
-    no_beacon = np.zeros(roadmap.world.beacons.shape[0], bool)
-    for leg, (source, edge) in enumerate(zip(plan.nodes[:-1], plan.edges)):
-        edge_heading = float(query.headings(np.array([edge]))[0])
-        turn = turn_steps(query.position(source), heading, edge_heading,
-                          query.sweep_information(np.array([source]))[0], roadmap.world.noise,
-                          roadmap.params.turn_step)
-        sweep_visible = query.sweep_visible(source)
-        for t in range(len(turn.controls)):
-            covariance = ekf.covariance_step(covariance, turn.G[t], turn.R[t], turn.M[t])
-            yield {"leg": leg, "kind": "turn", "pose_before": turn.states_before[t], "control": turn.controls[t],
-                   "pose_after": turn.states_after[t], "G": turn.G[t], "R": turn.R[t], "M": turn.M[t],
-                   "visible": sweep_visible if turn.reads[t] else no_beacon, "covariance": covariance}
-        store, run = query.edge_steps(edge)
-        for t in range(run.start, run.stop):
-            covariance = ekf.covariance_step(covariance, store.G[t], store.R[t], store.M[t])
-            yield {"leg": leg, "kind": "drive", "pose_before": store.states_before[t],
-                   "control": store.controls[t], "pose_after": store.states_after[t], "G": store.G[t],
-                   "R": store.R[t], "M": store.M[t], "visible": store.visible[t], "covariance": covariance}
-        heading = edge_heading
 
 
 __all__ = ["BeliefPlanner", "PlanningError", "SearchParams", "default_start_covariance", "plan_steps",

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..core.ellipse import ellipse_polygon
 from .query import Query
-from .search import Plan
+from .plan import Plan, step_covariances
 
 #: Colours per method in every figure.
 METHOD_COLOURS = {"brm": "tab:blue", "brm-ekf": "tab:cyan", "minmax": "tab:purple", "shortest": "tab:red",
@@ -82,16 +82,13 @@ def plot_plans(path: str, query: Query, plans: Sequence[Plan], title: str = "",
 
     ``risk_sigma`` = k adds each plan's k-σ ellipse at every EKF step (see :func:`draw_plan`).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .planner import step_covariances
+    # A Figure of its own (not pyplot): no global backend switch, nothing left open in a caller's session.
+    from matplotlib.figure import Figure
 
     world = query.roadmap.world
     width, height = world.occupancy_map.size_m
-    figure, ax = plt.subplots(figsize=(10, max(4.0, 10 * height / max(width, 1e-9)) + 0.8))
+    figure = Figure(figsize=(10, max(4.0, 10 * height / max(width, 1e-9)) + 0.8))
+    ax = figure.subplots()
     draw_world(ax, world, query.roadmap, show_roadmap)
     for index, plan in enumerate(plans):
         positions, covariances = step_covariances(query, plan)
@@ -105,4 +102,3 @@ def plot_plans(path: str, query: Query, plans: Sequence[Plan], title: str = "",
     ax.set_title(title or "Belief roadmap plans (1σ and 3σ position ellipses)")
     figure.tight_layout()
     figure.savefig(path, dpi=130)
-    plt.close(figure)

@@ -12,7 +12,8 @@ import numpy as np
 
 from ..core.validation import finite_array
 from .edges import EdgeSteps, discretise_edges, edge_transfers
-from .roadmap import BeliefRoadmap, PlanningError
+from .errors import PlanningError
+from .roadmap import BeliefRoadmap
 from .turns import propagate_turns, turn_angle
 
 

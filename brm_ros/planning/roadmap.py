@@ -14,21 +14,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..core.validation import finite_array, nonnegative, positive
+from .errors import PlanningError  # noqa: F401 - re-exported for older imports
 from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
 from .sampling import DEFAULT_TILE_SIZE, SAMPLERS, TileSampling, sample_tiles
 from .world import World
 
 #: ``progress(phase: str, fraction: float)`` callback for long builds.
 Progress = Callable[[str, float], None]
-
-
-class PlanningError(ValueError):
-    """A request that cannot be served; ``code`` is a Nav2-style reason."""
-
-    def __init__(self, code: str, message: str) -> None:
-        super().__init__(f"{code}: {message}")
-        self.code = code
-        self.detail = message
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,156 @@
+"""A plan: the path through the query graph and the belief predicted along it (and its step-by-step rollout)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import ekf
+from .measures import Measure
+from .propagation import Drive, drive_by_transfer
+from .query import Query, turn_onto_edges
+from .turns import turn_steps
+
+
+@dataclass
+class Plan:
+    """A path through the query graph with the predicted belief at every waypoint.
+
+    Attributes
+    ----------
+    method : str
+    nodes : list of int
+        Query node ids, start first, goal last.
+    edges : list of int
+        Query edge ids, one per leg.
+    waypoints : ndarray, shape (K, 3)
+        Mean poses: the start pose, then each node with the heading of arrival.
+    covariances : ndarray, shape (K, 3, 3)
+        Predicted covariance on arrival at each waypoint (Σ0 first).
+    uncertainty : ndarray, shape (K,)
+        The search's measure of each covariance.
+    length_m : float
+    expansions : int
+        Nodes popped from the queue.
+    search_s : float
+        Search time, seconds.
+    complete : bool
+        False when a bounded search (``exact``) stopped at its label budget or
+        time limit and returns the best plan found so far (not proven optimal).
+    stop_reason : str
+        Why an incomplete search stopped (``LABEL_BUDGET`` or ``TIMEOUT``), else "".
+    labels_created, labels_pruned : int
+        ``exact``: labels stored / dropped (dominated, over a bound, or cut by
+        the lower bound).
+    max_collision_probability : float
+        The bound δ the plan was searched under (1.0: none).
+    """
+
+    method: str
+    nodes: list
+    edges: list
+    waypoints: np.ndarray
+    covariances: np.ndarray
+    uncertainty: np.ndarray
+    length_m: float
+    expansions: int
+    search_s: float
+    complete: bool = True
+    stop_reason: str = ""
+    labels_created: int = 0
+    labels_pruned: int = 0
+    max_collision_probability: float = 1.0
+
+    @property
+    def goal_covariance(self) -> np.ndarray:
+        return self.covariances[-1]
+
+    @property
+    def goal_uncertainty(self) -> float:
+        return float(self.uncertainty[-1])
+
+
+def plan_steps(query: Query, plan: Plan) -> list[dict]:
+    """Every EKF step along a plan, one continuous trajectory, with what is needed to re-run the filter.
+
+    From the requested start pose: at each waypoint the turn in place onto the
+    next edge (:mod:`brm_ros.planning.turns`: steps with D = C = 0, a sweep
+    after each when the turn takes sweeps), then the edge's straight steps.
+    Every step's ``pose_before`` is the previous step's ``pose_after``.
+
+    Returns
+    -------
+    list of dict
+        Per step: ``leg`` (index into the plan's edges), ``kind`` (``turn`` or
+        ``drive``), ``pose_before``, ``control`` (D, C, T), ``pose_after``,
+        ``G``, ``R``, ``M``, ``visible_beacons`` (ids of the beacons read after
+        the step) and ``covariance`` (after the step), as lists.
+    """
+    ids = query.roadmap.world.beacon_ids
+    steps: list[dict] = []
+    for record in _trajectory(query, plan):
+        record = dict(record)
+        record["visible_beacons"] = [ids[i] for i in np.flatnonzero(record.pop("visible"))]
+        steps.append({key: value.tolist() if isinstance(value, np.ndarray) else value
+                      for key, value in record.items()})
+    return steps
+
+
+def step_covariances(query: Query, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+    """Mean positions (T, 2) and covariances (T, 3, 3) after every EKF step of a plan (turns included)."""
+    records = list(_trajectory(query, plan))
+    positions = np.array([r["pose_after"][:2] for r in records]).reshape(-1, 2)
+    return positions, np.array([r["covariance"] for r in records]).reshape(-1, 3, 3)
+
+
+def _trajectory(query: Query, plan: Plan):
+    """Yield every EKF step of a plan (turns and drives) as a dict of arrays, with the covariance after it."""
+    roadmap = query.roadmap
+    covariance = plan.covariances[0]
+    heading = float(query.start_pose[2])
+    no_beacon = np.zeros(roadmap.world.beacons.shape[0], bool)
+    for leg, (source, edge) in enumerate(zip(plan.nodes[:-1], plan.edges)):
+        edge_heading = float(query.headings(np.array([edge]))[0])
+        turn = turn_steps(query.position(source), heading, edge_heading,
+                          query.sweep_information(np.array([source]))[0], roadmap.world.noise,
+                          roadmap.params.turn_step)
+        sweep_visible = query.sweep_visible(source)
+        for t in range(len(turn.controls)):
+            covariance = ekf.covariance_step(covariance, turn.G[t], turn.R[t], turn.M[t])
+            yield {"leg": leg, "kind": "turn", "pose_before": turn.states_before[t], "control": turn.controls[t],
+                   "pose_after": turn.states_after[t], "G": turn.G[t], "R": turn.R[t], "M": turn.M[t],
+                   "visible": sweep_visible if turn.reads[t] else no_beacon, "covariance": covariance}
+        store, run = query.edge_steps(edge)
+        for t in range(run.start, run.stop):
+            covariance = ekf.covariance_step(covariance, store.G[t], store.R[t], store.M[t])
+            yield {"leg": leg, "kind": "drive", "pose_before": store.states_before[t],
+                   "control": store.controls[t], "pose_after": store.states_after[t], "G": store.G[t],
+                   "R": store.R[t], "M": store.M[t], "visible": store.visible[t], "covariance": covariance}
+        heading = edge_heading
+
+
+def edge_between(query: Query, source: int, target: int) -> int:
+    ids, targets = query.out_edges(source)
+    return int(ids[np.flatnonzero(targets == target)[0]])
+
+
+def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarray, measure: Measure,
+                method: str, expansions: int, search_s: float, drive: Drive = drive_by_transfer) -> Plan:
+    """Propagate the belief along a node path (turn at each node, then the edge) and package it as a :class:`Plan`."""
+    edges = [edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    covariances = [np.asarray(start_covariance, float)]
+    waypoints = [query.start_pose.copy()]
+    headings = query.headings(np.array(edges, np.int64))
+    for a, b, edge, heading in zip(nodes[:-1], nodes[1:], edges, headings):
+        edge_id = np.array([edge])
+        turned = turn_onto_edges(query, edge_id, np.array([a]), covariances[-1][None],
+                                 np.array([waypoints[-1][2]]))
+        covariances.append(drive(query, edge_id, turned)[0])
+        waypoints.append(np.array([*query.position(b), heading]))
+    covariances = np.array(covariances)
+    length = float(sum(query.edge_length(e) for e in edges))
+    return Plan(method, list(nodes), edges, np.array(waypoints), covariances, measure(covariances),
+                length, expansions, search_s)
+
+
+__all__ = ["Plan", "edge_between", "follow_path", "plan_steps", "step_covariances"]
