@@ -46,7 +46,7 @@ def plain_ekf_steps(query, plan):
 
 def _query(seed, samples=60, k=6):
     world = random_world(seed, beacons=8)
-    roadmap = build_roadmap(world, RoadmapParams(samples=samples, k=k, seed=seed))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
     for attempt in range(40):
         rng = np.random.default_rng(seed * 100 + attempt)
         start, goal = rng.choice(roadmap.node_count, 2, replace=False)
@@ -167,7 +167,7 @@ def test_a_tiny_delta_is_no_valid_path_quickly(queries, method):
 def test_a_tighter_bound_keeps_further_from_walls():
     """A bound the free plan violates moves the plan away from the walls, and the new plan satisfies it."""
     world = two_corridor_world()
-    roadmap = build_roadmap(world, RoadmapParams(samples=250, k=10, seed=3))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=250, k=10, seed=3))
     query = attach_query(roadmap, [2.0, 3.5, 0.0], [28.0, 3.5])
     free = plan_query(query, START_COV, "brm")
     positions, covariances = plain_ekf_steps(query, free)

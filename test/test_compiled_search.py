@@ -26,7 +26,7 @@ CASES = [("trace", "full"), ("trace", "position"), ("determinant", "full"), ("de
 def _queries(count):
     for seed in range(count):
         world = random_world(seed, beacons=6)
-        roadmap = build_roadmap(world, RoadmapParams(samples=40 + 10 * (seed % 3), k=6, seed=seed))
+        roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=40 + 10 * (seed % 3), k=6, seed=seed))
         rng = np.random.default_rng(seed)
         start, goal = rng.choice(roadmap.node_count, 2, replace=False)
         yield attach_query(roadmap, [*roadmap.nodes[start] + 0.01, rng.uniform(-np.pi, np.pi)],
@@ -70,7 +70,7 @@ def test_every_final_label_equals_the_reference():
 
 def test_compiled_detours_through_beacon_coverage_like_the_reference():
     world = two_corridor_world()
-    roadmap = build_roadmap(world, RoadmapParams(samples=250, k=8, seed=2))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=250, k=8, seed=2))
     query = attach_query(roadmap, [1.5, 3.5, 0.0], [28.5, 3.5])
     fast = plan_query(query, START_COV, "brm", compiled=True)
     shortest = plan_query(query, START_COV, "shortest")

@@ -16,7 +16,7 @@ START_COV = np.diag([0.02, 0.02, 0.005])
 
 def _query(seed, samples, k=3, beacons=6):
     world = random_world(seed, beacons=beacons)
-    roadmap = build_roadmap(world, RoadmapParams(samples=samples, k=k, seed=seed))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
     rng = np.random.default_rng(seed)
     start, goal = rng.choice(roadmap.node_count, 2, replace=False)
     return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)

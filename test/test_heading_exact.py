@@ -166,7 +166,7 @@ def test_the_start_heading_is_honoured(roadmap):
 
 def _line_roadmap(nodes):
     """Each node connected to its nearest neighbour only (and start / goal to their nearest node)."""
-    return build_roadmap(open_world(), RoadmapParams(k=1, seed=0), nodes=np.array(nodes, float))
+    return build_roadmap(open_world(), RoadmapParams(sampler="uniform", k=1, seed=0), nodes=np.array(nodes, float))
 
 
 def test_a_straight_through_node_takes_no_extra_reading():

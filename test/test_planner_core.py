@@ -269,7 +269,7 @@ def test_core_plans_equal_the_offline_planner(built_core):
     params = {**load_parameters(config_directory() / "brm_planner.yaml"), **SMALL}
     world = world_from_parameters(corridor_map(), BEACONS, params)
     reference = BeliefPlanner.build(world, RoadmapParams.from_parameters(params)).plan(
-        START, np.diag([0.01, 0.01, 0.0025]), GOAL)
+        START, GOAL, np.diag([0.01, 0.01, 0.0025]))
     outcome = built_core.plan(built_core.service_request(GOAL, "map", START, "map"))
     assert outcome.ok and outcome.start_source == "default_start_covariance"
     np.testing.assert_array_equal(outcome.plan.waypoints, reference.waypoints)

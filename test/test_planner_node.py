@@ -213,7 +213,7 @@ def offline_plan(map_msg: OccupancyGrid, start=START, goal=GOAL, covariance=DEFA
     params = {**load_parameters(config_directory() / "brm_planner.yaml"), **SMALL}
     world = world_from_parameters(occupancy_grid_to_map(map_msg), BEACONS, params)
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params))
-    return world, planner.plan(start, covariance, goal)
+    return world, planner.plan(start, goal, covariance)
 
 
 def uses_north(poses: np.ndarray) -> bool:

@@ -53,9 +53,9 @@ def test_beacon_biased_samples_concentrate_where_beacons_are_seen():
 
 def test_same_seed_same_roadmap_other_seed_other_roadmap():
     world = random_world(5)
-    a = build_roadmap(world, RoadmapParams(samples=80, seed=7))
-    b = build_roadmap(world, RoadmapParams(samples=80, seed=7))
-    c = build_roadmap(world, RoadmapParams(samples=80, seed=8))
+    a = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=7))
+    b = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=7))
+    c = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=8))
     np.testing.assert_array_equal(a.nodes, b.nodes)
     np.testing.assert_array_equal(a.edge_source, b.edge_source)
     np.testing.assert_array_equal(a.transfers, b.transfers)
@@ -78,7 +78,7 @@ def test_k_nearest_candidates_contain_each_nodes_neighbours():
 
 
 def test_edges_are_sorted_both_ways_and_csr_consistent():
-    roadmap = build_roadmap(random_world(1), RoadmapParams(samples=60, k=5, seed=3))
+    roadmap = build_roadmap(random_world(1), RoadmapParams(sampler="uniform", samples=60, k=5, seed=3))
     assert np.all(np.diff(roadmap.edge_source) >= 0)
     pairs = set(zip(roadmap.edge_source.tolist(), roadmap.edge_target.tolist()))
     assert all((b, a) in pairs for a, b in pairs)
@@ -88,7 +88,7 @@ def test_edges_are_sorted_both_ways_and_csr_consistent():
 
 
 def test_stored_transfers_equal_sequential_ekf_along_each_edge():
-    roadmap = build_roadmap(random_world(2), RoadmapParams(samples=60, k=5, seed=1))
+    roadmap = build_roadmap(random_world(2), RoadmapParams(sampler="uniform", samples=60, k=5, seed=1))
     rng = np.random.default_rng(0)
     start = np.diag([0.04, 0.03, 0.01])
     for e in rng.choice(roadmap.edge_count, 20, replace=False):
@@ -115,7 +115,7 @@ def test_edge_discretisation_geometry():
 
 
 def test_paired_discretisation_equals_general_one():
-    roadmap = build_roadmap(random_world(4), RoadmapParams(samples=50, k=5, seed=2))
+    roadmap = build_roadmap(random_world(4), RoadmapParams(sampler="uniform", samples=50, k=5, seed=2))
     general = discretise_edges(roadmap.world, roadmap.nodes[roadmap.edge_source],
                                roadmap.nodes[roadmap.edge_target], 0.2)
     np.testing.assert_array_equal(general.lengths, roadmap.steps.lengths)
@@ -144,7 +144,7 @@ def test_sphere_traced_line_of_sight_equals_exact_traversal():
 
 def test_query_attachment_leaves_the_roadmap_untouched():
     world = random_world(6)
-    roadmap = build_roadmap(world, RoadmapParams(samples=80, seed=1))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=1))
     before = roadmap.transfers.copy(), roadmap.edge_source.copy()
     free = roadmap.nodes[:2] + 0.05
     query = attach_query(roadmap, [*free[0], 0.0], free[1])
@@ -163,7 +163,7 @@ def test_query_attachment_leaves_the_roadmap_untouched():
     ([np.nan, 3.0, 0.0], [10.0, 3.0], "INVALID_POSE"),
 ])
 def test_bad_queries_name_the_reason(start, goal, code):
-    roadmap = build_roadmap(two_corridor_world(), RoadmapParams(samples=100, seed=1))
+    roadmap = build_roadmap(two_corridor_world(), RoadmapParams(sampler="uniform", samples=100, seed=1))
     with pytest.raises(PlanningError) as error:
         attach_query(roadmap, start, goal)
     assert error.value.code == code

@@ -70,7 +70,7 @@ def reference_alg2(query, start_cov, minmax=False):
 
 
 def _query(world, samples, seed, k=5):
-    roadmap = build_roadmap(world, RoadmapParams(samples=samples, k=k, seed=seed))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
     rng = np.random.default_rng(seed)
     start, goal = rng.choice(roadmap.node_count, 2, replace=False)
     return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
@@ -142,10 +142,10 @@ def test_shortest_is_the_shortest_by_brute_force(seed):
 
 def test_brm_detours_through_beacon_coverage():
     world = two_corridor_world()
-    planner = BeliefPlanner.build(world, RoadmapParams(samples=300, k=10, seed=3))
+    planner = BeliefPlanner.build(world, RoadmapParams(sampler="uniform", samples=300, k=10, seed=3))
     query = planner.attach([2.0, 3.5, 0.0], [28.0, 3.5])
-    brm = planner.plan(None, START_COV, None, method="brm", query=query)
-    shortest = planner.plan(None, START_COV, None, method="shortest", query=query)
+    brm = planner.plan(start_covariance=START_COV, method="brm", query=query)
+    shortest = planner.plan(start_covariance=START_COV, method="shortest", query=query)
     assert shortest.waypoints[:, 1].max() < 5.0                 # the southern corridor
     assert brm.waypoints[:, 1].max() > 9.0                      # the northern, beacon-covered loop
     assert brm.length_m > 1.2 * shortest.length_m
@@ -154,14 +154,14 @@ def test_brm_detours_through_beacon_coverage():
 
 def test_without_beacons_brm_takes_the_short_way():
     planner = BeliefPlanner.build(two_corridor_world(beacons_on_detour=False),
-                                  RoadmapParams(samples=300, k=10, seed=3))
+                                  RoadmapParams(sampler="uniform", samples=300, k=10, seed=3))
     query = planner.attach([2.0, 3.5, 0.0], [28.0, 3.5])
-    assert planner.plan(None, START_COV, None, method="brm", query=query).waypoints[:, 1].max() < 5.0
+    assert planner.plan(start_covariance=START_COV, method="brm", query=query).waypoints[:, 1].max() < 5.0
 
 
 def test_trace_steps_re_propagate_to_the_reported_covariances():
     world = random_world(50, beacons=8)
-    roadmap = build_roadmap(world, RoadmapParams(samples=100, k=8, seed=5))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=100, k=8, seed=5))
     query = attach_query(roadmap, [*roadmap.nodes[0], 0.0], roadmap.nodes[1])
     plan = plan_query(query, START_COV, "brm")
     steps = plan_steps(query, plan)
@@ -200,7 +200,7 @@ def test_search_failures_have_reasons():
     from brm_ros.planning.occupancy_map import OccupancyMap
     from brm_ros.planning.world import World
     cut = World(OccupancyMap(data, 0.1), world.beacons, range_model=world.range_model)
-    roadmap = build_roadmap(cut, RoadmapParams(samples=200, seed=1))
+    roadmap = build_roadmap(cut, RoadmapParams(sampler="uniform", samples=200, seed=1))
     query = attach_query(roadmap, [2.0, 3.5, 0.0], [28.0, 3.5])
     for method in ("brm", "minmax", "shortest"):
         with pytest.raises(PlanningError, match="NO_VALID_PATH"):
@@ -209,7 +209,7 @@ def test_search_failures_have_reasons():
         plan_query(query, -START_COV, "brm")
     with pytest.raises(PlanningError, match="INVALID_START_COVARIANCE"):
         plan_query(query, np.full((3, 3), np.nan), "brm")
-    big = build_roadmap(random_world(70), RoadmapParams(samples=400, k=12, seed=1))
+    big = build_roadmap(random_world(70), RoadmapParams(sampler="uniform", samples=400, k=12, seed=1))
     q = attach_query(big, [*big.nodes[0], 0.0], big.nodes[1])
     with pytest.raises(PlanningError, match="TIMEOUT"):
         plan_query(q, START_COV, "brm-ekf", max_planning_time=1e-6)
@@ -218,7 +218,7 @@ def test_search_failures_have_reasons():
 def test_query_transfers_follow_the_order_of_the_ids():
     # Out-edges of several nodes can cover a run of consecutive ids out of order; each id must get its own
     # transfer (a view of the run is only right when the ids are consecutive and increasing).
-    roadmap = build_roadmap(random_world(3), RoadmapParams(samples=30, k=4, seed=1))
+    roadmap = build_roadmap(random_world(3), RoadmapParams(sampler="uniform", samples=30, k=4, seed=1))
     query = attach_query(roadmap, [*roadmap.nodes[0] + 0.01, 0.0], roadmap.nodes[1] - 0.01)
     ids = np.concatenate([np.arange(roadmap.out_start[2], roadmap.out_start[3]),
                           np.arange(roadmap.out_start[1], roadmap.out_start[2])])

@@ -10,6 +10,7 @@ Examples
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -25,7 +26,7 @@ from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, defa
                                 plan_steps, world_from_parameters)
 from ..planning.roadmap import RoadmapParams
 from ..planning.collision_risk import sigma_multiplier
-from ..planning.search import METHODS, Plan, plan_query
+from ..planning.search import METHODS, Plan
 
 #: The bundled default scenario.
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent.parent
@@ -132,22 +133,19 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     def progress(phase: str, fraction: float) -> None:
         say(f"  [{fraction:4.0%}] {phase} done")
 
-    planner = BeliefPlanner.build(world, roadmap_params, search, progress)
+    # The params file's search.* constraints, each overridden by its flag when given.
+    flags = {name: getattr(args, name) for name in ("max_collision_probability", "length_weight", "max_uncertainty",
+                                                    "dominance_tolerance", "label_budget", "max_edges")
+             if getattr(args, name) is not None}
+    search = dataclasses.replace(search, **flags)
+    planner = BeliefPlanner.build(world, roadmap_params, search, progress, start_covariance=start_covariance)
     roadmap = planner.roadmap
     say(f"  {roadmap.node_count} nodes, {roadmap.edge_count} directed edges, "
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
     query = planner.attach(args.start, args.goal)
-    limit = search.max_planning_time or None
-    # The params file's search.* constraints, each overridden by its flag when given.
-    options = search.plan_options()
-    for name in ("max_collision_probability", "length_weight", "max_uncertainty", "dominance_tolerance",
-                 "label_budget"):
-        if getattr(args, name) is not None:
-            options[name] = getattr(args, name)
-    options["max_edges"] = args.max_edges
 
     def plan_with(method: str) -> Plan:
-        return plan_query(query, start_covariance, method, search.measure, search.measure_block, limit, **options)
+        return planner.plan(query=query, method=method)
 
     plan = plan_with(search.method)
     others = [plan_with(m) for m in args.compare if m != plan.method]
@@ -157,7 +155,7 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
         from ..planning.plotting import plot_plans
 
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-        delta = options["max_collision_probability"]
+        delta = search.max_collision_probability
         risk_sigma = sigma_multiplier(delta) if delta < 1 else None
         title = f"{Path(args.map).stem}: {plan.method} vs {', '.join(o.method for o in others) or '-'}"
         if risk_sigma:

@@ -101,7 +101,7 @@ def run(runs: int = 20, workers: int = 2, say=print):
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params), SearchParams.from_parameters(params))
     query = planner.attach(START, GOAL)
     covariance = default_start_covariance(params)
-    plans = {m: planner.plan(START, covariance, GOAL, method=m, query=query) for m in ("brm", "shortest")}
+    plans = {m: planner.plan(START, GOAL, covariance, method=m, query=query) for m in ("brm", "shortest")}
     jobs = [(m, plans[m].waypoints, seed) for seed in range(runs) for m in plans]
     executions = []
     if workers <= 1:

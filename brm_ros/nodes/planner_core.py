@@ -1047,7 +1047,7 @@ class PlannerCore:
             remaining = limit - (time.perf_counter() - clock) if limit > 0 else 0.0
             if limit > 0 and remaining <= 0:
                 raise PlanningError("TIMEOUT", "attaching start and goal took longer than max_planning_time")
-            plan = graph.planner.plan(start_pose, start_covariance, goal_xy, method=search.method,
+            plan = graph.planner.plan(start_pose, goal_xy, start_covariance, method=search.method,
                                       measure=search.measure, block=search.measure_block, search=search,
                                       max_planning_time=remaining, query=query)
         except PlanningError as error:

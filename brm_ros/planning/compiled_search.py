@@ -44,23 +44,41 @@ import numpy as np
 
 from .query import Query
 
-try:  # numba is a dependency, but the planner must not break where it cannot be imported
-    if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
-        raise ImportError("disabled by BRM_ROS_DISABLE_JIT")
-    import numba
-    _IMPORT_ERROR: Optional[str] = None
-except ImportError as error:  # pragma: no cover - exercised by the no-JIT test in a subprocess
-    numba = None
-    _IMPORT_ERROR = str(error)
-
 #: Measure codes of the kernel.
 TRACE, DETERMINANT, MAX_EIGENVALUE = 0, 1, 2
 _MEASURES = {"trace": TRACE, "determinant": DETERMINANT, "max_eigenvalue": MAX_EIGENVALUE}
 
 
+_numba = None               # the numba module once imported (lazily: it takes ~0.5 s to import)
+_unavailable: Optional[str] = None
+_kernel = None
+
+
 def available() -> bool:
-    """Whether the compiled search can be used (numba importable and not disabled)."""
-    return numba is not None
+    """Whether the compiled search can be used: numba importable and ``BRM_ROS_DISABLE_JIT`` unset."""
+    global _numba, _unavailable
+    if _numba is None and _unavailable is None:
+        if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
+            _unavailable = "disabled by BRM_ROS_DISABLE_JIT"
+        else:
+            try:
+                import numba
+                _numba = numba
+            except ImportError as error:    # a dependency, but planning must not break without it
+                _unavailable = str(error)
+    return _numba is not None
+
+
+def _compiled():
+    """The jitted kernel, built on first use; its helpers are jitted first, as the kernel calls them."""
+    global _kernel, _inverse3, _turn, _apply, _measure
+    if _kernel is None:
+        if not available():
+            raise RuntimeError(f"compiled search unavailable: {_unavailable}")
+        jit = _numba.njit(cache=True, nogil=True)
+        _inverse3, _turn, _apply, _measure = jit(_inverse3), jit(_turn), jit(_apply), jit(_measure)
+        _kernel = jit(_label_search)
+    return _kernel
 
 
 def supports(measure: str, block: str) -> bool:
@@ -70,11 +88,6 @@ def supports(measure: str, block: str) -> bool:
     return not (measure == "max_eigenvalue" and block == "full")
 
 
-def _jit(function):
-    return numba.njit(cache=True, nogil=True)(function) if numba is not None else function
-
-
-@_jit
 def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
     """3 × 3 inverse by the adjugate (the matrices are I + PSD·PSD: eigenvalues ≥ 1 in modulus)."""
     co0 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
@@ -92,7 +105,6 @@ def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
 
 
-@_jit
 def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, down2: float, cross2: float,
           turn_floor2: float, per_radian2: float, turn_step: float, work: np.ndarray) -> None:
     """In place: Σ after turning by ``turn`` at a node (:func:`brm_ros.planning.turns.propagate_turns`)."""
@@ -130,7 +142,6 @@ def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, down2:
                     cov[i, j] = 0.5 * (system[i, j] + system[j, i])
 
 
-@_jit
 def _apply(S: np.ndarray, cov: np.ndarray, out: np.ndarray, work: np.ndarray) -> None:
     """Σ after an edge: X + W (I − Σ0 Y)⁻¹ Σ0 Z for S = [[W, X], [Y, Z]] (star_product.apply_scattering)."""
     system, inverse, inner = work[0], work[1], work[2]
@@ -164,7 +175,6 @@ def _apply(S: np.ndarray, cov: np.ndarray, out: np.ndarray, work: np.ndarray) ->
             out[i, j] = 0.5 * (inverse[i, j] + inverse[j, i])
 
 
-@_jit
 def _measure(cov: np.ndarray, kind: int, size: int) -> float:
     if kind == 0:
         total = 0.0
@@ -179,7 +189,6 @@ def _measure(cov: np.ndarray, kind: int, size: int) -> float:
     return 0.5 * (a + c) + np.sqrt(0.25 * (a - c) * (a - c) + b * b)
 
 
-@_jit
 def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start_heading: float,
                   out_start: np.ndarray, targets: np.ndarray, transfers: np.ndarray, headings: np.ndarray,
                   lengths: np.ndarray, extra_start: np.ndarray, extra_order: np.ndarray, extra_targets: np.ndarray,
@@ -318,7 +327,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     noise = np.array([world.noise.down_floor ** 2, world.noise.cross_floor ** 2, world.noise.turn_floor ** 2,
                       world.noise.turn_per_sqrt_radian ** 2])
     sweep = query.sweep_information(np.arange(count))
-    path, expansions, covariance, arrival, record, record_node, record_parent = _label_search(
+    path, expansions, covariance, arrival, record, record_node, record_parent = _compiled()(
         count, query.start, query.goal, np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
         roadmap.out_start, roadmap.edge_target, roadmap.transfers, roadmap.edge_heading, roadmap.edge_length,
         extra_start, extra_order, np.asarray(query.extra_target, np.int64), query.extra_transfers,

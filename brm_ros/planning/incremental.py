@@ -198,14 +198,14 @@ def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tupl
         near = _point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
         pair, which = np.nonzero(near)
         if len(pair):
-            step, local = _edge_steps(steps, forward[pair])
-            beacon = np.repeat(added[which], steps.lengths[forward[pair]])
+            step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
+            beacon = np.repeat(added[which], steps.lengths[forward[pair]] + 1)
             seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
-            mirror = _mirror_steps(steps, np.repeat(reverse[pair], steps.lengths[forward[pair]]), local)
+            both = mirror >= 0
             visible[step, beacon] = seen
-            visible[mirror, beacon] = seen
+            visible[mirror[both], beacon[both]] = seen[both]
             affected[step[seen]] = True
-            affected[mirror[seen]] = True
+            affected[mirror[both & seen]] = True
             rechecked = len(step)
     if len(kept_old) > 1 and np.any(np.diff(kept_old) < 0):
         # Kept beacons changed order: information sums them in beacon order.
@@ -490,17 +490,18 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     if not found_pair or sum(len(p) for p in found_pair) == 0:
         return empty
     pair, beacon, box = (np.concatenate(x) for x in (found_pair, found_beacon, found_box))
-    # Each sight line from a step of the pair's forward edge (the reverse edge has the same points).
-    step, local = _edge_steps(steps, forward[pair])
-    repeat = steps.lengths[forward[pair]]
-    beacon, box, pair = np.repeat(beacon, repeat), np.repeat(box, repeat), np.repeat(pair, repeat)
+    # Each sight line from a point of the pair (the step of one direction ending there, and the
+    # step of the other direction ending at the same point, where there is one).
+    step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
+    repeat = steps.lengths[forward[pair]] + 1
+    beacon, box = np.repeat(beacon, repeat), np.repeat(box, repeat)
     point_uv = grid.world_to_local(steps.states_after[step, :2])
     meets = _segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
-    step, local, beacon, pair = step[meets], local[meets], beacon[meets], pair[meets]
+    step, mirror, beacon = step[meets], mirror[meets], beacon[meets]
     if len(step) == 0:
         return empty
     unique = np.unique(step * B + beacon, return_index=True)[1]
-    step, local, beacon, pair = step[unique], local[unique], beacon[unique], pair[unique]
+    step, mirror, beacon = step[unique], mirror[unique], beacon[unique]
     seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
     differs = seen != steps.visible[step, beacon]
     if not differs.any():
@@ -509,12 +510,12 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     visible = steps.visible[rows].copy()
     visible[row_of, beacon[differs]] = seen[differs]
     M = world.information(steps.states_after[rows], visible)
-    # Mirror onto the reverse edges (step k of the forward edge is step n - k of the reverse one).
+    # The same point's step in the other direction gets the same readings.
     first = np.unique(step[differs], return_index=True)[1]
-    row_pair, row_local = pair[differs][first], local[differs][first]
-    mirror = _mirror_steps(steps, reverse[row_pair], row_local)
-    all_rows = np.concatenate([rows, mirror])
-    return all_rows, np.concatenate([visible, visible]), np.concatenate([M, M]), len(step)
+    mirror = mirror[differs][first]
+    both = mirror >= 0
+    all_rows = np.concatenate([rows, mirror[both]])
+    return all_rows, np.concatenate([visible, visible[both]]), np.concatenate([M, M[both]]), len(step)
 
 
 def _assemble_steps(old: EdgeSteps, fresh: EdgeSteps, old_edge: np.ndarray, from_new: np.ndarray):
@@ -575,17 +576,28 @@ def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return base + np.arange(total)
 
 
-def _edge_steps(steps: EdgeSteps, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Step indices of ``edges`` (edge after edge) and each step's index within its edge."""
-    lengths = steps.lengths[edges]
-    index = _ranges(steps.offsets[edges], lengths)
-    local = np.arange(len(index)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-    return index, local
+def _pair_steps(steps: EdgeSteps, forward: np.ndarray, reverse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every point k = 0..n of each pair, a step ending there and the other direction's one (or -1).
 
+    The forward edge's step j ends at point j + 1 (j = 0..n-1), the reverse
+    edge's step j at point n - 1 - j: point 0 is reached only by the reverse
+    edge, point n only by the forward one.
 
-def _mirror_steps(steps: EdgeSteps, reverse: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """Step of the reverse edge ending where step ``local`` of the forward edge ends (n - local)."""
-    return steps.offsets[reverse] + steps.lengths[reverse] - 1 - local
+    Returns
+    -------
+    step, mirror : ndarray of int, shape (sum(n + 1),)
+        Pair after pair, points 0..n.
+    """
+    n = steps.lengths[forward]
+    point = _ranges(np.zeros(len(n), dtype=np.int64), n + 1)              # 0..n per pair
+    n_each = np.repeat(n, n + 1)
+    f_first = np.repeat(steps.offsets[forward], n + 1)
+    r_first = np.repeat(steps.offsets[reverse], n + 1)
+    forward_step = np.where(point >= 1, f_first + point - 1, -1)
+    reverse_step = np.where(point <= n_each - 1, r_first + n_each - 1 - point, -1)
+    step = np.where(forward_step >= 0, forward_step, reverse_step)
+    mirror = np.where(forward_step >= 0, reverse_step, -1)
+    return step, mirror
 
 
 def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> np.ndarray:

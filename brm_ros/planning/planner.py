@@ -12,6 +12,7 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
+from ..core.validation import covariance_array
 from ..config import control_noise_from, range_model_from
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
@@ -45,6 +46,8 @@ class SearchParams:
         ``exact``: ε of the PSD dominance test.
     label_budget : int
         ``exact``: labels before the best plan so far is returned.
+    max_edges : int
+        ``exact``: only walks of at most this many edges (0 = no limit).
     """
 
     method: str = "brm"
@@ -56,6 +59,7 @@ class SearchParams:
     max_uncertainty: float = 0.0
     dominance_tolerance: float = 1e-5
     label_budget: int = 20_000
+    max_edges: int = 0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -72,6 +76,8 @@ class SearchParams:
                 raise ValueError(f"search.{name}: must be a finite number >= 0, got {getattr(self, name)!r}")
         if int(self.label_budget) != self.label_budget or self.label_budget < 1:
             raise ValueError(f"search.label_budget: must be a positive integer, got {self.label_budget!r}")
+        if int(self.max_edges) != self.max_edges or self.max_edges < 0:
+            raise ValueError(f"search.max_edges: must be an integer >= 0 (0 = no limit), got {self.max_edges!r}")
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any]) -> "SearchParams":
@@ -89,7 +95,8 @@ class SearchParams:
                 "length_weight": float(self.length_weight),
                 "max_uncertainty": float(self.max_uncertainty) or None,
                 "dominance_tolerance": float(self.dominance_tolerance),
-                "label_budget": int(self.label_budget)}
+                "label_budget": int(self.label_budget),
+                "max_edges": int(self.max_edges) or None}
 
 
 def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[str, Any],
@@ -115,7 +122,15 @@ def default_start_covariance(params: Mapping[str, Any]) -> np.ndarray:
 
 @dataclass
 class BeliefPlanner:
-    """A built roadmap and the default search settings.
+    """The front door: a world, its persistent roadmap, and the default search settings.
+
+    Build once, query many times: every :meth:`plan` (any start belief, any
+    goal, any method) reuses the roadmap's transfers::
+
+        from brm_ros import BeliefPlanner
+        planner = BeliefPlanner.from_files("office.yaml", "office_beacons.yaml", seed=5)
+        plan = planner.plan(start=(3.0, 12.0, 0.0), goal=(37.0, 12.0))
+        plan.waypoints, plan.covariances, plan.goal_covariance, plan.length_m
 
     Attributes
     ----------
@@ -123,19 +138,63 @@ class BeliefPlanner:
     search : SearchParams
     build_s : float
         Wall time of the roadmap build.
+    start_covariance : ndarray, shape (3, 3)
+        Σ0 used when :meth:`plan` is not given one (``default_start_covariance``).
     """
 
     roadmap: BeliefRoadmap
     search: SearchParams = field(default_factory=SearchParams)
     build_s: float = 0.0
+    start_covariance: np.ndarray = field(default_factory=lambda: np.diag([0.01, 0.01, 0.0025]))
 
     @classmethod
     def build(cls, world: World, roadmap_params: RoadmapParams = RoadmapParams(),
-              search: SearchParams = SearchParams(), progress: Optional[Progress] = None) -> "BeliefPlanner":
+              search: SearchParams = SearchParams(), progress: Optional[Progress] = None,
+              start_covariance=None) -> "BeliefPlanner":
         """Sample and connect the roadmap and compute every edge transfer."""
         clock = time.perf_counter()
         roadmap = build_roadmap(world, roadmap_params, progress)
-        return cls(roadmap, search, time.perf_counter() - clock)
+        planner = cls(roadmap, search, time.perf_counter() - clock)
+        if start_covariance is not None:
+            planner.start_covariance = covariance_array("start_covariance", start_covariance)
+        return planner
+
+    @classmethod
+    def from_files(cls, map_yaml, beacons_yaml, params=None, *, progress: Optional[Progress] = None,
+                   **overrides) -> "BeliefPlanner":
+        """Load a Nav2 map and a beacon file and build the roadmap with the planner's parameters.
+
+        Parameters
+        ----------
+        map_yaml : str or Path
+            A map_server YAML (image, resolution, origin, thresholds).
+        beacons_yaml : str or Path
+            A beacon file (``beacons: [{id, x, y}, ...]``).
+        params : str, Path or mapping, optional
+            A ``brm_planner`` parameters file, or dotted parameters
+            (``{"roadmap.samples": 800}``) applied over the shipped
+            ``config/brm_planner.yaml``; the shipped file when omitted, so the
+            defaults are those of ``brm-plan`` and the node.
+        progress : callable, optional
+            ``progress(phase, fraction)`` during the build.
+        **overrides
+            Parameters by name without their prefix where that is unambiguous
+            (``seed=5``, ``samples=800``, ``method="minmax"``, ``max_range=8.0``)
+            or with it spelled with ``__`` (``roadmap__seed=5``).
+
+        Raises
+        ------
+        ValueError
+            Unreadable files, unknown or ambiguous parameter names, bad values.
+        """
+        from .beacons import load_beacons_yaml
+        from .occupancy_map import load_map_yaml
+
+        values = resolve_parameters(params, overrides)
+        beacon_ids, beacons = load_beacons_yaml(beacons_yaml)
+        world = world_from_parameters(load_map_yaml(map_yaml), beacons, values, beacon_ids=beacon_ids)
+        return cls.build(world, RoadmapParams.from_parameters(values), SearchParams.from_parameters(values),
+                         progress, start_covariance=default_start_covariance(values))
 
     @property
     def world(self) -> World:
@@ -145,25 +204,30 @@ class BeliefPlanner:
         """Attach start and goal (see :func:`attach_query`)."""
         return attach_query(self.roadmap, start_pose, goal_xy)
 
-    def plan(self, start_pose, start_covariance, goal_xy, method: Optional[str] = None,
+    def plan(self, start=None, goal=None, start_covariance=None, method: Optional[str] = None, *,
              measure: Optional[str] = None, block: Optional[str] = None,
              max_planning_time: Optional[float] = None, query: Optional[Query] = None,
-             search: Optional[SearchParams] = None) -> Plan:
-        """Plan from a start belief N(start_pose, start_covariance) to a goal position.
+             search: Optional[SearchParams] = None, compiled: Optional[bool] = None) -> Plan:
+        """Plan from the start belief N(start, start_covariance) to a goal position.
 
         Parameters
         ----------
-        start_pose : array_like, shape (3,)
-        start_covariance : array_like, shape (3, 3)
-        goal_xy : array_like, shape (2,)
+        start : array_like, shape (3,)
+            Start mean pose (x, y, θ): the robot turns from θ onto the first edge.
+        goal : array_like, shape (2,)
+        start_covariance : array_like, shape (3, 3), optional
+            Σ0; :attr:`start_covariance` when omitted.
         method, measure, block : str, optional
             Override the defaults in :attr:`search`.
         max_planning_time : float, optional
             Seconds (0 or None: the default; the default 0 means no limit).
         query : Query, optional
-            Reuse an attached query (same start and goal, e.g. to compare methods).
+            Reuse an attached query (same start and goal, e.g. to compare
+            methods); ``start`` and ``goal`` are then ignored.
         search : SearchParams, optional
             Search settings instead of :attr:`search` (constraints, exact-search options).
+        compiled : bool, optional
+            See :func:`~brm_ros.planning.search.plan_query`.
 
         Returns
         -------
@@ -172,15 +236,91 @@ class BeliefPlanner:
         Raises
         ------
         PlanningError
-            With a Nav2-style ``code``.
+            With a Nav2-style ``code`` (:class:`~brm_ros.planning.errors.FailureCode`).
         """
-        query = query or self.attach(start_pose, goal_xy)
+        if query is None:
+            if start is None or goal is None:
+                raise PlanningError("INVALID_POSE", "plan needs a start (x, y, theta) and a goal (x, y)")
+            query = self.attach(start, goal)
         search = search or self.search
         limit = search.max_planning_time if max_planning_time is None else max_planning_time
-        return plan_query(query, start_covariance, method or search.method,
+        covariance = self.start_covariance if start_covariance is None else start_covariance
+        return plan_query(query, covariance, method or search.method,
                           measure or search.measure, block or search.measure_block,
-                          max_planning_time=limit or None, **search.plan_options())
+                          max_planning_time=limit or None, compiled=compiled, **search.plan_options())
+
+    def update_beacons(self, beacons, beacon_ids=None):
+        """Replace the beacons; only the edges whose readings change get new transfers.
+
+        Returns
+        -------
+        UpdateStats
+            What was recomputed (:func:`brm_ros.planning.incremental.update_beacons`).
+        """
+        from .incremental import update_beacons
+
+        self.roadmap, stats = update_beacons(self.roadmap, beacons, beacon_ids)
+        return stats
+
+    def update_map(self, occupancy_map):
+        """Replace the map (an :class:`OccupancyMap` or a map_server YAML path); local changes stay local.
+
+        Returns
+        -------
+        UpdateStats
+            What was resampled and recomputed (:func:`brm_ros.planning.incremental.update_map`).
+        """
+        from .incremental import update_map
+        from .occupancy_map import load_map_yaml
+
+        if not isinstance(occupancy_map, OccupancyMap):
+            occupancy_map = load_map_yaml(occupancy_map)
+        self.roadmap, stats = update_map(self.roadmap, occupancy_map)
+        return stats
+
+
+def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = None) -> dict[str, Any]:
+    """Dotted planner parameters: the shipped file (or ``params``), then ``overrides`` by short name.
+
+    Parameters
+    ----------
+    params : str, Path or mapping, optional
+        A parameters file, or dotted values applied over the shipped file.
+    overrides : mapping, optional
+        Short names (``seed``) resolved to the one dotted name ending in them
+        (``roadmap.seed``), or ``prefix__name``.
+
+    Raises
+    ------
+    ValueError
+        An unknown or ambiguous name.
+    """
+    from ..config import load_parameters
+
+    if params is None or isinstance(params, Mapping):
+        values = load_parameters()
+        values.update(dict(params or {}))
+    else:
+        values = load_parameters(params)
+    known = sorted(set(values) | _KNOWN_NAMES)
+    for name, value in (overrides or {}).items():
+        dotted = name.replace("__", ".")
+        if dotted not in known:
+            matches = [key for key in known if key.rsplit(".", 1)[-1] == dotted]
+            if len(matches) != 1:
+                what = "ambiguous (" + ", ".join(matches) + ")" if matches else "unknown"
+                raise ValueError(f"{name}: {what} parameter name")
+            dotted = matches[0]
+        values[dotted] = value
+    return values
+
+
+#: Parameter names the front door accepts even when the parameters file leaves them out.
+_KNOWN_NAMES = ({f"roadmap.{f.name}" for f in fields(RoadmapParams)}
+                | {f"search.{f.name}" for f in fields(SearchParams) if f.name != "max_planning_time"}
+                | {"max_planning_time", "default_start_covariance", "roadmap.robot_radius",
+                   "roadmap.unknown_is_occupied", "roadmap.occupied_min"})
 
 
 __all__ = ["BeliefPlanner", "PlanningError", "SearchParams", "default_start_covariance", "plan_steps",
-           "step_covariances", "world_from_parameters"]
+           "resolve_parameters", "step_covariances", "world_from_parameters"]

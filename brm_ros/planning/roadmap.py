@@ -53,7 +53,7 @@ class RoadmapParams:
     """
 
     samples: int = 400
-    sampler: str = "uniform"
+    sampler: str = "medial_axis"
     k: int = 10
     connection_radius: float = 0.0
     seed: int = 1

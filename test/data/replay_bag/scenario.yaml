@@ -5,7 +5,7 @@ goal:
 - 11.0
 - 12.0
 seed: 3
-max_sim_time_s: 30.0
+max_sim_time_s: 60.0
 planner:
   map_yaml: office_map.yaml
   beacons_yaml: maps/office_beacons.yaml

@@ -1,0 +1,88 @@
+"""The Python front door: ``from brm_ros import BeliefPlanner`` gives brm-plan's plans, and reuses its roadmap."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from brm_ros import BeliefPlanner, FailureCode, Plan, PlanningError
+
+START = (1.0, 1.0, 0.5)
+GOAL = (13.0, 7.0)
+
+
+@pytest.fixture(scope="module")
+def world_files(tmp_path_factory):
+    """A map the repository does not contain: 15 m × 8 m, a wall with a gap, four beacons (PGM + YAML)."""
+    folder = tmp_path_factory.mktemp("front_door")
+    resolution = 0.05
+    height, width = int(8 / resolution), int(15 / resolution)
+    image = np.full((height, width), 254, np.uint8)                  # free (white)
+    image[[0, -1], :] = image[:, [0, -1]] = 0                        # border walls (black)
+    rows = slice(int(2.5 / resolution), height)                      # a wall at x = 7 m from y = 0 to 5.5 m
+    image[height - int(5.5 / resolution):, int(7 / resolution):int(7.3 / resolution)] = 0
+    del rows
+    (folder / "floor.pgm").write_bytes(b"P5\n%d %d\n255\n" % (width, height) + image.tobytes())
+    (folder / "floor.yaml").write_text(
+        "image: floor.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    (folder / "beacons.yaml").write_text(
+        "beacons:\n  - {id: 3, x: 2.0, y: 6.5}\n  - {id: 5, x: 7.5, y: 7.2}\n"
+        "  - {id: 8, x: 12.5, y: 6.0}\n  - {id: 9, x: 12.0, y: 1.5}\n")
+    return folder / "floor.yaml", folder / "beacons.yaml"
+
+
+def test_from_files_gives_the_plan_of_brm_plan_with_the_same_files_and_seed(world_files):
+    map_yaml, beacons_yaml = world_files
+    planner = BeliefPlanner.from_files(map_yaml, beacons_yaml, seed=5, samples=250)
+    plan = planner.plan(start=START, goal=GOAL)
+    assert isinstance(plan, Plan)
+    cli = subprocess.run([sys.executable, "-m", "brm_ros.cli.plan", "--map", str(map_yaml), "--beacons",
+                          str(beacons_yaml), "--seed", "5", "--samples", "250", "--start", *map(str, START),
+                          "--goal", *map(str, GOAL), "--json"], capture_output=True, text=True, timeout=300)
+    assert cli.returncode == 0, cli.stderr
+    document = json.loads(cli.stdout)
+    assert document["roadmap"]["nodes"] == planner.roadmap.node_count
+    np.testing.assert_allclose(document["waypoints"], plan.waypoints, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(document["covariances"], plan.covariances, rtol=1e-12, atol=1e-18)
+    assert plan.waypoints.shape == (len(plan.nodes), 3) and plan.covariances.shape == (len(plan.nodes), 3, 3)
+    np.testing.assert_array_equal(plan.goal_covariance, plan.covariances[-1])
+    assert plan.length_m == pytest.approx(document["path_length_m"], rel=1e-12)
+
+
+def test_a_second_query_reuses_the_roadmap_and_defaults_come_from_the_params_file(world_files):
+    map_yaml, beacons_yaml = world_files
+    planner = BeliefPlanner.from_files(map_yaml, beacons_yaml, samples=200)
+    roadmap, transfers = planner.roadmap, planner.roadmap.transfers
+    first = planner.plan(START, GOAL)
+    second = planner.plan((13.0, 1.0, 3.0), (1.5, 7.0), start_covariance=np.diag([0.05, 0.05, 0.01]),
+                          method="minmax")
+    assert planner.roadmap is roadmap and planner.roadmap.transfers is transfers     # nothing rebuilt
+    assert first.method == "brm" and second.method == "minmax"
+    assert planner.roadmap.params.sampler == "medial_axis"                             # the node's default
+    np.testing.assert_array_equal(first.covariances[0], np.diag([0.01, 0.01, 0.0025]))  # default_start_covariance
+
+
+def test_overrides_by_short_name_and_clear_errors(world_files):
+    map_yaml, beacons_yaml = world_files
+    with pytest.raises(ValueError, match="unknown parameter name"):
+        BeliefPlanner.from_files(map_yaml, beacons_yaml, no_such_thing=1)
+    planner = BeliefPlanner.from_files(map_yaml, beacons_yaml, samples=120, roadmap__k=6, max_range=9.0)
+    assert planner.roadmap.params.k == 6 and planner.world.range_model.max_range == 9.0
+    with pytest.raises(PlanningError) as error:
+        planner.plan(START, (7.1, 1.0))                                                 # in the wall
+    assert error.value.code is FailureCode.GOAL_OCCUPIED and error.value.code == "GOAL_OCCUPIED"
+    assert not isinstance(error.value, ValueError)
+
+
+def test_beacon_and_map_updates_go_through_the_planner(world_files):
+    map_yaml, beacons_yaml = world_files
+    planner = BeliefPlanner.from_files(map_yaml, beacons_yaml, samples=150)
+    before = planner.plan(START, GOAL)
+    stats = planner.update_beacons(np.vstack([planner.world.beacons, [[4.0, 1.0]]]))
+    assert planner.world.beacons.shape == (5, 2) and stats.transfer_fraction < 1.0
+    after = planner.plan(START, GOAL)
+    assert after.goal_uncertainty <= before.goal_uncertainty + 1e-12                   # one more beacon helps
+    planner.update_map(map_yaml)                                                        # same map: nothing moves
+    assert planner.plan(START, GOAL).nodes == after.nodes
