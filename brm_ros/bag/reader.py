@@ -471,9 +471,4 @@ class BagReader:
             yield DecodedMessage(item.topic, item.type, item.stamp_ns, message)
 
 
-def open_bag(path: str | os.PathLike) -> BagReader:
-    """Shorthand for :class:`BagReader`."""
-    return BagReader(path)
-
-
-__all__ = ["BagMessage", "BagReader", "DecodedMessage", "open_bag"]
+__all__ = ["BagMessage", "BagReader", "DecodedMessage"]

@@ -41,36 +41,6 @@ def tree_reduce(steps: np.ndarray, combine: Combine) -> np.ndarray:
     return steps[..., 0, :, :]
 
 
-def pad_ragged(values: np.ndarray, lengths: np.ndarray, fill: np.ndarray) -> np.ndarray:
-    """Scatter consecutive per-edge runs of steps into a padded (E, L_max, ...) array.
-
-    Parameters
-    ----------
-    values : ndarray, shape (sum(lengths), ...)
-        Steps of all edges, edge after edge.
-    lengths : ndarray of int, shape (E,)
-        Steps per edge (>= 1).
-    fill : ndarray, shape values.shape[1:]
-        Value of the padding steps (an identity step).
-
-    Returns
-    -------
-    ndarray, shape (E, max(lengths), ...)
-    """
-    lengths = np.asarray(lengths, dtype=np.int64)
-    if lengths.size == 0:
-        return np.empty((0, 0) + values.shape[1:])
-    if np.any(lengths < 1):
-        raise ValueError("lengths: every edge needs at least one step")
-    longest = int(lengths.max())
-    padded = np.broadcast_to(fill, (lengths.size, longest) + values.shape[1:]).copy()
-    edge = np.repeat(np.arange(lengths.size), lengths)
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    position = np.arange(values.shape[0]) - np.repeat(starts, lengths)
-    padded[edge, position] = values
-    return padded
-
-
 def ragged_reduce(steps: np.ndarray, lengths: np.ndarray, combine: Combine,
                   identity: np.ndarray, *, chunk_steps: int = 200_000) -> np.ndarray:
     """Compose each edge's run of steps; edges of similar length are batched.

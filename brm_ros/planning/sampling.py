@@ -116,11 +116,6 @@ def tile_offsets(seed: int, count: int) -> np.ndarray:
 
 # --- candidate cells -------------------------------------------------------------------------
 
-def _free_cells(world: World) -> np.ndarray:
-    """(F, 2) int (row, col) of free cells of the inflated grid."""
-    return np.argwhere(~world.inflated)
-
-
 def medial_axis_mask(world: World) -> np.ndarray:
     """(H, W) bool: free cells on the ridge of the obstacle distance map (see :func:`medial_axis_cells`)."""
     free = ~world.inflated
@@ -430,60 +425,3 @@ def sample_tiles(world: World, samples: int, sampler: str, seed: int, tile_size:
     nodes = np.concatenate(parts) if parts else np.empty((0, 2))
     tile_start = np.concatenate([[0], np.cumsum(drawn)]).astype(np.int64)
     return nodes, TileSampling(sampler, int(seed), tiles, float(density), offsets, counts, tile_start, cand)
-
-
-# --- the former whole-map samplers (one generator for the whole map) -------------------------
-
-def _draw(world: World, cells: np.ndarray, weights: np.ndarray | None, count: int,
-          rng: np.random.Generator, jitter: float = 0.45) -> np.ndarray:
-    """Draw ``count`` free positions from ``cells`` (weighted), jittered inside the cell."""
-    if count <= 0 or len(cells) == 0:
-        return np.empty((0, 2))
-    p = None if weights is None else weights / weights.sum()
-    accepted: list[np.ndarray] = []
-    have = 0
-    for _ in range(20):  # jitter may leave the free cell; redraw the few that do
-        picked = cells[rng.choice(len(cells), size=2 * (count - have) + 8, p=p)]
-        local = picked[:, ::-1] + 0.5 + rng.uniform(-jitter, jitter, size=picked.shape)
-        xy = _local_to_world(world, local)
-        xy = xy[world.is_free(xy)]
-        accepted.append(xy[:count - have])
-        have += len(accepted[-1])
-        if have >= count:
-            break
-    return np.concatenate(accepted)[:count]
-
-
-def sample_uniform(world: World, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` positions uniform over the free area, from one generator. Shape (count, 2)."""
-    return _draw(world, _free_cells(world), None, count, rng)
-
-
-def sample_medial_axis(world: World, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` positions on the medial axis of free space (uniform along it), from one generator."""
-    cells = medial_axis_cells(world)
-    if len(cells) == 0:
-        return sample_uniform(world, count, rng)
-    return _draw(world, cells, None, count, rng, jitter=0.2)
-
-
-def sample_beacon_biased(world: World, count: int, rng: np.random.Generator) -> np.ndarray:
-    """Half of ``count`` uniform, half weighted by beacon coverage, from one generator."""
-    cells = _free_cells(world)
-    coverage = beacon_coverage(world, cells)
-    biased = count // 2
-    if coverage.sum() == 0:
-        return sample_uniform(world, count, rng)
-    return np.concatenate([_draw(world, cells, None, count - biased, rng),
-                           _draw(world, cells, coverage, biased, rng)])
-
-
-def sample_nodes(world: World, count: int, sampler: str, rng: np.random.Generator) -> np.ndarray:
-    """Whole-map sampling with one generator (not spatially local; :func:`sample_tiles` is what the roadmap uses)."""
-    if sampler == "uniform":
-        return sample_uniform(world, count, rng)
-    if sampler == "medial_axis":
-        return sample_medial_axis(world, count, rng)
-    if sampler == "beacon_biased":
-        return sample_beacon_biased(world, count, rng)
-    raise ValueError(f"sampler: unknown sampler {sampler!r} (choose from {', '.join(SAMPLERS)})")
