@@ -71,6 +71,8 @@ import numpy as np
 
 from ..core.range_model import MIN_BEARING_DISTANCE
 from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
+from .geometry2d import (box_box_distance, point_box_distance, point_segment_distance, segments_meet_boxes,
+                         segments_meet_boxes_pairwise, triangles_meet_box)
 from .occupancy_map import OccupancyMap
 from .roadmap import BeliefRoadmap, build_roadmap, candidate_pairs, directed_order, edge_lengths
 from .sampling import TileGrid, TileSampling, candidates, draw_tiles, nominal_counts, tile_grid
@@ -195,7 +197,7 @@ def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tupl
         a, b = roadmap.nodes[roadmap.edge_source[forward]], roadmap.nodes[roadmap.edge_target[forward]]
         max_range = world.range_model.max_range
         reach = max_range * (1 + 1e-9) + 1e-9
-        near = _point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
+        near = point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
         pair, which = np.nonzero(near)
         if len(pair):
             step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
@@ -338,7 +340,7 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     a_uv = old_map.world_to_local(nodes[pairs[:, 0]]) if len(pairs) else np.empty((0, 2))
     b_uv = old_map.world_to_local(nodes[pairs[:, 1]]) if len(pairs) else np.empty((0, 2))
     lo, hi = _change_boxes(changed_inflated, tiles)
-    recheck = was_candidate & _segments_meet_boxes(a_uv, b_uv, lo, hi)
+    recheck = was_candidate & segments_meet_boxes(a_uv, b_uv, lo, hi)
     check = np.flatnonzero(~was_candidate | recheck)
     free = was_free.copy()
     if len(check):
@@ -475,15 +477,15 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     reach = world.range_model.max_range / grid.resolution + MARGIN_CELLS
     found_pair, found_beacon, found_box = [], [], []
     for k in range(len(lo)):
-        beacons = np.flatnonzero(_point_box_distance(beacon_uv, lo[k], hi[k]) <= reach)
+        beacons = np.flatnonzero(point_box_distance(beacon_uv, lo[k], hi[k]) <= reach)
         if len(beacons) == 0:
             continue
-        near = np.flatnonzero(_box_box_distance(np.minimum(a_uv, b_uv), np.maximum(a_uv, b_uv), lo[k], hi[k]) <= reach)
+        near = np.flatnonzero(box_box_distance(np.minimum(a_uv, b_uv), np.maximum(a_uv, b_uv), lo[k], hi[k]) <= reach)
         if len(near) == 0:
             continue
         pair = np.repeat(near, len(beacons))
         beacon = np.tile(beacons, len(near))
-        hit = _triangles_meet_box(a_uv[pair], b_uv[pair], beacon_uv[beacon], lo[k], hi[k])
+        hit = triangles_meet_box(a_uv[pair], b_uv[pair], beacon_uv[beacon], lo[k], hi[k])
         found_pair.append(pair[hit])
         found_beacon.append(beacon[hit])
         found_box.append(np.full(int(hit.sum()), k))
@@ -496,7 +498,7 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     repeat = steps.lengths[forward[pair]] + 1
     beacon, box = np.repeat(beacon, repeat), np.repeat(box, repeat)
     point_uv = grid.world_to_local(steps.states_after[step, :2])
-    meets = _segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
+    meets = segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
     step, mirror, beacon = step[meets], mirror[meets], beacon[meets]
     if len(step) == 0:
         return empty
@@ -612,16 +614,6 @@ def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> 
     return seen
 
 
-def _point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(S, P) distance from each point to each segment a[s] → b[s]."""
-    d = b - a
-    squared = np.einsum("ij,ij->i", d, d)
-    rel = points[None, :, :] - a[:, None, :]
-    t = np.clip(np.einsum("spj,sj->sp", rel, d) / np.where(squared > 0, squared, 1.0)[:, None], 0.0, 1.0)
-    closest = a[:, None, :] + t[..., None] * d[:, None, :]
-    return np.linalg.norm(points[None, :, :] - closest, axis=-1)
-
-
 def _change_boxes(changed: np.ndarray, tiles: TileGrid) -> tuple[np.ndarray, np.ndarray]:
     """Boxes (u, v in cells, lower and upper corners) around the changed cells, one per tile, grown by the margin."""
     rc = np.argwhere(changed)
@@ -636,60 +628,3 @@ def _change_boxes(changed: np.ndarray, tiles: TileGrid) -> tuple[np.ndarray, np.
     lo = np.column_stack([cmin, rmin]).astype(float) - MARGIN_CELLS
     hi = np.column_stack([cmax + 1, rmax + 1]).astype(float) + MARGIN_CELLS
     return lo, hi
-
-
-def _segments_meet_boxes(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(S,) bool: segment p[s] → q[s] meets any of the boxes."""
-    meets = np.zeros(len(p), dtype=bool)
-    for k in range(len(lo)):
-        rest = np.flatnonzero(~meets)
-        if len(rest) == 0:
-            break
-        meets[rest] = _segments_meet_boxes_pairwise(p[rest], q[rest], lo[k][None], hi[k][None])
-    return meets
-
-
-def _segments_meet_boxes_pairwise(p, q, lo, hi) -> np.ndarray:
-    """(S,) bool: segment p[s] → q[s] meets box [lo[s], hi[s]] (Liang–Barsky; lo, hi broadcast)."""
-    t0 = np.zeros(len(p))
-    t1 = np.ones(len(p))
-    ok = np.ones(len(p), dtype=bool)
-    for axis in range(2):
-        d = q[:, axis] - p[:, axis]
-        low = np.broadcast_to(lo[..., axis], d.shape)
-        high = np.broadcast_to(hi[..., axis], d.shape)
-        flat = d == 0
-        ok &= ~flat | ((p[:, axis] >= low) & (p[:, axis] <= high))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta = (low - p[:, axis]) / d
-            tb = (high - p[:, axis]) / d
-        enter = np.where(flat, -np.inf, np.minimum(ta, tb))
-        leave = np.where(flat, np.inf, np.maximum(ta, tb))
-        t0 = np.maximum(t0, enter)
-        t1 = np.minimum(t1, leave)
-    return ok & (t0 <= t1)
-
-
-def _point_box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
-    return np.hypot(gap[:, 0], gap[:, 1])
-
-
-def _box_box_distance(lo_a: np.ndarray, hi_a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    gap = np.maximum(np.maximum(lo - hi_a, lo_a - hi), 0.0)
-    return np.hypot(gap[:, 0], gap[:, 1])
-
-
-def _triangles_meet_box(a: np.ndarray, b: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(S,) bool: triangle (a, b, c)[s] meets the box (separating axis test; degenerate triangles are fine)."""
-    center, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    meets = ((np.maximum(np.maximum(a, b), c) >= lo) & (np.minimum(np.minimum(a, b), c) <= hi)).all(axis=1)
-    for p, q in ((a, b), (b, c), (c, a)):
-        normal = np.column_stack([q[:, 1] - p[:, 1], p[:, 0] - q[:, 0]])
-        pa, pb, pc = (np.einsum("ij,ij->i", v, normal) for v in (a, b, c))
-        box_center = normal @ center
-        box_radius = np.abs(normal) @ half
-        low = np.minimum(np.minimum(pa, pb), pc)
-        high = np.maximum(np.maximum(pa, pb), pc)
-        meets &= (high >= box_center - box_radius) & (low <= box_center + box_radius)
-    return meets
