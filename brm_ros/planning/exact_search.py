@@ -313,76 +313,100 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
     -------
     ExactResult
     """
-    if uncertainty_weight < 0 or length_weight < 0 or not (uncertainty_weight > 0 or length_weight > 0):
-        raise ValueError("exact search: weights must be >= 0 and not both 0")
-    if dominance_tolerance < 0 or not np.isfinite(dominance_tolerance):
-        raise ValueError(f"dominance_tolerance: must be a finite number >= 0, got {dominance_tolerance!r}")
-    if max_edges is not None and int(max_edges) < 1:
-        raise ValueError(f"max_edges: must be >= 1, got {max_edges!r}")
-    start, goal = query.start, query.goal
-    roadmap = query.roadmap
-    edge_length = np.concatenate([roadmap.edge_length, query.extra_length])
-    positions = np.vstack([roadmap.nodes.reshape(-1, 2), query.start_pose[None, :2], query.goal_xy[None]])
-    to_goal = np.linalg.norm(positions - query.goal_xy, axis=1)
-    hop_bound = _hops_to_goal(query) if max_edges is not None else None
-    risk_active = risk is not None and risk.active
-    compare_cov = uncertainty_weight > 0 or risk_active or max_uncertainty is not None
-    compare_length = length_weight > 0
-    compare_hops = max_edges is not None
-    upper = np.inf if max_uncertainty is None else float(max_uncertainty)
+    search = ExactSearch(query, start_covariance, measure, uncertainty_weight=uncertainty_weight,
+                         length_weight=length_weight, max_uncertainty=max_uncertainty,
+                         dominance_tolerance=dominance_tolerance, max_edges=max_edges, risk=risk,
+                         batch_size=batch_size)
+    if incumbent is not None:
+        search.seed_incumbent(np.asarray(incumbent, np.int64))
+    if seeds is not None and max_uncertainty is None:
+        search.seed_labels(seeds)
+    return search.run(label_budget, deadline)
 
-    # h0: the best possible arrival at the goal, from a perfectly known belief.
-    goal_in = roadmap.edge_count + np.flatnonzero(query.extra_target == goal)
-    if uncertainty_weight > 0 and goal_in.size:
-        h0 = float(np.min(measure(apply_scattering(query.transfers(goal_in), np.zeros((goal_in.size, 3, 3)),
-                                                   validate=False))))
-    else:
-        h0 = 0.0
 
-    labels = _Labels()
-    # Stored labels per state (arrival edge; -1 is the start's own state).
-    at: dict[int, list[int]] = {}
-    heap: list = []
-    best = {"J": np.inf, "label": -1, "nodes": None, "incumbent": False}
-    stats = {"created": 0, "pruned": 0, "expansions": 0}
+class ExactSearch:
+    """One exact search on one query: the label store, the queue, the incumbent (see :func:`exact_search`)."""
 
-    def bound(lengths: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        return uncertainty_weight * h0 + length_weight * (lengths + to_goal[nodes])
+    def __init__(self, query: Query, start_covariance: np.ndarray, measure: Measure, *,
+                 uncertainty_weight: float = 1.0, length_weight: float = 0.0,
+                 max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
+                 max_edges: Optional[int] = None, risk=None, batch_size: int = 128) -> None:
+        if uncertainty_weight < 0 or length_weight < 0 or not (uncertainty_weight > 0 or length_weight > 0):
+            raise ValueError("exact search: weights must be >= 0 and not both 0")
+        if dominance_tolerance < 0 or not np.isfinite(dominance_tolerance):
+            raise ValueError(f"dominance_tolerance: must be a finite number >= 0, got {dominance_tolerance!r}")
+        if max_edges is not None and int(max_edges) < 1:
+            raise ValueError(f"max_edges: must be >= 1, got {max_edges!r}")
+        self.query, self.measure = query, measure
+        self.uncertainty_weight, self.length_weight = uncertainty_weight, length_weight
+        self.tolerance, self.max_edges, self.risk, self.batch_size = dominance_tolerance, max_edges, risk, batch_size
+        roadmap = query.roadmap
+        self.edge_length = np.concatenate([roadmap.edge_length, query.extra_length])
+        self.positions = np.vstack([roadmap.nodes.reshape(-1, 2), query.start_pose[None, :2], query.goal_xy[None]])
+        self.to_goal = np.linalg.norm(self.positions - query.goal_xy, axis=1)
+        self.hop_bound = _hops_to_goal(query) if max_edges is not None else None
+        self.risk_active = risk is not None and risk.active
+        self.compare_cov = uncertainty_weight > 0 or self.risk_active or max_uncertainty is not None
+        self.compare_length = length_weight > 0
+        self.compare_hops = max_edges is not None
+        self.upper = np.inf if max_uncertainty is None else float(max_uncertainty)
+        # h0: the best possible arrival at the goal, from a perfectly known belief.
+        goal_in = roadmap.edge_count + np.flatnonzero(query.extra_target == query.goal)
+        if uncertainty_weight > 0 and goal_in.size:
+            self.h0 = float(np.min(measure(apply_scattering(query.transfers(goal_in), np.zeros((goal_in.size, 3, 3)),
+                                                            validate=False))))
+        else:
+            self.h0 = 0.0
+        self.labels = _Labels()
+        self.at: dict[int, list[int]] = {}       # stored labels per state: arrival edge (-1: the start)
+        self.heap: list = []
+        self.best = {"J": np.inf, "nodes": None, "incumbent": False}
+        self.created = self.pruned = self.expansions = 0
+        self.start_cov = np.asarray(start_covariance, float)[None]
+        self.insert(np.array([-1]), np.array([query.start]), self.start_cov, np.zeros(1), np.zeros(1, np.int64),
+                    measure(self.start_cov), np.array([-1]))
 
-    def dominated(cov_new, len_new, hops_new, cov_old, len_old, hops_old, tolerance) -> np.ndarray:
+    # ----------------------------------------------------------------- dominance and storage
+    def bound(self, lengths: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """Lower bound on the cost of any completion of labels at ``nodes`` (module docstring)."""
+        return self.uncertainty_weight * self.h0 + self.length_weight * (lengths + self.to_goal[nodes])
+
+    def _dominated(self, cov_new, len_new, hops_new, cov_old, len_old, hops_old, tolerance) -> np.ndarray:
         """Old labels dominate the new ones (pairwise, same shapes)."""
         mask = np.ones(len(len_new), bool)
-        if compare_length:
+        if self.compare_length:
             mask &= len_old <= len_new + 1e-9
-        if compare_hops:
+        if self.compare_hops:
             mask &= hops_old <= hops_new
-        if compare_cov and mask.any():
+        if self.compare_cov and mask.any():
             index = np.flatnonzero(mask)
             new, old = cov_new[index], cov_old[index]
             scale = np.maximum(np.trace(new, axis1=1, axis2=2), np.trace(old, axis1=1, axis2=2))
             mask[index] = _psd(new - old, tolerance + ROUND_OFF * scale)
         return mask
 
-    def dominated_by_stored(owner, stored, cov, length, hops, tolerance) -> np.ndarray:
+    def _dominated_by_stored(self, owner, stored, cov, length, hops, tolerance) -> np.ndarray:
         """Stored labels ``stored`` dominate the new labels ``owner`` (pairwise)? Diagonal pre-test first."""
+        labels = self.labels
         mask = np.ones(len(owner), bool)
-        if compare_length:
+        if self.compare_length:
             mask &= labels.length[stored] <= length[owner] + 1e-9
-        if compare_hops:
+        if self.compare_hops:
             mask &= labels.hops[stored] <= hops[owner]
-        if compare_cov:
+        if self.compare_cov:
             slack = tolerance + 1e-9 * (1.0 + labels.trace[stored])
             diag_new = np.einsum("nii->ni", cov)
             mask &= np.all(labels.diag[stored] <= diag_new[owner] + slack[:, None], axis=1)
         index = np.flatnonzero(mask)
-        if index.size and compare_cov:
-            mask[index] = dominated(cov[owner[index]], length[owner[index]], hops[owner[index]],
-                                    labels.cov[stored[index]], labels.length[stored[index]],
-                                    labels.hops[stored[index]], tolerance)
+        if index.size and self.compare_cov:
+            mask[index] = self._dominated(cov[owner[index]], length[owner[index]], hops[owner[index]],
+                                          labels.cov[stored[index]], labels.length[stored[index]],
+                                          labels.hops[stored[index]], tolerance)
         return mask
 
-    def insert(parent, node, cov, length, hops, value, edge) -> np.ndarray:
+    def insert(self, parent, node, cov, length, hops, value, edge) -> np.ndarray:
         """Dominance filtering against stored labels of the same state and within the batch; store and queue survivors."""
+        labels, at = self.labels, self.at
         count = len(node)
         if count == 0:
             return np.empty(0, np.int64)
@@ -393,133 +417,148 @@ def exact_search(query: Query, start_covariance: np.ndarray, measure: Measure, *
         if total:
             stored = np.fromiter(itertools.chain.from_iterable(lists), np.int64, total)
             owner = np.repeat(np.arange(count), sizes)
-            hit = dominated_by_stored(owner, stored, cov, length, hops, dominance_tolerance)
+            hit = self._dominated_by_stored(owner, stored, cov, length, hops, self.tolerance)
             drop[owner[hit]] = True
         # Within the batch: exact dominance, the lower index wins ties.
         alive = np.flatnonzero(~drop)
         i, j = _group_pairs(edge[alive])
         if i.size:
             i, j = alive[i], alive[j]
-            i_over_j = dominated(cov[j], length[j], hops[j], cov[i], length[i], hops[i], 0.0)
-            j_over_i = dominated(cov[i], length[i], hops[i], cov[j], length[j], hops[j], 0.0)
+            i_over_j = self._dominated(cov[j], length[j], hops[j], cov[i], length[i], hops[i], 0.0)
+            j_over_i = self._dominated(cov[i], length[i], hops[i], cov[j], length[j], hops[j], 0.0)
             drop[j[i_over_j]] = True
             drop[i[j_over_i & ~i_over_j]] = True
         keep = np.flatnonzero(~drop)
-        stats["pruned"] += count - keep.size
+        self.pruned += count - keep.size
         if keep.size == 0:
             return keep
-        # Stored labels exactly dominated by a survivor are removed.
         if total:
-            survivor = ~drop[owner]
-            if survivor.any():
-                s_owner, s_stored = owner[survivor], stored[survivor]
-                if compare_cov:                  # necessary: diagonal of the survivor below the stored one's
-                    slack = 1e-9 * (1.0 + labels.trace[s_stored])
-                    near = np.all(np.einsum("nii->ni", cov)[s_owner] <= labels.diag[s_stored] + slack[:, None], axis=1)
-                    s_owner, s_stored = s_owner[near], s_stored[near]
-                gone = dominated(labels.cov[s_stored], labels.length[s_stored], labels.hops[s_stored],
-                                 cov[s_owner], length[s_owner], hops[s_owner], 0.0)
-                removed = np.unique(s_stored[gone])
-                if removed.size:
-                    labels.alive[removed] = False
-                    stats["pruned"] += removed.size
-                    for e in np.unique(labels.edge[removed]).tolist():
-                        at[e] = [label for label in at[e] if labels.alive[label]]
-        heading = np.where(edge[keep] >= 0, query.headings(np.maximum(edge[keep], 0)), query.start_pose[2])
+            self._remove_dominated(owner, stored, drop, cov, length, hops)
+        heading = np.where(edge[keep] >= 0, self.query.headings(np.maximum(edge[keep], 0)), self.query.start_pose[2])
         ids = labels.add(cov[keep], node[keep], length[keep], hops[keep], parent[keep], value[keep], edge[keep],
                          heading)
-        stats["created"] += ids.size
-        keys = bound(length[keep], node[keep])
+        self.created += ids.size
+        keys = self.bound(length[keep], node[keep])
         for label, key, v, e in zip(ids.tolist(), keys.tolist(), value[keep].tolist(), edge[keep].tolist()):
             at.setdefault(e, []).append(label)
-            heapq.heappush(heap, (key, v, label))
+            heapq.heappush(self.heap, (key, v, label))
         return ids
 
-    def arrive(parent, length, value) -> None:
+    def _remove_dominated(self, owner, stored, drop, cov, length, hops) -> None:
+        """Stored labels exactly dominated by a survivor of this batch are removed."""
+        labels = self.labels
+        survivor = ~drop[owner]
+        if not survivor.any():
+            return
+        s_owner, s_stored = owner[survivor], stored[survivor]
+        if self.compare_cov:                      # necessary: diagonal of the survivor below the stored one's
+            slack = 1e-9 * (1.0 + labels.trace[s_stored])
+            near = np.all(np.einsum("nii->ni", cov)[s_owner] <= labels.diag[s_stored] + slack[:, None], axis=1)
+            s_owner, s_stored = s_owner[near], s_stored[near]
+        gone = self._dominated(labels.cov[s_stored], labels.length[s_stored], labels.hops[s_stored],
+                               cov[s_owner], length[s_owner], hops[s_owner], 0.0)
+        removed = np.unique(s_stored[gone])
+        if removed.size:
+            labels.alive[removed] = False
+            self.pruned += removed.size
+            for e in np.unique(labels.edge[removed]).tolist():
+                self.at[e] = [label for label in self.at[e] if labels.alive[label]]
+
+    def _arrive(self, parent, length, value) -> None:
         """Goal candidates: keep the best as the incumbent."""
         if parent.size == 0:
             return
-        cost = uncertainty_weight * value + length_weight * length
+        cost = self.uncertainty_weight * value + self.length_weight * length
         i = int(np.argmin(cost))
-        if cost[i] < best["J"]:
-            best["J"] = float(cost[i])
-            best["nodes"] = labels.walk(int(parent[i])) + (goal,)
-            best["incumbent"] = False
+        if cost[i] < self.best["J"]:
+            self.best.update(J=float(cost[i]), nodes=self.labels.walk(int(parent[i])) + (self.query.goal,),
+                             incumbent=False)
 
-    start_cov = np.asarray(start_covariance, float)[None]
-    start_value = measure(start_cov)
-    insert(np.array([-1]), np.array([start]), start_cov, np.zeros(1), np.zeros(1, np.int64), start_value,
-           np.array([-1]))
-
-    if incumbent is not None:
-        _seed(query, labels, np.asarray(incumbent, np.int64), start_cov[0], measure, edge_length, upper, risk,
-              max_edges, uncertainty_weight, length_weight, insert, best)
-
-    if seeds is not None and max_uncertainty is None:
-        _seed_labels(seeds, start, goal, measure, positions, max_edges, hop_bound, labels, insert)
-
-    complete, reason = True, ""
-    while heap:
-        if deadline is not None and time.perf_counter() > deadline:
-            complete, reason = False, "TIMEOUT"
-            break
-        if stats["created"] >= label_budget:
-            complete, reason = False, "LABEL_BUDGET"
-            break
+    # ----------------------------------------------------------------- the search
+    def _next_batch(self) -> list:
+        """Up to ``batch_size`` live labels whose bound beats the incumbent, best first."""
+        heap, best, labels = self.heap, self.best, self.labels
         batch = []
-        while heap and len(batch) < batch_size:
+        while heap and len(batch) < self.batch_size:
             key, _, label = heap[0]
             if key >= best["J"]:
                 break
             heapq.heappop(heap)
             if labels.alive[label]:
                 batch.append(label)
-        if not batch:
-            if heap and heap[0][0] >= best["J"]:
-                stats["pruned"] += sum(1 for entry in heap if labels.alive[entry[2]])
-                heap.clear()
-            continue
-        stats["expansions"] += len(batch)
+        if not batch and heap and heap[0][0] >= best["J"]:
+            self.pruned += sum(1 for entry in heap if labels.alive[entry[2]])
+            heap.clear()
+        return batch
+
+    def _expand(self, batch: list) -> None:
+        """Turn onto and drive every out-edge of each label of the batch; store the survivors."""
+        query, labels = self.query, self.labels
         ids = np.array(batch, np.int64)
         pairs = [query.out_edges(n) for n in labels.node[ids].tolist()]
         counts = [len(e) for e, _ in pairs]
         if sum(counts) == 0:
-            continue
+            return
         edge_ids = np.concatenate([e for e, _ in pairs]).astype(np.int64)
         targets = np.concatenate([t for _, t in pairs]).astype(np.int64)
         parent = np.repeat(ids, counts)
         hops = labels.hops[parent] + 1
-        keep = np.ones(len(edge_ids), bool)
-        if hop_bound is not None:
-            keep &= hops + hop_bound[targets] <= max_edges
-        if not keep.any():
-            continue
-        edge_ids, targets, parent, hops = edge_ids[keep], targets[keep], parent[keep], hops[keep]
+        if self.hop_bound is not None:
+            keep = hops + self.hop_bound[targets] <= self.max_edges
+            edge_ids, targets, parent, hops = edge_ids[keep], targets[keep], parent[keep], hops[keep]
+        if edge_ids.size == 0:
+            return
         turned = turn_onto_edges(query, edge_ids, labels.node[parent], labels.cov[parent], labels.heading[parent])
-        if risk_active:
-            keep = risk.admissible(edge_ids, turned)
+        if self.risk_active:
+            keep = self.risk.admissible(edge_ids, turned)
             edge_ids, targets, parent, hops, turned = (edge_ids[keep], targets[keep], parent[keep], hops[keep],
                                                        turned[keep])
             if edge_ids.size == 0:
-                continue
+                return
         cov = apply_scattering(query.transfers(edge_ids), turned, validate=False)
-        value = measure(cov)
-        length = labels.length[parent] + edge_length[edge_ids]
-        ok = value <= upper
-        stats["pruned"] += int(np.count_nonzero(~ok))
-        at_goal = ok & (targets == goal)
-        arrive(parent[at_goal], length[at_goal], value[at_goal])
-        rest = ok & (targets != goal)
-        rest_index = np.flatnonzero(rest)
-        cut = bound(length[rest_index], targets[rest_index]) >= best["J"]
-        stats["pruned"] += int(np.count_nonzero(cut))
+        value = self.measure(cov)
+        length = labels.length[parent] + self.edge_length[edge_ids]
+        ok = value <= self.upper
+        self.pruned += int(np.count_nonzero(~ok))
+        at_goal = ok & (targets == query.goal)
+        self._arrive(parent[at_goal], length[at_goal], value[at_goal])
+        rest_index = np.flatnonzero(ok & (targets != query.goal))
+        cut = self.bound(length[rest_index], targets[rest_index]) >= self.best["J"]
+        self.pruned += int(np.count_nonzero(cut))
         rest_index = rest_index[~cut]
         if rest_index.size:
             rank = rest_index[np.lexsort((value[rest_index], targets[rest_index]))]
-            insert(parent[rank], targets[rank], cov[rank], length[rank], hops[rank], value[rank], edge_ids[rank])
+            self.insert(parent[rank], targets[rank], cov[rank], length[rank], hops[rank], value[rank],
+                        edge_ids[rank])
 
-    return ExactResult(best["nodes"], best["J"], complete, reason, stats["created"], stats["pruned"],
-                       stats["expansions"], bool(best["incumbent"]))
+    def run(self, label_budget: int = 20_000, deadline: Optional[float] = None) -> ExactResult:
+        """Expand best-first until the queue is empty (complete) or the budget or deadline is reached."""
+        complete, reason = True, ""
+        while self.heap:
+            if deadline is not None and time.perf_counter() > deadline:
+                complete, reason = False, "TIMEOUT"
+                break
+            if self.created >= label_budget:
+                complete, reason = False, "LABEL_BUDGET"
+                break
+            batch = self._next_batch()
+            if batch:
+                self.expansions += len(batch)
+                self._expand(batch)
+        best = self.best
+        return ExactResult(best["nodes"], best["J"], complete, reason, self.created, self.pruned, self.expansions,
+                           bool(best["incumbent"]))
+
+    # ----------------------------------------------------------------- seeds
+    def seed_labels(self, seeds: dict) -> None:
+        """Store another search's final labels (one walk per node) as initial labels."""
+        _seed_labels(seeds, self.query.start, self.query.goal, self.measure, self.positions, self.max_edges,
+                     self.hop_bound, self.labels, self.insert)
+
+    def seed_incumbent(self, walk: np.ndarray) -> None:
+        """Make a feasible walk the incumbent and store its labels (they prune early)."""
+        _seed(self.query, self.labels, walk, self.start_cov[0], self.measure, self.edge_length, self.upper,
+              self.risk, self.max_edges, self.uncertainty_weight, self.length_weight, self.insert, self.best)
 
 
 def _seed_labels(seeds, start, goal, measure, positions, max_edges, hop_bound, labels, insert) -> None:
@@ -594,4 +633,4 @@ def _seed(query, labels, walk, start_cov, measure, edge_length, upper, risk, max
         parent = int(ids[0])
 
 
-__all__ = ["ExactResult", "exact_search"]
+__all__ = ["ExactResult", "ExactSearch", "exact_search"]
