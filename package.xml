@@ -10,6 +10,11 @@
   <buildtool_depend>ament_python</buildtool_depend>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- ros2 launch brm_ros brm_planner.launch.py / brm_closed_loop.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -24,9 +29,16 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pil</exec_depend>
+  <!-- The MCAP bags also need the Python packages mcap and mcap-ros2-support
+       (setup.py install_requires). rosdistro's rosdep/python.yaml has no key
+       for either (checked: no python3-mcap, python3-mcap-pip or
+       mcap-ros2-support entry), and an unknown key makes `rosdep install`
+       fail, so they are not listed here: install them with
+       pip install 'mcap>=1.1' 'mcap-ros2-support>=0.5' (see README). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -47,9 +47,9 @@ from brm_ros.config import load_parameters  # noqa: E402
 from brm_ros.planning.beacons import load_beacons_yaml  # noqa: E402
 from brm_ros.planning.occupancy_map import load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402
+from brm_ros.resources import config_file  # noqa: E402
 from msg_adapters import gaussian_to_pose_with_covariance_stamped, path_to_poses, xytheta_to_pose  # noqa: E402
 
-CONFIG = ROOT / "config"
 GOAL = (37.0, 12.0)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -58,9 +58,9 @@ TIMEOUT = 120.0
 
 def free_starts(count: int, seed: int) -> np.ndarray:
     """Random collision-free start poses on the office map (the robot radius of the shipped file)."""
-    params = load_parameters(CONFIG / "brm_planner.yaml")
-    _, beacons = load_beacons_yaml(CONFIG / "maps" / "office_beacons.yaml")
-    world = world_from_parameters(load_map_yaml(CONFIG / "maps" / "office.yaml"), beacons, params)
+    params = load_parameters(config_file("brm_planner.yaml"))
+    _, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
+    world = world_from_parameters(load_map_yaml(config_file("maps/office.yaml")), beacons, params)
     grid = world.occupancy_map
     rng = np.random.default_rng(seed)
     starts = []
@@ -126,7 +126,7 @@ def summary(name: str, values_ms: np.ndarray, goal_ms: float | None = None) -> s
 def run(args) -> int:
     starts = free_starts(args.calls + args.replans + 5, args.seed)
     command = [sys.executable, "-m", "brm_ros.nodes.planner_node", "--ros-args",
-               "--params-file", str(CONFIG / "brm_planner.yaml"),
+               "--params-file", str(config_file("brm_planner.yaml")),
                "-p", "map_yaml:=maps/office.yaml", "-p", "beacons_yaml:=maps/office_beacons.yaml",
                "-p", "replan_on_belief:=true", "-p", "replan_min_interval:=0.0",
                "-p", f"publish_markers:={'false' if args.no_markers else 'true'}",

@@ -15,18 +15,15 @@ import yaml
 
 from .core.motion_model import ControlNoise
 from .core.range_model import RangeModel
+from .resources import config_file
 
-#: The parameters file shipped with the package (source tree layout).
-DEFAULT_PARAMS_FILE = Path(__file__).resolve().parent.parent / "config" / "brm_planner.yaml"
+#: The planner's parameters file inside the config folder.
+PLANNER_PARAMS_FILE = "brm_planner.yaml"
 
 
 def default_params_file() -> Path:
-    """Path of ``config/brm_planner.yaml``, from the source tree or the install's share/."""
-    if DEFAULT_PARAMS_FILE.is_file():
-        return DEFAULT_PARAMS_FILE
-    import sys
-    installed = Path(sys.prefix) / "share" / "brm_ros" / "config" / "brm_planner.yaml"
-    return installed
+    """Path of the shipped ``config/brm_planner.yaml`` of this install (see :mod:`brm_ros.resources`)."""
+    return config_file(PLANNER_PARAMS_FILE)
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -13,8 +13,10 @@ import time
 from pathlib import Path
 from typing import Optional, Sequence
 
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent.parent
-MAPS = PACKAGE_ROOT / "config" / "maps"
+from ..resources import config_file
+
+#: The bundled office map and its beacons: the config folder of this install.
+MAPS = config_file("maps/office.yaml").parent
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -19,6 +19,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..config import default_params_file, load_parameters
+from ..resources import config_file
 from ..planning.beacons import load_beacons_yaml
 from ..planning.occupancy_map import load_map_yaml
 from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance,
@@ -27,18 +28,18 @@ from ..planning.roadmap import RoadmapParams
 from ..planning.collision_risk import sigma_multiplier
 from ..planning.search import METHODS, Plan, plan_query
 
-#: The bundled default scenario.
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_MAP = PACKAGE_ROOT / "config" / "maps" / "office.yaml"
-DEFAULT_BEACONS = PACKAGE_ROOT / "config" / "maps" / "office_beacons.yaml"
+#: The bundled default scenario, relative to the config folder of the install.
+DEFAULT_MAP = "maps/office.yaml"
+DEFAULT_BEACONS = "maps/office_beacons.yaml"
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="brm-plan", description="Belief Roadmap planning on an occupancy map with UWB range beacons.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--map", default=str(DEFAULT_MAP), help="Nav2 map_server YAML")
-    parser.add_argument("--beacons", default=str(DEFAULT_BEACONS), help="beacons YAML (list of x, y, optional id)")
+    parser.add_argument("--map", default=str(config_file(DEFAULT_MAP)), help="Nav2 map_server YAML")
+    parser.add_argument("--beacons", default=str(config_file(DEFAULT_BEACONS)),
+                        help="beacons YAML (list of x, y, optional id)")
     parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "THETA"), default=[3.0, 12.0, 0.0],
                         help="start mean pose [m m rad]")
     parser.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), default=[37.0, 12.0],

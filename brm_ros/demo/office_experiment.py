@@ -27,7 +27,8 @@ from ..core.motion_model import wrap_angle
 from ..localization.ekf_localizer import EkfLocalizer
 from ..localization.fusion import StreamFusion
 from ..localization.settings import localizer_settings_from
-from ..sim.settings import config_directory, sim_settings_from
+from ..resources import config_file
+from ..sim.settings import sim_settings_from
 from ..sim.world import build_simulation, load_world
 
 START = (3.0, 12.0, 0.0)
@@ -48,9 +49,8 @@ class Execution:
 
 def execute(method: str, waypoints: np.ndarray, seed: int, max_time: float = 400.0) -> Execution:
     """Drive one plan once with the localizer in the loop."""
-    directory = config_directory()
-    sim_settings = sim_settings_from({**load_parameters(directory / "brm_sim.yaml", "brm_sim"), "seed": seed})
-    loc_settings = localizer_settings_from(load_parameters(directory / "brm_localizer.yaml", "brm_localizer"))
+    sim_settings = sim_settings_from({**load_parameters(config_file("brm_sim.yaml"), "brm_sim"), "seed": seed})
+    loc_settings = localizer_settings_from(load_parameters(config_file("brm_localizer.yaml"), "brm_localizer"))
     world = load_world(sim_settings)
     simulation = build_simulation(sim_settings, world)
     simulation.set_path(waypoints)
@@ -95,9 +95,8 @@ def run(runs: int = 20, workers: int = 2, say=print):
     from ..planning.roadmap import RoadmapParams
 
     params = load_parameters()
-    maps = config_directory() / "maps"
-    ids, beacons = load_beacons_yaml(maps / "office_beacons.yaml")
-    world = world_from_parameters(load_map_yaml(maps / "office.yaml"), beacons, params, beacon_ids=ids)
+    ids, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
+    world = world_from_parameters(load_map_yaml(config_file("maps/office.yaml")), beacons, params, beacon_ids=ids)
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params), SearchParams.from_parameters(params))
     query = planner.attach(START, GOAL)
     covariance = default_start_covariance(params)
@@ -180,8 +179,8 @@ def _world():
     from ..planning.occupancy_map import load_map_yaml
     from ..planning.world import World
 
-    maps = config_directory() / "maps"
-    return World(load_map_yaml(maps / "office.yaml"), load_beacons_yaml(maps / "office_beacons.yaml")[1])
+    return World(load_map_yaml(config_file("maps/office.yaml")),
+                 load_beacons_yaml(config_file("maps/office_beacons.yaml"))[1])
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -8,7 +8,6 @@ overridden by ``--params-file``) and ROS-free use through
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -19,6 +18,7 @@ from brm_ros.config import control_noise_from, range_model_from
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization import parameter_values as pv
+from brm_ros.resources import config_directory, config_file
 
 from .controller import FollowerParameters
 from .simulation import STEER_SOURCES
@@ -165,20 +165,18 @@ def sim_settings_from(params: Mapping[str, Any]) -> SimSettings:
     )
 
 
-def config_directory() -> Path:
-    """The package's ``config/`` folder: the source tree's, or ``share/brm_ros/config`` of the install."""
-    source = Path(__file__).resolve().parents[2] / "config"
-    if source.is_dir():
-        return source
-    return Path(sys.prefix) / "share" / "brm_ros" / "config"
-
-
 def resolve_config_path(path: str) -> Optional[Path]:
-    """A file named by a parameter: absolute as given, relative to :func:`config_directory`.
+    """A file named by a parameter: absolute as given, else relative to the config folder.
 
-    Returns None for the empty string (no file).
+    The config folder is that of this install (:func:`brm_ros.resources.config_file`;
+    :func:`config_directory` is re-exported here for the callers that import it
+    from this module). Returns None for the empty string (no file).
     """
     if not path:
         return None
     candidate = Path(path).expanduser()
-    return candidate if candidate.is_absolute() else config_directory() / candidate
+    return candidate if candidate.is_absolute() else config_file(candidate)
+
+
+__all__ = ["NODE_NAME", "SIM_DEFAULTS", "SimSettings", "config_directory", "resolve_config_path",
+           "sim_parameter_defaults", "sim_settings_from"]
