@@ -1,0 +1,55 @@
+"""The BRM planner node alone: ``ros2 launch brm_ros brm_planner.launch.py``.
+
+Starts ``brm_planner`` (service ``/brm_planner/plan``, ``nav_msgs/srv/GetPlan``;
+topics ``/brm_planner/plan`` ...) with its parameters file. By default the
+world comes from the topics ``/map`` and ``/beacons`` (a map_server, the
+simulator); ``map_yaml`` / ``beacons_yaml`` load files instead, e.g. the
+bundled office world::
+
+    ros2 launch brm_ros brm_planner.launch.py \\
+        map_yaml:=maps/office.yaml beacons_yaml:=maps/office_beacons.yaml
+
+Relative file names are relative to the package's config folder
+(``share/brm_ros/config`` of the install).
+"""
+from __future__ import annotations
+
+from launch import LaunchContext, LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+from brm_ros.resources import config_file
+
+#: Planner parameters that a launch argument sets only when it is not empty,
+#: so that an empty argument keeps the value of the parameters file.
+WORLD_FILE_ARGUMENTS = ("map_yaml", "beacons_yaml")
+
+
+def _planner_node(context: LaunchContext) -> list[Node]:
+    overrides: dict = {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)}
+    for name in WORLD_FILE_ARGUMENTS:
+        value = LaunchConfiguration(name).perform(context)
+        if value:
+            overrides[name] = value
+    return [Node(package="brm_ros", executable="brm_planner", name="brm_planner", output="screen",
+                 parameters=[LaunchConfiguration("params_file"), overrides])]
+
+
+def generate_launch_description() -> LaunchDescription:
+    """The launch arguments and the planner node."""
+    return LaunchDescription([
+        DeclareLaunchArgument("params_file", default_value=str(config_file("brm_planner.yaml")),
+                              description="ROS 2 parameters file of brm_planner"),
+        DeclareLaunchArgument("use_sim_time", default_value="false", choices=["true", "false"],
+                              description="run on /clock (true when a simulator or a bag publishes it)"),
+        DeclareLaunchArgument("map_yaml", default_value="",
+                              description="Nav2 map_server YAML to load, relative to the config folder or "
+                                          "absolute ('' = the params file's value: the shipped file waits "
+                                          "for /map)"),
+        DeclareLaunchArgument("beacons_yaml", default_value="",
+                              description="beacons YAML to load, as map_yaml ('' = the params file's value: "
+                                          "the shipped file waits for /beacons)"),
+        OpaqueFunction(function=_planner_node),
+    ])
