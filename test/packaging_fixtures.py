@@ -73,14 +73,15 @@ def build_wheel(project: Path, out_dir: Path) -> Path:
     return wheels[0]
 
 
-def install_like_colcon(project: Path, prefix: Path) -> Path:
+def install_like_colcon(project: Path, build: Path, prefix: Path) -> Path:
     """Install the project into ``prefix`` with the command colcon's ament_python build runs.
 
     ``setup.py egg_info build install --single-version-externally-managed``,
     scripts in ``lib/brm_ros`` (where ``ros2 run`` / ``ros2 launch`` look), data
-    files in ``share/``. Returns the prefix's site-packages folder.
+    files in ``share/``; intermediate files in ``build``. Returns the prefix's
+    site-packages folder.
     """
-    build = project / "_colcon_build"
+    build.mkdir(parents=True, exist_ok=True)
     run_checked([sys.executable, "-W", "ignore", "setup.py", "--quiet",
                  "egg_info", "--egg-base", str(build),
                  "build", "--build-base", str(build / "build"),
