@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from brm_ros.cli.plan import run as run_plan_in_this_process
+from brm_ros.resources import config_directory, config_file
 from packaging_fixtures import (CONFIG_FILES, LAUNCH_FILES, REPO, build_wheel, copy_project,
                                 environment_without_project, require_build_tools, run_checked)
 
@@ -50,6 +51,13 @@ def installed_venv(wheel, tmp_path_factory) -> Path:
     run_checked([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "--quiet", str(wheel)],
                 cwd=venv.parent)
     return venv
+
+
+def test_the_checkout_reads_its_own_config_folder():
+    assert config_directory() == REPO / "config"
+    assert config_file("maps/office.yaml") == REPO / "config" / "maps" / "office.yaml"
+    with pytest.raises(ValueError, match="relative to the config folder"):
+        config_file(REPO / "config" / "brm_planner.yaml")
 
 
 def test_wheel_ships_the_config_as_package_data_and_share_files_for_ament(wheel):

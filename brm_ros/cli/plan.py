@@ -19,7 +19,6 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..config import default_params_file, load_parameters
-from ..resources import config_file
 from ..planning.beacons import load_beacons_yaml
 from ..planning.occupancy_map import load_map_yaml
 from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance,
@@ -27,6 +26,7 @@ from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, defa
 from ..planning.roadmap import RoadmapParams
 from ..planning.collision_risk import sigma_multiplier
 from ..planning.search import METHODS, Plan, plan_query
+from ..resources import config_file
 
 #: The bundled default scenario, relative to the config folder of the install.
 DEFAULT_MAP = "maps/office.yaml"
