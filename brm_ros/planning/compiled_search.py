@@ -310,6 +310,35 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     return path, expansions, cov, arrival, record, record_node, record_parent
 
 
+def warm_up() -> bool:
+    """Compile the kernel (or load it from numba's cache) now, so that no search pays for it.
+
+    A first call after an install compiles for a few seconds (longer on a busy
+    machine); later processes load the cached machine code. The planner calls
+    this when it builds a roadmap and before it starts a search's clock, so
+    that ``max_planning_time`` measures searching, not compiling.
+
+    Returns
+    -------
+    bool
+        Whether the compiled search is available.
+    """
+    global _warm
+    if _warm or not available():
+        return available()
+    kernel = _compiled()
+    # Two nodes, one edge each way: the argument types of every real call.
+    kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),
+           np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64), np.zeros(0, np.int64),
+           np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((2, 3, 3)),
+           np.zeros(4), 0.4, TRACE, 3, False)
+    _warm = True
+    return True
+
+
+_warm = False
+
+
 def label_search(query: Query, start_covariance: np.ndarray, measure: str, block: str, minmax: bool,
                  labels_out: Optional[dict] = None) -> Optional[tuple[tuple[int, ...], int]]:
     """Compiled Alg. 2 / 3 on an attached query: (path, expansions), or None if the goal is never reached.
@@ -347,4 +376,4 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     return tuple(int(n) for n in path), int(expansions)
 
 
-__all__ = ["available", "label_search", "supports"]
+__all__ = ["available", "label_search", "supports", "warm_up"]

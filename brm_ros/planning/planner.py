@@ -17,6 +17,7 @@ from ..config import control_noise_from, range_model_from
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
 from .query import Query, attach_query
+from . import compiled_search
 from .errors import PlanningError
 from .roadmap import BeliefRoadmap, Progress, RoadmapParams, build_roadmap
 from .plan import Plan, plan_steps, step_covariances
@@ -155,6 +156,7 @@ class BeliefPlanner:
         clock = time.perf_counter()
         roadmap = build_roadmap(world, roadmap_params, progress)
         planner = cls(roadmap, search, time.perf_counter() - clock)
+        compiled_search.warm_up()        # the first query must not pay for compiling the search
         if start_covariance is not None:
             planner.start_covariance = covariance_array("start_covariance", start_covariance)
         return planner

@@ -113,6 +113,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     except ValueError as error:
         raise PlanningError("INVALID_PARAMETER", str(error)) from None
     metric = make_measure(measure, block)
+    if compiled is not False and method in ("brm", "minmax", "exact"):
+        compiled_search.warm_up()               # compile (once per install) before the clock starts
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
     drive = drive_by_ekf if method == "brm-ekf" else drive_by_transfer
