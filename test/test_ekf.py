@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+import reference_models as ref
 from brm_ros.core import ekf
 from trajectories import random_covariance
 
@@ -18,6 +19,11 @@ def test_information_update_equals_joseph_gain_form():
         np.testing.assert_allclose(joseph, np.linalg.inv(np.linalg.inv(predicted) + M), rtol=1e-8)
         # Optimal gain: K = Σ Hᵀ Q⁻¹ with the posterior Σ.
         np.testing.assert_allclose(K, joseph @ H.T @ np.diag(1 / Q), rtol=1e-8, atol=1e-12)
+        # One reading at a time, by the reference (test/reference_models.py): the same posterior.
+        sequential = predicted
+        for h, q in zip(H, Q):
+            sequential, _ = ref.joseph_update(sequential, h, q)
+        np.testing.assert_allclose(joseph, sequential, rtol=1e-8, atol=1e-14)
 
 
 def test_update_with_singular_prediction():

@@ -14,8 +14,8 @@ import pytest
 from scipy import stats
 
 from brm_ros.config import load_parameters
-from brm_ros.core.ekf import predict_covariance
-from brm_ros.core.motion_model import motion_jacobians, process_noise, motion, wrap_angle
+import reference_models as ref
+from brm_ros.core.motion_model import wrap_angle
 from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
 from brm_ros.localization.settings import localizer_settings_from
@@ -102,14 +102,18 @@ def test_without_beacons_covariance_grows_as_the_core_predicts(office_world):
     truth, means, covariances, controls, fusion = closed_loop(7, office_world, 300, remove_beacons_at=removal)
     assert fusion.counters.ranges_ignored > 0                       # readings kept coming, unknown now
     mean, covariance = means[removal - 2], covariances[removal - 2]  # belief before step `removal`
+    noise = fusion.localizer.control_noise
+    predicted = 0
     for k in range(removal - 1, len(controls)):
         u = controls[k]
         if u.any():
-            G, _ = motion_jacobians(mean, u)
-            covariance = predict_covariance(covariance, G, process_noise(mean, u, fusion.localizer.control_noise))
-            mean = motion(mean, u)
+            # G, R = V W(u) Vᵀ and g from the formulas (test/reference_models.py).
+            covariance = ref.predict(covariance, ref.motion_G(mean, u), ref.process_noise_R(mean, u, noise))
+            mean = ref.motion(mean, u)
+            predicted += 1
         np.testing.assert_allclose(covariances[k], covariance, rtol=1e-9, atol=1e-15)
         np.testing.assert_allclose(means[k], mean, rtol=0, atol=1e-9)
+    assert predicted > 150                                           # the robot kept driving
     traces = np.trace(covariances[removal - 1:], axis1=1, axis2=2)
     assert np.all(np.diff(traces) >= -1e-15) and traces[-1] > 2 * traces[0]
 

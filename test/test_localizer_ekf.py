@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.core.ekf import update_covariance
-from brm_ros.core.motion_model import ControlNoise, motion, motion_jacobians, process_noise
+import reference_models as ref
+from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.innovation import range_innovation, within_gate
@@ -30,19 +30,32 @@ def test_innovation_on_a_3_4_5_triangle():
     assert result.nis == pytest.approx(result.innovation ** 2 / S)
 
 
-def test_update_equals_the_information_form():
-    """Joseph/gain form vs Σ⁺ = (Σ⁻¹ + Hᵀ Q⁻¹ H)⁻¹ and μ⁺ = μ + Σ⁺ Hᵀ Q⁻¹ ν."""
-    mean = np.array([1.0, 2.0, 0.5])
-    localizer = EkfLocalizer(mean, SIGMA, NOISE, MODEL)
-    beacon = np.array([4.0, 6.0])
-    innovation = range_innovation(mean, SIGMA, beacon, 5.2, MODEL)
-    result = localizer.update_range(beacon, 5.2)
-    assert result.accepted
-    M = innovation.H.T @ innovation.H / innovation.Q[0]
-    posterior = update_covariance(SIGMA, M)
-    np.testing.assert_allclose(localizer.covariance, posterior, rtol=1e-10)
-    np.testing.assert_allclose(localizer.mean, mean + posterior @ innovation.H[0] / innovation.Q[0]
-                               * innovation.innovation, rtol=1e-10)
+def test_update_equals_the_reference_gain_form_and_the_information_form():
+    """The localizer's update vs the reference Joseph update (test/reference_models.py) on H, Q, h from the
+    formulas, and vs Σ⁺ = (Σ⁻¹ + Hᵀ Q⁻¹ H)⁻¹, μ⁺ = μ + Σ⁺ Hᵀ Q⁻¹ ν."""
+    compared = 0
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        mean = np.array([*rng.uniform(-3, 3, 2), rng.uniform(-np.pi, np.pi)])
+        beacon = rng.uniform(-6, 6, 2)
+        distance = np.hypot(*(mean[:2] - beacon))
+        reading = ref.expected_range(distance, MODEL) + rng.normal(0, 0.5 * ref.range_std(distance, MODEL))
+        localizer = EkfLocalizer(mean, SIGMA, NOISE, MODEL)
+        result = localizer.update_range(beacon, reading)
+        assert result.accepted
+        H, Q = ref.range_jacobian(mean, beacon, MODEL)
+        posterior, K = ref.joseph_update(SIGMA, H, Q)
+        innovation = reading - ref.expected_range(distance, MODEL)
+        expected_mean = mean + K * innovation
+        expected_mean[2] = ref.wrap(expected_mean[2])
+        np.testing.assert_allclose(localizer.covariance, posterior, rtol=1e-10, atol=1e-15)
+        np.testing.assert_allclose(localizer.mean, expected_mean, rtol=1e-10, atol=1e-12)
+        information_form = np.linalg.inv(np.linalg.inv(SIGMA) + np.outer(H, H) / Q)
+        np.testing.assert_allclose(localizer.covariance, information_form, rtol=1e-9)
+        np.testing.assert_allclose(localizer.mean[:2], (mean + information_form @ H / Q * innovation)[:2],
+                                   rtol=1e-9, atol=1e-12)
+        compared += 1
+    assert compared == 10
 
 
 def test_gate_rejects_outliers_and_keeps_the_belief():
@@ -80,9 +93,10 @@ def test_predict_is_the_motion_model_and_core_prediction():
     localizer = EkfLocalizer(mean, SIGMA, NOISE, MODEL)
     u = np.array([0.3, 0.05, 0.4])
     localizer.predict(u)
-    G, _ = motion_jacobians(mean, u)
-    np.testing.assert_allclose(localizer.mean, motion(mean, u), atol=1e-15)
-    np.testing.assert_allclose(localizer.covariance, G @ SIGMA @ G.T + process_noise(mean, u, NOISE), rtol=1e-12)
+    # g, G and R = V W(u) Vᵀ from the formulas (test/reference_models.py).
+    G, R = ref.motion_G(mean, u), ref.process_noise_R(mean, u, NOISE)
+    np.testing.assert_allclose(localizer.mean, ref.motion(mean, u), atol=1e-15)
+    np.testing.assert_allclose(localizer.covariance, G @ SIGMA @ G.T + R, rtol=1e-12)
     assert -np.pi < localizer.mean[2] <= np.pi            # 3.4 rad wrapped
 
 

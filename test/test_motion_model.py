@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
+import reference_models as ref
 from brm_ros.core.motion_model import (ControlNoise, control_noise_covariance, control_noise_std,
-                                       motion, motion_jacobians, process_noise, wrap_angle)
+                                       linearize_motion, motion, motion_jacobians, process_noise, wrap_angle)
 
 
 def test_straight_ahead_moves_along_heading():
@@ -69,12 +70,38 @@ def test_noise_law_and_process_noise():
                                [0.01 ** 2 + 0.1 ** 2 * 5, 0.02 ** 2 + 0.05 ** 2 * 5,
                                 0.003 ** 2 + 0.01 ** 2 * 5 + 0.2 ** 2 * 0.5])
     W = control_noise_covariance(control, noise)
-    np.testing.assert_allclose(np.diag(W), control_noise_std(control, noise) ** 2)
+    np.testing.assert_allclose(W, np.diag([0.01 ** 2 + 0.1 ** 2 * 5, 0.02 ** 2 + 0.05 ** 2 * 5,
+                                           0.003 ** 2 + 0.01 ** 2 * 5 + 0.2 ** 2 * 0.5]), rtol=1e-14)
     state = np.array([1.0, -1.0, 0.3])
-    _, V = motion_jacobians(state, control)
+    # R = V W Vᵀ with V and W from the formulas (test/reference_models.py), not from the library.
     R = process_noise(state, control, noise)
-    np.testing.assert_allclose(R, V @ W @ V.T)
+    np.testing.assert_allclose(R, ref.process_noise_R(state, control, noise), rtol=1e-12, atol=1e-18)
     assert np.all(np.linalg.eigvalsh(R) > 0)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_motion_jacobians_and_process_noise_equal_the_formulas(seed):
+    """motion, G, V, W and R (and linearize_motion, which the planner uses) against the reference models."""
+    rng = np.random.default_rng(100 + seed)
+    noise = ControlNoise(**dict(zip(ref.NOISE_FIELDS, rng.uniform(0.0, 0.1, 7))))
+    for _ in range(20):
+        state = np.array([*rng.uniform(-10, 10, 2), rng.uniform(-np.pi, np.pi)])
+        control = np.array([rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(-np.pi, np.pi)])
+        if rng.random() < 0.3:
+            control[rng.integers(0, 3)] = 0.0           # pure turns, pure translations
+        G, V = motion_jacobians(state, control)
+        np.testing.assert_allclose(motion(state, control), ref.motion(state, control), rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(G, ref.motion_G(state, control), rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(V, ref.motion_V(state, control), rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(control_noise_covariance(control, noise), ref.control_noise_W(control, noise),
+                                   rtol=1e-14, atol=0)
+        R_ref = ref.process_noise_R(state, control, noise)
+        scale = np.abs(R_ref).max()
+        np.testing.assert_allclose(process_noise(state, control, noise), R_ref, rtol=1e-12, atol=1e-14 * scale)
+        after, G_lin, R_lin = linearize_motion(state, control, noise)
+        np.testing.assert_allclose(after, ref.motion(state, control), rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(G_lin, ref.motion_G(state, control), rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(R_lin, R_ref, rtol=1e-12, atol=1e-14 * scale)
 
 
 def test_spread_does_not_depend_on_step_length():

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+import reference_models as ref
 from brm_ros.core.range_model import (RangeModel, beacon_distances, measurement_information, range_jacobians,
                                       visible_beacons)
 
@@ -46,10 +47,35 @@ def test_information_is_sum_over_visible_beacons():
     for b in (0, 1):
         offset = state[:2] - beacons[b]
         d = np.linalg.norm(offset)
-        h = np.array([*(1 + MODEL.bias_slope) * offset / d, 0.0])
-        expected += np.outer(h, h) / MODEL.noise_std(d) ** 2
+        h = np.array([*(1 + 0.02) * offset / d, 0.0])                 # (1 + μ_m) [cos β, sin β, 0]
+        expected += np.outer(h, h) / (0.015 * d + 0.04) ** 2          # Q = (σ_m d + σ_c)²
     np.testing.assert_allclose(M, expected, rtol=1e-12)
+    np.testing.assert_allclose(M, ref.measurement_information(state, beacons, MODEL, [0, 1]), rtol=1e-12)
     assert np.all(M[2] == 0) and np.all(M[:, 2] == 0)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_range_model_equals_the_formulas(seed):
+    """H, Q, visibility and M against the reference models (test/reference_models.py)."""
+    rng = np.random.default_rng(50 + seed)
+    model = RangeModel(bias_slope=rng.uniform(-0.05, 0.05), bias_offset=rng.uniform(-0.1, 0.2),
+                       std_slope=rng.uniform(0, 0.05), std_offset=rng.uniform(0.01, 0.2), max_range=6.0)
+    beacons = rng.uniform(-8, 8, size=(7, 2))
+    compared = 0
+    for state in np.column_stack([rng.uniform(-8, 8, (15, 2)), rng.uniform(-np.pi, np.pi, 15)]):
+        H, Q = range_jacobians(state, beacons, model)
+        for b, beacon in enumerate(beacons):
+            H_ref, Q_ref = ref.range_jacobian(state, beacon, model)
+            np.testing.assert_allclose(H[b], H_ref, rtol=1e-13, atol=1e-15)
+            np.testing.assert_allclose(Q[b], Q_ref, rtol=1e-13)
+            distance = np.hypot(*(state[:2] - beacon))
+            assert model.expected_range(distance) == pytest.approx(ref.expected_range(distance, model), rel=1e-14)
+        visible = visible_beacons(state, beacons, model)
+        assert np.flatnonzero(visible).tolist() == ref.visible_beacons(state, beacons, model)
+        compared += int(visible.sum())
+        np.testing.assert_allclose(measurement_information(state, beacons, model, visible),
+                                   ref.measurement_information(state, beacons, model), rtol=1e-12, atol=1e-12)
+    assert compared > 10                    # some beacons were in range: M was not just zero
 
 
 def test_line_of_sight_callable_masks_beacons():

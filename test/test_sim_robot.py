@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.core.ekf import propagate_covariance
-from brm_ros.core.motion_model import (ControlNoise, control_noise_std, motion, motion_jacobians,
-                                       process_noise)
+import reference_models as ref
+from brm_ros.core.motion_model import ControlNoise, motion
 from brm_ros.localization.odometry import odometry_increment
 from brm_ros.sim.robot import SimulatedRobot, perturb_control
 
@@ -40,7 +39,7 @@ def test_perturbed_control_has_covariance_W_of_u(control):
     rng = np.random.default_rng(11)
     n = 20000
     executed = perturb_control(np.broadcast_to(control, (n, 3)), noise, rng)
-    whitened = (executed - control) / control_noise_std(control, noise)
+    whitened = (executed - control) / np.sqrt(ref.control_variances(control, noise))    # W(u) of the formulas
     assert_standard_normal_columns(whitened)
 
 
@@ -55,7 +54,7 @@ def test_robot_truth_moves_by_the_model_with_noise_W_of_u():
         before = robot.true_pose
         robot.step(control)
         noise_draws[k] = odometry_increment(before, robot.true_pose) - control
-    assert_standard_normal_columns(noise_draws / control_noise_std(control, noise))
+    assert_standard_normal_columns(noise_draws / np.sqrt(ref.control_variances(control, noise)))
 
 
 def test_one_step_state_covariance_matches_R_for_small_noise():
@@ -65,8 +64,8 @@ def test_one_step_state_covariance_matches_R_for_small_noise():
     n = 20000
     rng = np.random.default_rng(2)
     next_states = motion(state, perturb_control(np.broadcast_to(control, (n, 3)), noise, rng))
-    R = process_noise(state, control, noise)
-    whitened = np.linalg.solve(np.linalg.cholesky(R), (next_states - motion(state, control)).T).T
+    R = ref.process_noise_R(state, control, noise)                          # V W Vᵀ of the formulas
+    whitened = np.linalg.solve(np.linalg.cholesky(R), (next_states - ref.motion(state, control)).T).T
     # Second-order terms are O(σ_T²) ≈ 1e-3 relative; the sampling bounds dominate.
     assert_standard_normal_columns(whitened)
 
@@ -77,15 +76,13 @@ def test_odometry_is_dead_reckoned_from_commands_with_covariance_grown_by_the_la
     robot = SimulatedRobot(start, noise, np.random.default_rng(0))
     controls = np.column_stack([np.linspace(0.0, 0.1, 40), np.zeros(40), np.linspace(-0.1, 0.1, 40)])
     controls[0] = [0.05, 0.0, 0.0]
-    poses, G, R = [start], [], []
+    pose, expected = start, np.zeros((3, 3))
     for u in controls:
         robot.step(u)
-        g, _ = motion_jacobians(poses[-1], u)
-        G.append(g)
-        R.append(process_noise(poses[-1], u, noise))
-        poses.append(motion(poses[-1], u))
-    np.testing.assert_allclose(robot.odometry_pose, poses[-1], atol=1e-12)
-    expected = propagate_covariance(np.zeros((3, 3)), np.array(G), np.array(R), np.zeros((40, 3, 3)))
+        # Σ' = G Σ Gᵀ + V W(u) Vᵀ along the commanded poses, from the formulas (test/reference_models.py).
+        expected = ref.predict(expected, ref.motion_G(pose, u), ref.process_noise_R(pose, u, noise))
+        pose = ref.motion(pose, u)
+    np.testing.assert_allclose(robot.odometry_pose, pose, atol=1e-12)
     np.testing.assert_allclose(robot.odometry_covariance, expected, rtol=1e-10, atol=1e-15)
     # The truth drifted away from the odometry (noise was executed).
     assert not np.allclose(robot.true_pose, robot.odometry_pose, atol=1e-6)
