@@ -55,6 +55,8 @@ DRIVE = ["/odom", "/uwb/range"]
 #: Generous: the machine may be shared and loaded.
 TIMEOUT_S = 60.0
 RTOL = 1e-9
+#: Recorded on another machine: a few ulps of difference must pass (another CPU, BLAS, libm).
+RECORDED_RTOL = 1e-12
 
 
 def _stamp_ns(header) -> int:
@@ -356,8 +358,8 @@ def test_bag_holds_one_small_closed_loop_run(recorded):
     np.testing.assert_allclose(recorded.plans[0].poses[-1, :2], _scenario()["goal"], atol=1e-9)
 
 
-def test_localizer_fed_the_bag_directly_reproduces_every_recorded_belief(recorded):
-    """Without transport (the node's callbacks called in bag order) every belief comes out, bit for bit."""
+def _beliefs_fed_directly() -> list:
+    """Every belief of a fresh localizer node whose callbacks are called in bag order (no transport)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -387,11 +389,29 @@ def test_localizer_fed_the_bag_directly_reproduces_every_recorded_belief(recorde
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+    return beliefs
+
+
+def test_localizer_fed_the_bag_directly_reproduces_every_recorded_belief(recorded):
+    """Without transport (the node's callbacks called in bag order) every recorded belief comes out."""
+    beliefs = _beliefs_fed_directly()
     assert len(beliefs) == len(recorded.beliefs)
-    for got, want in zip(beliefs, recorded.beliefs):
-        assert got[0] == want[0]
-        np.testing.assert_array_equal(got[1], want[1])
-        np.testing.assert_array_equal(got[2], want[2])
+    # The recording was made on another machine: its floating point may differ by an ulp (another CPU's
+    # BLAS kernels). Equal to 1e-12 of each array's scale, and the stamps exactly.
+    for k, (got, want) in enumerate(zip(beliefs, recorded.beliefs)):
+        assert got[0] == want[0], k
+        assert _relative_error(got[1], want[1]) <= RECORDED_RTOL, (k, got[1], want[1])
+        assert _relative_error(got[2], want[2]) <= RECORDED_RTOL, (k, got[2], want[2])
+
+
+def test_localizer_fed_the_bag_directly_twice_gives_the_same_beliefs_bit_for_bit():
+    """Determinism within one machine: two runs of this process agree to the last bit."""
+    first, second = _beliefs_fed_directly(), _beliefs_fed_directly()
+    assert len(first) == len(second) > 100
+    for a, b in zip(first, second):
+        assert a[0] == b[0]
+        np.testing.assert_array_equal(a[1], b[1])
+        np.testing.assert_array_equal(a[2], b[2])
 
 
 def test_replay_reproduces_the_recorded_plans_and_beliefs(recorded):
