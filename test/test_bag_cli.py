@@ -95,12 +95,31 @@ def test_discovery_range_defaults_to_localhost(monkeypatch, caplog):
     assert os.environ[cli.DISCOVERY_VARIABLE] == "SUBNET"  # an explicit choice is kept
 
 
+#: ``python -c`` program: brm-bag's main, with the recorder saying on stderr how many messages it has
+#: written so far (so the test waits for the messages instead of sleeping and hoping they arrived).
+COUNTING_RECORDER = """
+import sys
+from brm_ros.bag import recorder
+from brm_ros.cli import bag
+
+original = recorder.Recorder._on_message
+
+def counting(self, topic, data):
+    original(self, topic, data)
+    print(f"test-hook: {self.message_count} messages written", file=sys.stderr, flush=True)
+
+recorder.Recorder._on_message = counting
+sys.exit(bag.main(sys.argv[1:]))
+"""
+
+
 class Process:
     """brm-bag in a child process (inheriting the loopback-only DDS settings), stderr watched."""
 
-    def __init__(self, *args: str, cwd: Path) -> None:
+    def __init__(self, *args: str, cwd: Path, program: str | None = None) -> None:
         assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
-        self.popen = subprocess.Popen([sys.executable, "-m", "brm_ros.cli.bag", *args], cwd=cwd,
+        command = ["-c", program, *args] if program else ["-m", "brm_ros.cli.bag", *args]
+        self.popen = subprocess.Popen([sys.executable, *command], cwd=cwd,
                                       stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                       text=True, env=dict(os.environ))
         self.lines: queue.Queue[str] = queue.Queue()
@@ -174,11 +193,12 @@ def test_record_process_stops_cleanly_on_ctrl_c(tmp_path, ros):
     publisher = node.create_publisher(String, "/chatter", latched)
     for i in range(3):
         publisher.publish(String(data=f"latched {i}"))
-    recorder = Process("record", "-o", "recorded", "/chatter", cwd=tmp_path)
+    recorder = Process("record", "-o", "recorded", "/chatter", cwd=tmp_path, program=COUNTING_RECORDER)
     try:
         assert recorder.wait_for_line("recording /chatter"), "".join(recorder.log)
         assert spin_until(lambda: publisher.get_subscription_count() > 0)
-        time.sleep(1.0)  # let the latched messages arrive
+        # The latched messages have reached the recorder's writer (it says so), then Ctrl-C.
+        assert recorder.wait_for_line("test-hook: 3 messages written"), "".join(recorder.log)
         assert recorder.interrupt_and_wait() == 0
     finally:
         recorder.kill()

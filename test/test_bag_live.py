@@ -122,33 +122,146 @@ def test_record_latched_map_and_stream_then_replay_latches_to_a_late_subscriber(
     player.close()
 
 
-def test_playback_timing_scales_with_rate(ros, tmp_path):
+class FakeClock:
+    """Monotonic time that only moves when the player waits (replaces the player module's ``time``)."""
+
+    def __init__(self) -> None:
+        self.now_ns = 5_000_000_000
+
+    def monotonic_ns(self) -> int:
+        return self.now_ns
+
+    def monotonic(self) -> float:
+        return self.now_ns / 1e9
+
+
+class FakeStop:
+    """The player's stop event: ``wait(timeout)`` lets the fake clock run for that long."""
+
+    def __init__(self, clock: FakeClock) -> None:
+        self.clock = clock
+        self.flag = False
+
+    def wait(self, timeout: float) -> bool:
+        self.clock.now_ns += int(round(timeout * 1e9))
+        return self.flag
+
+    def is_set(self) -> bool:
+        return self.flag
+
+    def set(self) -> None:
+        self.flag = True
+
+    def clear(self) -> None:
+        self.flag = False
+
+
+class FakeNode:
+    """Just enough of a node for :class:`Player`: publishers that log (topic, fake time, data)."""
+
+    def __init__(self, clock: FakeClock) -> None:
+        self.clock = clock
+        self.log: list[tuple[str, int, object]] = []
+
+    def create_publisher(self, message_class, topic, qos):
+        node = self
+
+        class Publisher:
+            def publish(self, data) -> None:
+                node.log.append((topic, node.clock.now_ns, data))
+
+            def get_subscription_count(self) -> int:
+                return 1
+
+        return Publisher()
+
+    def destroy_publisher(self, publisher) -> None:
+        pass
+
+
+def ticking_bag(path):
     from std_msgs.msg import String
 
-    with BagWriter(tmp_path / "timed") as writer:
+    with BagWriter(path) as writer:
         writer.add_topic("/tick", String, qos=QosProfileRecord(depth=100))
         for i in range(11):  # 1.0 s of bag time, a message every 0.1 s
             writer.write("/tick", String(data=str(i)), T0 + i * 100_000_000)
-    bag = BagReader(tmp_path / "timed")
-    arrivals: list[float] = []
+    return BagReader(path)
+
+
+@pytest.mark.parametrize("rate", [0.5, 1.0, 2.0, 8.0])
+def test_playback_schedule_scales_with_rate(tmp_path, monkeypatch, rate):
+    """Publication times on a fake clock: offset / rate after the start, exactly (no wall clock involved)."""
+    import brm_ros.bag.player as player_module
+
+    clock = FakeClock()
+    monkeypatch.setattr(player_module, "time", clock)
+    node = FakeNode(clock)
+    player = Player(node, ticking_bag(tmp_path / "timed"), rate=rate)
+    player._stop = FakeStop(clock)
+    started = clock.now_ns
+    stats = player.run()
+    ticks = [(t, data) for topic, t, data in node.log if topic == "/tick"]
+    assert len(ticks) == 11
+    assert [t - started for t, _ in ticks] == [int(i * 100_000_000 / rate) for i in range(11)]
+    assert stats.published == {"/tick": 11} and stats.bag_time_ns == 1_000_000_000
+    assert stats.wall_time_s == pytest.approx(1.0 / rate, abs=1e-9)
+
+
+def test_playback_with_clock_never_runs_the_clock_ahead_of_the_next_message(tmp_path, monkeypatch):
+    """/clock is bag time (start + rate × elapsed), capped at the next message's stamp when playback falls
+    behind: here each publication takes 80 ms of the fake clock while messages are due every 50 ms."""
+    import brm_ros.bag.player as player_module
+
+    clock = FakeClock()
+    monkeypatch.setattr(player_module, "time", clock)
+    node = FakeNode(clock)
+    player = Player(node, ticking_bag(tmp_path / "timed"), rate=2.0, publish_clock=True, clock_frequency_hz=100.0)
+    player._stop = FakeStop(clock)
+    publish_tick = [publisher for name, publisher in player._publishers.items() if name == "/tick"][0].publish
+
+    def slow_publish(data):
+        publish_tick(data)
+        clock.now_ns += 80_000_000
+
+    player._publishers["/tick"].publish = slow_publish
+    started = clock.now_ns
+    player.run()
+    ticks_before, checked, capped = 0, 0, 0
+    for topic, t, message in node.log:
+        if topic == "/tick":
+            ticks_before += 1
+            continue
+        stamp = message.clock.sec * 10**9 + message.clock.nanosec
+        bag_now = T0 + 2 * (t - started)
+        next_stamp = T0 + 100_000_000 * ticks_before
+        assert stamp == min(bag_now, next_stamp), (t - started, stamp - T0)
+        capped += stamp < bag_now
+        checked += 1
+    assert ticks_before == 11 and checked >= 11 and capped >= 5
+    assert all(T0 <= m.clock.sec * 10**9 + m.clock.nanosec <= T0 + 1_000_000_000
+               for topic, _, m in node.log if topic == "/clock")
+
+
+def test_playback_on_the_graph_delivers_every_message_in_order(ros, tmp_path):
+    """The same bag through DDS at rate 2: every tick arrives, in order; the player took at least the
+    scaled bag time (a sleep never returns early; an upper bound would depend on the machine's load)."""
+    from std_msgs.msg import String
+
+    bag = ticking_bag(tmp_path / "timed")
+    received: list[str] = []
     listener = ros.node("listener")
-    if hasattr(rclpy.subscription, "MessageInfo"):  # the send time, free of this thread's scheduling
-        def on_tick(_, info):
-            arrivals.append(info["source_timestamp"] / 1e9)
-    else:
-        def on_tick(_):
-            arrivals.append(time.monotonic())
-    listener.create_subscription(String, "/tick", on_tick, QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST))
+    listener.create_subscription(String, "/tick", lambda m: received.append(m.data),
+                                 QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST))
     player = Player(ros.node("player"), bag, rate=2.0)
     assert player.wait_for_subscribers(DISCOVERY_TIMEOUT_S)
     assert ros.spin_until(lambda: len(listener.get_publishers_info_by_topic("/tick")) > 0)
     thread = threading.Thread(target=player.run)
     thread.start()
-    assert ros.spin_until(lambda: len(arrivals) == 11 and not thread.is_alive())
+    assert ros.spin_until(lambda: len(received) == 11 and not thread.is_alive())
     thread.join()
-    spread = arrivals[-1] - arrivals[0]
-    assert 0.4 <= spread <= 1.0, f"0.5 s expected at rate 2, got {spread:.3f} s"
-    assert 0.45 <= player.stats.wall_time_s <= 1.5
+    assert received == [str(i) for i in range(11)]
+    assert player.stats.wall_time_s >= 0.5 - 1e-6
     assert player.stats.bag_time_ns == 1_000_000_000
     player.close()
 

@@ -289,20 +289,18 @@ class TestSegmentsFree:
         monkeypatch.setattr(collision, "_SLABS_PER_PASS", 37)
         assert np.array_equal(segments_free(grid, blocked, p0, p1), whole)
 
-    def test_large_batch_on_an_office_sized_grid_is_fast(self):
-        import time
-
+    def test_large_batch_on_an_office_sized_grid(self):
+        """20,000 segments on an office-sized grid (the time is printed by benchmarks/bench_test_timings.py)."""
         grid = OccupancyMap(np.zeros((480, 800), np.int8), 0.05)
         blocked = np.zeros((480, 800), bool)
         blocked[:, 400] = True
         rng = np.random.default_rng(0)
         p0 = rng.uniform([0.1, 0.1], [19.9, 23.9], size=(20000, 2))
         p1 = rng.uniform([0.1, 0.1], [39.9, 23.9], size=(20000, 2))
-        t = time.perf_counter()
         free = segments_free(grid, blocked, p0, p1)
-        assert time.perf_counter() - t < 20.0
         # Column 400 spans x in [20, 20.05): free exactly when both ends are left of it.
         assert np.array_equal(free, p1[:, 0] < 20.0 - 1e-9)
+        assert 0.3 < free.mean() < 0.7                        # both answers occur
 
     @pytest.mark.parametrize(
         "args, field",

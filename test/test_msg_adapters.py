@@ -10,7 +10,6 @@ os.environ.setdefault("ROS_DOMAIN_ID", "57")
 
 import array  # noqa: E402
 import struct  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -541,18 +540,18 @@ def test_bad_grid_origin_raises_map_error():
     assert issubclass(MapError, ValueError)
 
 
-def test_large_grid_conversion_is_fast():
+def test_large_grid_round_trips():
+    """A 2000 × 2000 grid both ways (the conversion times are printed by benchmarks/bench_test_timings.py)."""
     rng = np.random.default_rng(1)
     cells = rng.integers(-1, 101, size=(2000, 2000)).astype(np.int8)
     occupancy = OccupancyMap(cells, 0.05, (0.0, 0.0, 0.0), "map")
-    start = time.perf_counter()
     msg = map_to_occupancy_grid(occupancy, header())
-    to_grid = time.perf_counter() - start
-    start = time.perf_counter()
+    assert (msg.info.width, msg.info.height) == (2000, 2000) and len(msg.data) == 2000 * 2000
+    # Row-major from the bottom row (OccupancyGrid convention): cell (row r, col c) is data[r * width + c].
+    assert msg.data[0] == cells[0, 0] and msg.data[1] == cells[0, 1] and msg.data[2000] == cells[1, 0]
+    assert msg.data[-1] == cells[-1, -1]
     back = occupancy_grid_to_map(msg)
-    to_map = time.perf_counter() - start
     np.testing.assert_array_equal(back.data, cells)
-    assert to_grid < 0.5 and to_map < 0.5, (to_grid, to_map)
 
 
 # --------------------------------------------------------------------------- beacons

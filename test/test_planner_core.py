@@ -461,8 +461,19 @@ def test_replanning_when_the_belief_leaves_the_plan_or_periodically(built_core):
     core.close()
 
 
-def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build():
+def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build(monkeypatch):
     """The node's persistent graph takes incremental updates; they equal a full rebuild bit for bit."""
+    updates = []                         # what each incremental update recomputed (UpdateStats)
+
+    def recording(update):
+        def wrapper(*args, **kwargs):
+            roadmap, stats = update(*args, **kwargs)
+            updates.append(stats)
+            return roadmap, stats
+        return wrapper
+
+    monkeypatch.setattr(pc, "update_map", recording(pc.update_map))
+    monkeypatch.setattr(pc, "update_beacons", recording(pc.update_beacons))
     core = PlannerCore(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
@@ -478,19 +489,20 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
     assert graph.generation > first.generation
     # From scratch on the final inputs, at the node density of the first build
     # (kept fixed across updates, so a changed free area changes the node count).
-    import time
     from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-    clock = time.perf_counter()
     world = world_from_parameters(graph.inputs.occupancy_map, graph.inputs.beacons, graph.inputs.model,
                                   beacon_ids=graph.inputs.beacon_ids)
     reference = build_roadmap(world, RoadmapParams.from_parameters(graph.inputs.model),
                               density=first.planner.roadmap.density)
-    full_s = time.perf_counter() - clock
     incremental = graph.planner.roadmap
     for name in ("nodes", "edge_source", "edge_target", "edge_length", "transfers"):
         np.testing.assert_array_equal(getattr(incremental, name), getattr(reference, name), err_msg=name)
-    # And it was cheaper than a full build (most transfers were reused).
-    assert graph.planner.build_s < full_s
+    # And it was cheaper than a full build: both changes went through an incremental update, which reused
+    # most transfers (counted, not timed: benchmarks/bench_incremental.py has the times).
+    assert [stats.kind for stats in updates] == ["map", "beacons"], updates
+    for stats in updates:
+        assert not stats.full_rebuild, stats
+        assert 0 < stats.transfers_recomputed < 0.5 * stats.edge_count, stats
     core.close()
 
 

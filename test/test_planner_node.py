@@ -391,9 +391,10 @@ def test_replan_on_belief(start_system):
 # ----------------------------------------------------------------------------- failures
 def test_no_map_yet(start_system):
     system = start_system()
-    clock = time.perf_counter()
     path = system.call(GOAL)
-    assert path.poses == [] and path.header.frame_id == "map" and time.perf_counter() - clock < 5.0
+    # Answered at once with the reason (no wall-clock bound: the answer's code says no build or search ran).
+    assert path.poses == [] and path.header.frame_id == "map"
+    assert system.planner.last_outcome.code == "NO_MAP" and system.planner.last_outcome.plan is None
     status = system.status_with("NO_MAP")
     assert status.level == DiagnosticStatus.ERROR and "no map" in status.message
     since = len(system.probe.statuses)
@@ -418,9 +419,9 @@ def test_every_failure_gives_an_empty_path_and_its_reason_on_diagnostics(start_s
     ]
     for code, request in cases:
         since = len(system.probe.statuses)
-        clock = time.perf_counter()
         path = system.call(**request)
-        assert path.poses == [] and time.perf_counter() - clock < 5.0, code
+        # The failure itself, not a TIMEOUT of max_planning_time (the bound a wall clock used to stand for).
+        assert path.poses == [] and system.planner.last_outcome.code == code, (code, system.planner.last_outcome)
         status = system.status_with(code, since)
         assert status.level == DiagnosticStatus.ERROR and code in status.message and values_of(status)["reason"]
     since = len(system.probe.statuses)
