@@ -41,6 +41,7 @@ any object with those attributes.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Callable, Iterable, Optional, Sequence
 
 import numpy as np
@@ -246,6 +247,20 @@ def _in_boxes(point, x0, x1, y0, y1) -> np.ndarray:
     return (x0 <= point[0]) & (point[0] <= x1) & (y0 <= point[1]) & (point[1] <= y1)
 
 
+def _cells_holding(point, resolution: float, origin_xy) -> tuple[set, set]:
+    """Rows and columns of the closed squares that hold ``point``, in exact decimal arithmetic.
+
+    The numbers are taken as the decimals they were written as (``repr``: a
+    beacon file's 16.0 or 0.175, a map's 0.05), so a point on a grid line is in
+    both neighbouring squares, exactly.
+    """
+    def lines(value, offset):
+        u = (Fraction(repr(float(value))) - Fraction(repr(float(offset)))) / Fraction(repr(float(resolution)))
+        return {u.numerator // u.denominator - 1, u.numerator // u.denominator} if u.denominator == 1 \
+            else {math.floor(u)}
+    return lines(point[1], origin_xy[1]), lines(point[0], origin_xy[0])
+
+
 def grid_line_of_sight(obstacles: np.ndarray, resolution: float, origin_xy, p, b,
                        tolerance: float) -> Optional[bool]:
     """Is the straight segment from ``p`` to beacon ``b`` clear of obstacle cells?
@@ -255,10 +270,12 @@ def grid_line_of_sight(obstacles: np.ndarray, resolution: float, origin_xy, p, b
     cell that contains either end of the segment does not block (a beacon
     mounted in a wall, a robot next to one). Both ends must lie inside the grid.
 
-    Returns True (clear) or False (blocked) when the answer holds for every
-    grid whose squares are up to ``tolerance`` metres larger or smaller, and
-    None when it does not (the segment grazes a square, or an end lies on a
-    square's edge, within the tolerance).
+    Which squares hold the beacon ``b`` is decided exactly (its coordinates as
+    written, :func:`_cells_holding`); the rest within a tolerance: the answer is
+    True (clear) or False (blocked) when it holds for every grid whose squares
+    are up to ``tolerance`` metres larger or smaller (and ``p`` anywhere within
+    that distance), and None when it does not (the segment grazes a square, or
+    ``p`` lies on a square's edge, within the tolerance).
     """
     height, width = obstacles.shape
     ox, oy = float(origin_xy[0]), float(origin_xy[1])
@@ -276,14 +293,17 @@ def grid_line_of_sight(obstacles: np.ndarray, resolution: float, origin_xy, p, b
     r0 = max(int(math.floor((min(p[1], b[1]) - eps - oy) / resolution)), 0)
     r1 = min(int(math.floor((max(p[1], b[1]) + eps - oy) / resolution)), height - 1)
     rows, cols = np.nonzero(obstacles[r0:r1 + 1, c0:c1 + 1])
-    x0 = ox + (cols + c0) * resolution
-    y0 = oy + (rows + r0) * resolution
+    rows, cols = rows + r0, cols + c0
+    beacon_rows, beacon_cols = _cells_holding(b, resolution, origin_xy)
+    holds_beacon = np.isin(rows, list(beacon_rows)) & np.isin(cols, list(beacon_cols))
+    x0 = ox + cols * resolution
+    y0 = oy + rows * resolution
     x1, y1 = x0 + resolution, y0 + resolution
     grown = (x0 - eps, x1 + eps, y0 - eps, y1 + eps)
     shrunk = (x0 + eps, x1 - eps, y0 + eps, y1 - eps)
     touched = _clip_hits(p, b, *grown)                          # may touch the square
-    end_surely_inside = _in_boxes(p, *shrunk) | _in_boxes(b, *shrunk)
-    end_maybe_inside = _in_boxes(p, *grown) | _in_boxes(b, *grown)
+    end_surely_inside = holds_beacon | _in_boxes(p, *shrunk)
+    end_maybe_inside = holds_beacon | _in_boxes(p, *grown)
     may_block = touched & ~end_surely_inside
     surely_blocks = may_block & _clip_hits(p, b, *shrunk) & ~end_maybe_inside
     if surely_blocks.any():
@@ -318,3 +338,78 @@ def read_map_obstacles(yaml_path, occupied_min: int = 65, unknown_is_occupied: b
     if unknown_is_occupied:
         obstacles = obstacles | unknown
     return obstacles, float(meta["resolution"]), (float(meta["origin"][0]), float(meta["origin"][1]))
+
+
+# ----------------------------------------------------------------------------- a plan's EKF trace
+def replay_trace(steps, start_covariance, noise, model, beacons: dict, line_of_sight=None,
+                 range_tolerance: float = 1e-9) -> dict:
+    """Re-run the filter along a ``--trace`` (``plan_steps``) from what a trace promises, and check it.
+
+    A step promises ``pose_before``, ``control``, ``pose_after``, ``covariance``
+    (after the step) and ``visible_beacons`` (ids). Everything else is rebuilt
+    here: g(pose_before, control) must be pose_after; G and R = V W Vᵀ come
+    from pose_before and control; the readings at pose_after from the beacon
+    positions (``beacons``: id -> (x, y)), the max range and
+    ``line_of_sight(p, b) -> True / False / None`` (None: too close to call).
+    The visible set must equal the trace's wherever visibility is decided
+    here; a pair that is too close to call (within ``range_tolerance`` of the
+    max range, or ``line_of_sight`` None) takes the trace's answer and is
+    counted. Each step is one predict and one Joseph update per reading, in
+    the beacons' order; the covariance must match the trace's after every step
+    (relative 1e-9 of its largest entry), so any wrong G, R or M shows at once.
+
+    Returns a dict: ``covariances`` (after each step, the reference's),
+    ``pairs`` (step, beacon) decided here, ``blocked`` of them in range but
+    out of sight, ``in_range`` pairs within range, ``undecided`` pairs.
+    """
+    max_range = range_parameters(model)["max_range"]
+    ids = list(beacons)
+    covariance = np.array(start_covariance, dtype=float)
+    covariances, pairs, blocked, in_range, undecided, readings = [], 0, 0, 0, 0, 0
+    previous_after = None
+    for k, step in enumerate(steps):
+        before = np.asarray(step["pose_before"], dtype=float)
+        control = np.asarray(step["control"], dtype=float)
+        after = np.asarray(step["pose_after"], dtype=float)
+        predicted_pose = motion(before, control)
+        assert np.allclose(predicted_pose[:2], after[:2], rtol=0, atol=1e-9), (k, predicted_pose, after)
+        assert abs(wrap(predicted_pose[2] - after[2])) < 1e-9, (k, predicted_pose, after)
+        if previous_after is not None:          # one continuous path (headings may jump where a turn is charged)
+            assert np.allclose(previous_after[:2], before[:2], rtol=0, atol=1e-9), (k, previous_after, before)
+        previous_after = after
+        claimed = set(int(i) for i in step["visible_beacons"])
+        assert claimed <= set(ids), (k, claimed)
+        visible = []
+        for index, beacon_id in enumerate(ids):
+            beacon = beacons[beacon_id]
+            distance = math.hypot(after[0] - beacon[0], after[1] - beacon[1])
+            if abs(distance - max_range) <= range_tolerance or distance <= range_tolerance:
+                decided = None
+            elif distance > max_range:
+                decided = False
+            else:
+                in_range += 1
+                decided = True if line_of_sight is None else line_of_sight(after[:2], beacon)
+                if decided is False:
+                    blocked += 1
+            if decided is None:
+                undecided += 1
+                decided = beacon_id in claimed
+            else:
+                pairs += 1
+                assert decided == (beacon_id in claimed), \
+                    (f"step {k}: beacon {beacon_id} at {distance:.3f} m is {'in' if decided else 'out of'} "
+                     f"sight by the reference, the trace says the opposite", after.tolist())
+            if decided:
+                visible.append(index)
+        readings += len(visible)
+        covariance = predict(covariance, motion_G(before, control), process_noise_R(before, control, noise))
+        for index in visible:                   # the readings at pose_after, one Joseph update each
+            H, Q = range_jacobian(after, beacons[ids[index]], model)
+            covariance, _ = joseph_update(covariance, H, Q)
+        reported = np.asarray(step["covariance"], dtype=float)
+        scale = float(np.abs(covariance).max())
+        assert np.abs(reported - covariance).max() <= 1e-9 * scale, (k, reported, covariance)
+        covariances.append(covariance)
+    return {"covariances": covariances, "pairs": pairs, "blocked": blocked, "in_range": in_range,
+            "undecided": undecided, "readings": readings}

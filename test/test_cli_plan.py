@@ -1,15 +1,17 @@
 """brm-plan end to end: JSON contents, --trace re-propagated by a plain EKF, clear errors."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 from PIL import Image
 
+import reference_models as ref
 from brm_ros.cli.plan import main
-from brm_ros.core.motion_model import ControlNoise, motion_jacobians, process_noise
 
 SMALL = ["--samples", "150", "--k", "8", "--seed", "2"]
+CONFIG = Path(__file__).resolve().parent.parent / "config"
 
 
 @pytest.fixture
@@ -60,22 +62,54 @@ def test_json_has_every_field(scenario, capsys):
     assert out["model"]["range.max_range"] == 6.0
 
 
-def test_trace_re_propagated_by_a_plain_ekf(scenario, capsys):
-    out = _run_json(capsys, scenario + SMALL + ["--json", "--trace"])
-    noise = ControlNoise(**{k.split(".")[1]: v for k, v in out["model"].items() if k.startswith("motion.")})
-    covariance = np.array(out["covariances"][0])
-    arrivals = []
+def _argument(argv, flag):
+    return argv[argv.index(flag) + 1]
+
+
+OFFICE = ["--map", str(CONFIG / "maps" / "office.yaml"), "--beacons", str(CONFIG / "maps" / "office_beacons.yaml"),
+          "--params", str(CONFIG / "brm_planner.yaml"), "--start", "3", "12", "0", "--goal", "37", "12",
+          "--samples", "150"]
+
+
+@pytest.mark.parametrize("world", ["corridors", "office"])
+def test_trace_re_propagated_by_a_plain_ekf(world, scenario, capsys):
+    """Every EKF step of --trace, rebuilt from the files and the formulas alone (test/reference_models.py):
+    G and R = V W(u) Vᵀ from pose_before and the control, the readings at pose_after from the beacon file,
+    the max range and a line of sight through the map image (walls; beacons mounted in walls), then one
+    Joseph update per reading. Nothing but the poses, controls and visible ids is read from the trace."""
+    argv = scenario + SMALL if world == "corridors" else OFFICE
+    out = _run_json(capsys, argv + ["--json", "--trace"])
+    params = yaml.safe_load(open(_argument(argv, "--params")))["brm_planner"]["ros__parameters"]
+    noise, model, roadmap = params["motion"], params["range"], params["roadmap"]
+    assert out["model"]["range.max_range"] == model["max_range"]          # the CLI used the file we read
+    document = yaml.safe_load(open(_argument(argv, "--beacons")))
+    beacons = {entry.get("id", index): (float(entry["x"]), float(entry["y"]))
+               for index, entry in enumerate(document["beacons"])}
+    obstacles, resolution, origin = ref.read_map_obstacles(_argument(argv, "--map"), roadmap["occupied_min"],
+                                                           roadmap["unknown_is_occupied"])
+
+    def line_of_sight(point, beacon):
+        # Exact per cell up to 1 µm: a sight line that close to a wall's corner is left undecided.
+        return ref.grid_line_of_sight(obstacles, resolution, origin, point, beacon, tolerance=1e-6)
+
     steps = out["steps"]
-    for i, step in enumerate(steps):
-        pose, control = np.array(step["pose_before"]), np.array(step["control"])
-        G, _ = motion_jacobians(pose, control)     # rebuilt from the pose and control, not read back
-        np.testing.assert_allclose(process_noise(pose, control, noise), step["R"], rtol=1e-12, atol=1e-18)
-        covariance = np.linalg.inv(np.linalg.inv(G @ covariance @ G.T + np.array(step["R"])) + np.array(step["M"]))
-        if i + 1 == len(steps) or steps[i + 1]["leg"] != step["leg"]:
-            arrivals.append(covariance)
-    np.testing.assert_allclose(arrivals, out["covariances"][1:], rtol=1e-9)
-    assert any(step["visible_beacons"] for step in steps)
-    assert set().union(*(step["visible_beacons"] for step in steps)) <= {10, 11, 12, 13}
+    replay = ref.replay_trace(steps, out["covariances"][0], noise, model, beacons,
+                              line_of_sight if model["line_of_sight"] else None)
+    # The plan's covariances are the filter's at the steps that reach its waypoints, and at the goal.
+    for k, (waypoint, covariance) in enumerate(zip(out["waypoints"][1:], out["covariances"][1:]), start=1):
+        there = [c for step, c in zip(steps, replay["covariances"])
+                 if np.hypot(*(np.array(step["pose_after"][:2]) - waypoint[:2])) < 1e-9]
+        assert there, f"no step ends at waypoint {k}"
+        assert any(np.abs(c - covariance).max() <= 1e-9 * np.abs(c).max() for c in there), k
+    np.testing.assert_allclose(replay["covariances"][-1], out["goal_covariance"], rtol=1e-9,
+                               atol=1e-12 * np.abs(out["goal_covariance"]).max())
+    # The check had something to check: visibility was decided here for (nearly) every pair, readings
+    # were taken, and on the office floor (beacons on every stretch) walls hid beacons within range.
+    assert replay["undecided"] <= 0.001 * replay["pairs"], replay["undecided"]
+    assert replay["readings"] > (len(steps) if world == "office" else 0), replay
+    if world == "office":
+        assert replay["blocked"] > 10, replay
+    assert len(steps) > 100
 
 
 def test_compare_and_plot(scenario, capsys, tmp_path):

@@ -2,6 +2,8 @@
 import numpy as np
 import pytest
 
+import reference_models as ref
+
 from brm_ros.core import star_product
 from brm_ros.planning import collision
 from brm_ros.planning.edges import discretise_edges, edge_transfers
@@ -137,6 +139,30 @@ def test_sphere_traced_line_of_sight_equals_exact_traversal():
                                     ignore_endpoint_cells=True)
     np.testing.assert_array_equal(world.line_of_sight(points, targets), exact)
     assert 0.1 < exact.mean() < 0.9
+
+
+def test_line_of_sight_equals_the_reference_on_the_grid():
+    """World.line_of_sight against a per-cell clipping of the segment on the raw grid (test/reference_models.py),
+    beacons in free space and mounted in wall cells; pairs within 1 µm of a corner are left out (counted)."""
+    world = random_world(9, beacons=10)
+    grid = world.occupancy_map
+    obstacles = (grid.data >= 65) | (grid.data < 0)
+    rng = np.random.default_rng(3)
+    points = rng.uniform([0.15, 0.15], [19.85, 11.85], (1500, 2))
+    points = points[world.is_free(points)]
+    walls = np.argwhere(obstacles[1:-1, 1:-1]) + 1                  # wall cells inside the border
+    in_walls = grid.cell_to_world(walls[rng.integers(0, len(walls), len(points))])
+    targets = np.where(rng.random((len(points), 1)) < 0.5, rng.uniform([0.15, 0.15], [19.85, 11.85],
+                                                                        (len(points), 2)), in_walls)
+    library = world.line_of_sight(points, targets)
+    decided = 0
+    for point, target, seen in zip(points, targets, library):
+        expected = ref.grid_line_of_sight(obstacles, grid.resolution, grid.origin[:2], point, target, 1e-6)
+        if expected is not None:
+            assert seen == expected, (point, target)
+            decided += 1
+    assert decided >= 0.99 * len(points) and len(points) > 1000
+    assert 0.1 < library.mean() < 0.9
 
 
 def test_query_attachment_leaves_the_roadmap_untouched():

@@ -5,6 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
+import reference_models as ref
 from brm_ros.planning.measures import make_measure
 from brm_ros.planning.planner import BeliefPlanner, plan_steps, step_covariances
 from brm_ros.planning.query import attach_query
@@ -151,20 +152,24 @@ def test_without_beacons_brm_takes_the_short_way():
 
 
 def test_trace_steps_re_propagate_to_the_reported_covariances():
-    world = random_world(50, beacons=8)
+    """plan_steps rebuilt from the world and the formulas (test/reference_models.py): G, R from the poses and
+    controls, the readings from the beacon positions, max range and line of sight on the grid."""
+    world = random_world(53, beacons=8)               # a world where obstacles hide beacons along the plan
     roadmap = build_roadmap(world, RoadmapParams(samples=100, k=8, seed=5))
     query = attach_query(roadmap, [*roadmap.nodes[0], 0.0], roadmap.nodes[1])
     plan = plan_query(query, START_COV, "brm")
     steps = plan_steps(query, plan)
-    covariance, leg_end = START_COV, []
-    for i, step in enumerate(steps):
-        G, R, M = (np.array(step[k]) for k in ("G", "R", "M"))
-        covariance = np.linalg.inv(np.linalg.inv(G @ covariance @ G.T + R) + M)
-        if i + 1 == len(steps) or steps[i + 1]["leg"] != step["leg"]:
-            leg_end.append(covariance)
-    np.testing.assert_allclose(np.array(leg_end), plan.covariances[1:], rtol=1e-9)
+    grid = world.occupancy_map
+    obstacles = (grid.data >= 65) | (grid.data < 0)          # the fixture's walls (100) block sight
+    beacons = {int(i): tuple(xy) for i, xy in zip(world.beacon_ids, world.beacons)}
+    replay = ref.replay_trace(
+        steps, START_COV, world.noise, world.range_model, beacons,
+        lambda p, b: ref.grid_line_of_sight(obstacles, grid.resolution, grid.origin[:2], p, b, tolerance=1e-6))
+    np.testing.assert_allclose(replay["covariances"][-1], plan.goal_covariance, rtol=1e-9)
+    assert replay["undecided"] == 0 and replay["readings"] > 100 and replay["blocked"] > 100, replay
     positions, covariances = step_covariances(query, plan)
     assert len(positions) == len(steps)
+    np.testing.assert_allclose(covariances, np.array([s["covariance"] for s in steps]), rtol=1e-12)
 
 
 @pytest.mark.parametrize("measure", ["trace", "determinant", "max_eigenvalue"])
