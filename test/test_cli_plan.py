@@ -7,6 +7,7 @@ import pytest
 import yaml
 from PIL import Image
 
+import figure_checks as figures
 import reference_models as ref
 from brm_ros.cli.plan import main
 
@@ -112,14 +113,43 @@ def test_trace_re_propagated_by_a_plain_ekf(world, scenario, capsys):
     assert len(steps) > 100
 
 
-def test_compare_and_plot(scenario, capsys, tmp_path):
-    figure = tmp_path / "plan.png"
-    out = _run_json(capsys, scenario + SMALL + ["--json", "--compare", "shortest", "--plot", str(figure)])
+def test_compare_and_plot(scenario, capsys, tmp_path, monkeypatch):
+    figure_path = tmp_path / "plan.png"
+    saved = figures.saved_figures(monkeypatch)
+    out = _run_json(capsys, scenario + SMALL + ["--json", "--trace", "--compare", "shortest",
+                                                "--plot", str(figure_path)])
     assert out["comparison"][0]["method"] == "shortest"
     assert out["uncertainty_at_goal"] < out["comparison"][0]["uncertainty_at_goal"]
     assert out["path_length_m"] > out["comparison"][0]["path_length_m"]
-    image = Image.open(figure)
-    assert image.size[0] > 500 and len(np.unique(np.asarray(image.convert("RGB")).reshape(-1, 3), axis=0)) > 10
+    # What a person sees: both paths drawn through their waypoints, the main one visible on the image, and
+    # the predicted 1σ / 3σ ellipses of the main plan along the path, at the filter's covariances.
+    (figure, path, dpi), = saved
+    assert str(path) == str(figure_path)
+    image = np.asarray(Image.open(figure_path).convert("RGB"))
+    ax = figure.axes[0]
+    brm, shortest = np.array(out["waypoints"]), np.array(out["comparison"][0]["waypoints"])
+    for waypoints, colour in ((brm, "tab:blue"), (shortest, "tab:red")):
+        paths = [figures.line_data(line) for line in figures.lines_of_colour(ax, colour)
+                 if len(line.get_xdata()) == len(waypoints)]
+        assert any(np.allclose(data, waypoints[:, :2], rtol=0, atol=1e-9) for data in paths), colour
+    beacons = [(e["x"], e["y"]) for e in yaml.safe_load(open(_argument(scenario, "--beacons")))["beacons"]]
+    markers = np.array([brm[0, :2], brm[-1, :2], *beacons])        # drawn on top of the path
+    along = np.concatenate([a + np.linspace(0, 1, 6)[:-1, None] * (b - a) for a, b in zip(brm[:-1, :2], brm[1:, :2])])
+    along = along[np.min(np.linalg.norm(along[:, None] - markers, axis=-1), axis=1) > 0.6]
+    pixels = figures.to_pixels(ax, along, dpi, image.shape[0])
+    seen = [figures.colour_near(image, pixel, "tab:blue") for pixel in pixels]
+    assert len(seen) > 30 and all(seen), np.flatnonzero(~np.array(seen))
+    blue = np.linalg.norm(image.astype(float) - figures.rgb("tab:blue"), axis=-1) <= 40
+    assert blue.mean() < 0.1                                        # the colour is the path's, not everywhere
+    steps = out["steps"]
+    centres = np.array([step["pose_after"][:2] for step in steps])
+    covariances = np.array([step["covariance"] for step in steps])
+    outlines = figures.closed_outlines(figures.lines_of_colour(ax, "tab:blue"))
+    matches = [figures.ellipse_match(outline, centres, covariances) for outline in outlines]
+    assert len(outlines) >= len(steps) // 5 and all(m is not None for m in matches), len(outlines)
+    assert {sigma for _, sigma in matches} == {1.0, 3.0}
+    drawn_at = sorted({index for index, _ in matches})
+    assert drawn_at[0] < 5 and drawn_at[-1] > len(steps) - 6       # from the start to the goal
 
 
 def test_text_output(scenario, capsys):

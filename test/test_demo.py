@@ -3,8 +3,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
+import figure_checks as figures
 from brm_ros.cli.demo import MAPS
 from brm_ros.demo.closed_loop import plot_demo, run_demo, summary_table
+from brm_ros.planning.beacons import load_beacons_yaml
 
 
 @pytest.fixture(scope="module")
@@ -31,12 +33,37 @@ def test_loop_reaches_the_goal_and_the_belief_tracks_the_truth(short_run):
     assert len(result.truth) == len(result.belief) > 50
 
 
-def test_figure_table_and_bag_are_written(short_run):
+def test_figure_table_and_bag_are_written(short_run, monkeypatch):
     out, results = short_run
-    figure = out / "figure.png"
-    plot_demo(figure, results, MAPS / "office.yaml", MAPS / "office_beacons.yaml")
-    image = np.asarray(Image.open(figure).convert("RGB"))
-    assert image.shape[0] > 400 and len(np.unique(image.reshape(-1, 3), axis=0)) > 20
+    (result,) = results
+    figure_path = out / "figure.png"
+    saved = figures.saved_figures(monkeypatch)
+    plot_demo(figure_path, results, MAPS / "office.yaml", MAPS / "office_beacons.yaml")
+    # What a person sees: the true path drawn where the robot went (solid, the method's colour, on the
+    # image), the plan through its waypoints, the EKF estimate, and a 1σ and a 3σ ellipse of the predicted
+    # covariance at every waypoint of the plan.
+    (figure, path, dpi), = saved
+    image = np.asarray(Image.open(figure_path).convert("RGB"))
+    ax = figure.axes[0]
+    colour = "tab:blue"
+    lines = figures.lines_of_colour(ax, colour)
+    data = [figures.line_data(line) for line in lines]
+    assert any(d.shape == result.truth[:, :2].shape and np.array_equal(d, result.truth[:, :2]) for d in data)
+    assert any(d.shape == result.plan_poses[:, :2].shape and np.array_equal(d, result.plan_poses[:, :2])
+               for d in data)
+    belief = [figures.line_data(line) for line in figures.lines_of_colour(ax, "k")]
+    assert any(d.shape == result.belief[:, :2].shape and np.array_equal(d, result.belief[:, :2]) for d in belief)
+    _, beacons = load_beacons_yaml(MAPS / "office_beacons.yaml")
+    truth = result.truth[::5, :2]
+    far = np.min(np.linalg.norm(truth[:, None] - np.vstack([beacons, result.plan_poses[[0, -1], :2]]), axis=-1),
+                 axis=1) > 0.6
+    pixels = figures.to_pixels(ax, truth[far], dpi, image.shape[0])
+    seen = np.array([figures.colour_near(image, pixel, colour) for pixel in pixels])
+    assert len(seen) > 10 and seen.mean() > 0.95, np.flatnonzero(~seen)    # the dotted estimate may cross it
+    matches = [figures.ellipse_match(outline, result.plan_poses, result.plan_covariances)
+               for outline in figures.closed_outlines(lines)]
+    assert matches and all(m is not None for m in matches)
+    assert sorted(matches) == [(k, sigma) for k in range(len(result.plan_poses)) for sigma in (1.0, 3.0)]
     assert "brm" in summary_table(results)
     from brm_ros.bag import BagReader
     reader = BagReader(results[0].bag)

@@ -85,6 +85,7 @@ def small_cases():
 
 def test_exact_with_a_hop_limit_equals_brute_force_over_all_walks(small_cases):
     assert len(small_cases) >= 5
+    compared = 0
     for seed, query, optima in small_cases:
         for hops in (len(optima) - 2, len(optima)):
             expected = optima[hops - 1]
@@ -96,6 +97,9 @@ def test_exact_with_a_hop_limit_equals_brute_force_over_all_walks(small_cases):
             assert plan.complete
             assert len(plan.edges) <= hops
             assert plan.goal_uncertainty == pytest.approx(expected, rel=1e-9), (seed, hops)
+            compared += 1
+    # Every case has a finite optimum at the full hop limit (that is how the cases were chosen).
+    assert compared >= len(small_cases) + 2, compared
 
 
 def test_exact_without_hop_limit_is_no_worse_than_any_bounded_optimum(small_cases):

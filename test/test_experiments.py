@@ -13,6 +13,7 @@ import sys
 import numpy as np
 import pytest
 
+import figure_checks as figures
 from brm_ros.cli.experiments import main
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
@@ -21,6 +22,10 @@ from brm_ros.experiments.runner import read_csv
 from brm_ros.localization.ekf_localizer import EkfLocalizer
 
 WORKERS = "2"
+
+
+#: (sub-command, *extra) -> the matplotlib figures its quick run saved: (figure, path, dpi).
+SAVED_FIGURES: dict = {}
 
 
 @pytest.fixture(scope="module")
@@ -32,11 +37,18 @@ def quick(tmp_path_factory):
         key = (name, *extra)
         if key not in done:
             out = tmp_path_factory.mktemp(name)
-            assert main([name, "--quick", "--workers", WORKERS, "--out", str(out), *extra]) == 0
+            with pytest.MonkeyPatch.context() as patch:
+                SAVED_FIGURES[key] = figures.saved_figures(patch)
+                assert main([name, "--quick", "--workers", WORKERS, "--out", str(out), *extra]) == 0
             done[key] = out
         return done[key]
 
     return run
+
+
+def saved_figure(name: str, file_name: str):
+    (figure,) = [f for f, path, _ in SAVED_FIGURES[(name,)] if os.path.basename(str(path)) == file_name]
+    return figure
 
 
 def rows_of(folder, name="summary.csv"):
@@ -165,6 +177,38 @@ def test_speed_quick_transfers_do_the_same_search_with_less_work(quick):
     assert work[sizes[-1]] > work[sizes[0]]
     summary = rows_of(out)
     assert summary[-1]["nodes"] > summary[0]["nodes"] and all(r["same_path"] is True for r in summary)
+
+
+@pytest.mark.parametrize("name", ["noise", "range"])
+def test_quality_figures_plot_the_summary_numbers(quick, name):
+    """What the figure shows is what summary.csv says: per method, the median error and the predicted σ at
+    each level (right panel), the mean error (left panel), in the method's colour."""
+    summary = rows_of(quick(name))
+    figure = saved_figure(name, f"{name}.png")
+    left, right = figure.axes[:2]
+    checked = 0
+    for method, colour in (("brm", "tab:blue"), ("shortest", "tab:red")):
+        rows = sorted((r for r in summary if r["method"] == method), key=lambda r: r["level"])
+        levels = np.array([r["level"] for r in rows], float)
+        for ax, key in ((right, "median_goal_error_m"), (right, "mean_predicted_std_m"), (left, "mean_goal_error_m")):
+            expected = np.column_stack([levels, [r[key] for r in rows]])
+            drawn = [figures.line_data(line) for line in figures.lines_of_colour(ax, colour)]
+            assert any(d.shape == expected.shape and np.allclose(d, expected, rtol=1e-12) for d in drawn), (method, key)
+            checked += 1
+    assert checked == 6 and len(levels) >= 2
+
+
+def test_speed_figure_plots_every_query(quick):
+    trials = [r for r in rows_of(quick("speed"), "trials.csv") if r["error"] == ""]
+    figure = saved_figure("speed", "speed.png")
+    depth, length, ratio = figure.axes[:3]
+    for ax, key in ((depth, "path_edges"), (length, "path_length_m")):
+        for column, colour in (("brm_ekf_search_s", "tab:red"), ("brm_search_s", "tab:blue")):
+            expected = np.array([[r[key], r[column]] for r in trials], float)
+            drawn = [figures.line_data(line) for line in figures.lines_of_colour(ax, colour)]
+            assert any(d.shape == expected.shape and np.allclose(d, expected, rtol=1e-12) for d in drawn), (key, column)
+    offsets = ratio.collections[0].get_offsets()
+    np.testing.assert_allclose(offsets, [[r["path_length_m"], r["ratio"]] for r in trials], rtol=1e-12)
 
 
 @pytest.mark.parametrize("name", ["indoor", "campus"])

@@ -1,6 +1,5 @@
 """Searches against independent references: a plain re-implementation of Alg. 2/3, brute force."""
 from collections import deque
-import itertools
 
 import numpy as np
 import pytest
@@ -102,34 +101,46 @@ def test_minmax_is_no_worse_than_brm_on_its_own_criterion():
         plan_query(query, START_COV, "brm").uncertainty.max() + 1e-12
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_shortest_is_the_shortest_by_brute_force(seed):
-    query = _query(random_world(40 + seed), samples=9, seed=seed, k=3)
+def _simple_path_lengths(query):
+    """Brute force: the length of every simple path start → goal, by depth-first enumeration."""
     edges = _all_edges(query)
-    best = np.inf
-    inner = [n for n in range(query.node_count) if n not in (query.start, query.goal)]
-    for size in range(len(inner) + 1):          # every simple path, by enumeration
-        for middle in itertools.permutations(inner, size):
-            nodes = (query.start, *middle, query.goal)
-            length = 0.0
-            for a, b in zip(nodes[:-1], nodes[1:]):
-                hop = [e for e, t in edges[a] if t == b]
-                if not hop:
-                    break
-                length += query.edge_length(hop[0])
-            else:
-                best = min(best, length)
-    if not np.isfinite(best):
-        with pytest.raises(PlanningError, match="NO_VALID_PATH"):
-            plan_query(query, START_COV, "shortest")
-        return
+    lengths = []
+
+    def visit(node, visited, length):
+        if node == query.goal:
+            lengths.append(length)
+            return
+        for edge, target in edges[node]:
+            if target not in visited:
+                visit(target, visited | {target}, length + query.edge_length(edge))
+
+    visit(query.start, {query.start}, 0.0)
+    return lengths
+
+
+#: Seeds of 11-node graphs (9 samples, k = 4) on which the goal is reachable, by several hundred paths.
+SHORTEST_SEEDS = (0, 2, 5, 8)
+
+
+@pytest.mark.parametrize("seed", SHORTEST_SEEDS)
+def test_shortest_is_the_shortest_by_brute_force(seed):
+    query = _query(random_world(40 + seed), samples=9, seed=seed, k=4)
+    lengths = _simple_path_lengths(query)
+    assert len(lengths) >= 100, len(lengths)           # compared against hundreds of paths, not skipped
     plan = plan_query(query, START_COV, "shortest")
-    assert plan.length_m == pytest.approx(best, rel=1e-12)
+    assert plan.length_m == pytest.approx(min(lengths), rel=1e-12)
     # Its covariance is propagated along the path afterwards.
     covariance = START_COV
     for edge in plan.edges:
         covariance = _ekf_along(query, edge, covariance)
     np.testing.assert_allclose(plan.goal_covariance, covariance, rtol=1e-9)
+
+
+def test_shortest_reports_no_path_when_brute_force_finds_none():
+    query = _query(random_world(41), samples=9, seed=1, k=4)       # the goal's component is cut off
+    assert _simple_path_lengths(query) == []
+    with pytest.raises(PlanningError, match="NO_VALID_PATH"):
+        plan_query(query, START_COV, "shortest")
 
 
 def test_brm_detours_through_beacon_coverage():
