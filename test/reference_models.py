@@ -211,18 +211,16 @@ def joseph_update(covariance, H, Q: float) -> tuple[np.ndarray, np.ndarray]:
     return I_KH @ covariance @ I_KH.T + float(Q) * np.outer(K, K), K
 
 
-def information_update(covariance, M) -> np.ndarray:
-    """Σ⁺ = (Σ̄⁻¹ + M)⁻¹, the information form (for a Σ̄ that is invertible)."""
-    return np.linalg.inv(np.linalg.inv(covariance) + np.asarray(M, dtype=float))
-
-
-def ekf_step(covariance, state, control, noise, beacons=(), model=None, visible: Iterable[int] = ()):
+def ekf_step(covariance, state, control, noise, beacons=(), model=None, visible: Iterable[int] = (),
+             reading_pose=None):
     """One planning-style step: predict at ``state`` with ``control``, then read each visible beacon
-    (indices) at the predicted mean, one Joseph update per reading. Returns (next mean, Σ)."""
+    (indices into ``beacons``) at the new mean, or at ``reading_pose`` when given, one Joseph update per
+    reading. Returns (new mean, Σ)."""
     after = motion(state, control)
+    at = after if reading_pose is None else np.asarray(reading_pose, dtype=float)
     covariance = predict(covariance, motion_G(state, control), process_noise_R(state, control, noise))
     for index in visible:
-        H, Q = range_jacobian(after, beacons[index], model)
+        H, Q = range_jacobian(at, beacons[index], model)
         covariance, _ = joseph_update(covariance, H, Q)
     return after, covariance
 
@@ -359,8 +357,9 @@ def replay_trace(steps, start_covariance, noise, model, beacons: dict, line_of_s
     (relative 1e-9 of its largest entry), so any wrong G, R or M shows at once.
 
     Returns a dict: ``covariances`` (after each step, the reference's),
-    ``pairs`` (step, beacon) decided here, ``blocked`` of them in range but
-    out of sight, ``in_range`` pairs within range, ``undecided`` pairs.
+    ``pairs`` (step, beacon) decided here, ``in_range`` pairs within range,
+    ``blocked`` of them out of sight, ``undecided`` pairs, and ``readings``
+    (updates applied).
     """
     max_range = range_parameters(model)["max_range"]
     ids = list(beacons)
@@ -403,10 +402,8 @@ def replay_trace(steps, start_covariance, noise, model, beacons: dict, line_of_s
             if decided:
                 visible.append(index)
         readings += len(visible)
-        covariance = predict(covariance, motion_G(before, control), process_noise_R(before, control, noise))
-        for index in visible:                   # the readings at pose_after, one Joseph update each
-            H, Q = range_jacobian(after, beacons[ids[index]], model)
-            covariance, _ = joseph_update(covariance, H, Q)
+        _, covariance = ekf_step(covariance, before, control, noise, [beacons[i] for i in ids], model, visible,
+                                 reading_pose=after)
         reported = np.asarray(step["covariance"], dtype=float)
         scale = float(np.abs(covariance).max())
         assert np.abs(reported - covariance).max() <= 1e-9 * scale, (k, reported, covariance)

@@ -202,6 +202,7 @@ def test_segments_free_with_float_segments_on_a_random_grid():
     p1 = rng.uniform(-1, 31, size=(300, 2)) * [1, 20 / 30]
     want = [exact_free(a, b, blocked) for a, b in zip(p0, p1)]
     assert segments_free(grid, blocked, p0, p1).tolist() == want
+    assert 10 < sum(want) < len(want) - 10                  # both answers were compared
 
 
 def test_resolution_origin_and_yaw_are_honoured():

@@ -1,7 +1,6 @@
 """1,000 rapid ~/plan calls while the map is being replaced: every call answered, no crash, no hang."""
 import time
 
-import numpy as np
 from rclpy.parameter import Parameter
 
 from nav_msgs.srv import GetPlan
@@ -78,4 +77,3 @@ def test_a_thousand_rapid_calls_while_the_map_is_replaced(start_system):
     assert len(system.call(GOAL).poses) >= 2
     print(f"{CALLS} calls in {elapsed:.1f} s, {sum(served_while_building)} served during a rebuild, "
           f"{planner.core.keeper.status().requested} roadmaps requested")
-    assert np.isfinite(elapsed)
