@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+import reference_models as ref
 from brm_ros.core.range_model import RangeModel
 from brm_ros.planning.occupancy_map import OccupancyMap
 from brm_ros.sim.uwb import grid_line_of_sight, reading_limits, sample_ranges
@@ -26,8 +27,8 @@ def test_readings_have_mean_d_plus_bias_and_std_sigma_of_d(distance):
     readings = np.concatenate([sample_ranges(position, beacons, model, rng).ranges for _ in range(50)])
     n = readings.size
     assert n == 20000  # every beacon is within range and there are no walls
-    mean = distance + model.bias_mean(distance)
-    std = model.noise_std(distance)
+    mean = ref.expected_range(distance, model)          # d + μ_m d + μ_c, from the formulas
+    std = ref.range_std(distance, model)                # σ_m d + σ_c
     assert abs(readings.mean() - mean) < 3.29 * std / np.sqrt(n)
     low, high = stats.chi2.ppf([0.0005, 0.9995], n)
     assert low < np.sum(((readings - mean) / std) ** 2) < high
@@ -85,7 +86,7 @@ def test_no_beacons_no_readings_and_message_limits():
     model = RangeModel()
     low, high = reading_limits(model)
     assert low == 0.0
-    assert high == pytest.approx(model.expected_range(model.max_range) + 5 * model.noise_std(model.max_range))
+    assert high == pytest.approx(ref.expected_range(model.max_range, model) + 5 * ref.range_std(model.max_range, model))
 
 
 def test_same_seed_same_readings():
