@@ -1,10 +1,10 @@
 """Searches against independent references: a plain re-implementation of Alg. 2/3, brute force."""
 from collections import deque
-import itertools
 
 import numpy as np
 import pytest
 
+import reference_models as ref
 from brm_ros.planning.measures import make_measure
 from brm_ros.planning.planner import BeliefPlanner, plan_steps, step_covariances
 from brm_ros.planning.query import attach_query
@@ -112,32 +112,44 @@ def test_minmax_is_no_worse_than_brm_on_its_own_criterion():
         plan_query(query, START_COV, "brm").uncertainty.max() + 1e-12
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_shortest_is_the_shortest_by_brute_force(seed):
-    query = _query(random_world(40 + seed), samples=9, seed=seed, k=3)
+def _simple_path_lengths(query):
+    """Brute force: the length of every simple path start → goal, by depth-first enumeration."""
     edges = _all_edges(query)
-    best = np.inf
-    inner = [n for n in range(query.node_count) if n not in (query.start, query.goal)]
-    for size in range(len(inner) + 1):          # every simple path, by enumeration
-        for middle in itertools.permutations(inner, size):
-            nodes = (query.start, *middle, query.goal)
-            length = 0.0
-            for a, b in zip(nodes[:-1], nodes[1:]):
-                hop = [e for e, t in edges[a] if t == b]
-                if not hop:
-                    break
-                length += query.edge_length(hop[0])
-            else:
-                best = min(best, length)
-    if not np.isfinite(best):
-        with pytest.raises(PlanningError, match="NO_VALID_PATH"):
-            plan_query(query, START_COV, "shortest")
-        return
+    lengths = []
+
+    def visit(node, visited, length):
+        if node == query.goal:
+            lengths.append(length)
+            return
+        for edge, target in edges[node]:
+            if target not in visited:
+                visit(target, visited | {target}, length + query.edge_length(edge))
+
+    visit(query.start, {query.start}, 0.0)
+    return lengths
+
+
+#: Seeds of 11-node graphs (9 samples, k = 4) on which the goal is reachable, by several hundred paths.
+SHORTEST_SEEDS = (0, 2, 5, 8)
+
+
+@pytest.mark.parametrize("seed", SHORTEST_SEEDS)
+def test_shortest_is_the_shortest_by_brute_force(seed):
+    query = _query(random_world(40 + seed), samples=9, seed=seed, k=4)
+    lengths = _simple_path_lengths(query)
+    assert len(lengths) >= 100, len(lengths)           # compared against hundreds of paths, not skipped
     plan = plan_query(query, START_COV, "shortest")
-    assert plan.length_m == pytest.approx(best, rel=1e-12)
+    assert plan.length_m == pytest.approx(min(lengths), rel=1e-12)
     # Its covariance is propagated along the path afterwards.
     covariance = _along_path(query, plan.nodes, plan.edges, START_COV)
     np.testing.assert_allclose(plan.goal_covariance, covariance, rtol=1e-9)
+
+
+def test_shortest_reports_no_path_when_brute_force_finds_none():
+    query = _query(random_world(41), samples=9, seed=1, k=4)       # the goal's component is cut off
+    assert _simple_path_lengths(query) == []
+    with pytest.raises(PlanningError, match="NO_VALID_PATH"):
+        plan_query(query, START_COV, "shortest")
 
 
 def test_brm_detours_through_beacon_coverage():
@@ -160,20 +172,24 @@ def test_without_beacons_brm_takes_the_short_way():
 
 
 def test_trace_steps_re_propagate_to_the_reported_covariances():
-    world = random_world(50, beacons=8)
+    """plan_steps rebuilt from the world and the formulas (test/reference_models.py): G, R from the poses and
+    controls, the readings from the beacon positions, max range and line of sight on the grid."""
+    world = random_world(53, beacons=8)               # a world where obstacles hide beacons along the plan
     roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=100, k=8, seed=5))
     query = attach_query(roadmap, [*roadmap.nodes[0], 0.0], roadmap.nodes[1])
     plan = plan_query(query, START_COV, "brm")
     steps = plan_steps(query, plan)
-    covariance, leg_end = START_COV, []
-    for i, step in enumerate(steps):
-        G, R, M = (np.array(step[k]) for k in ("G", "R", "M"))
-        covariance = np.linalg.inv(np.linalg.inv(G @ covariance @ G.T + R) + M)
-        if i + 1 == len(steps) or steps[i + 1]["leg"] != step["leg"]:
-            leg_end.append(covariance)
-    np.testing.assert_allclose(np.array(leg_end), plan.covariances[1:], rtol=1e-9)
+    grid = world.occupancy_map
+    obstacles = (grid.data >= 65) | (grid.data < 0)          # the fixture's walls (100) block sight
+    beacons = {int(i): tuple(xy) for i, xy in zip(world.beacon_ids, world.beacons)}
+    replay = ref.replay_trace(
+        steps, START_COV, world.noise, world.range_model, beacons,
+        lambda p, b: ref.grid_line_of_sight(obstacles, grid.resolution, grid.origin[:2], p, b, tolerance=1e-6))
+    np.testing.assert_allclose(replay["covariances"][-1], plan.goal_covariance, rtol=1e-9)
+    assert replay["undecided"] == 0 and replay["readings"] > 100 and replay["blocked"] > 100, replay
     positions, covariances = step_covariances(query, plan)
     assert len(positions) == len(steps)
+    np.testing.assert_allclose(covariances, np.array([s["covariance"] for s in steps]), rtol=1e-12)
 
 
 @pytest.mark.parametrize("measure", ["trace", "determinant", "max_eigenvalue"])
