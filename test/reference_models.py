@@ -344,7 +344,8 @@ def replay_trace(steps, start_covariance, noise, model, beacons: dict, line_of_s
     """Re-run the filter along a ``--trace`` (``plan_steps``) from what a trace promises, and check it.
 
     A step promises ``pose_before``, ``control``, ``pose_after``, ``covariance``
-    (after the step) and ``visible_beacons`` (ids). Everything else is rebuilt
+    (after the step), ``sweep`` (whether a UWB sweep follows it) and
+    ``visible_beacons`` (ids). Everything else is rebuilt
     here: g(pose_before, control) must be pose_after; G and R = V W Vᵀ come
     from pose_before and control; the readings at pose_after from the beacon
     positions (``beacons``: id -> (x, y)), the max range and
@@ -373,13 +374,16 @@ def replay_trace(steps, start_covariance, noise, model, beacons: dict, line_of_s
         predicted_pose = motion(before, control)
         assert np.allclose(predicted_pose[:2], after[:2], rtol=0, atol=1e-9), (k, predicted_pose, after)
         assert abs(wrap(predicted_pose[2] - after[2])) < 1e-9, (k, predicted_pose, after)
-        if previous_after is not None:          # one continuous path (headings may jump where a turn is charged)
+        if previous_after is not None:          # one continuous trajectory, headings included
             assert np.allclose(previous_after[:2], before[:2], rtol=0, atol=1e-9), (k, previous_after, before)
+            assert abs(wrap(previous_after[2] - before[2])) < 1e-9, (k, previous_after, before)
         previous_after = after
         claimed = set(int(i) for i in step["visible_beacons"])
         assert claimed <= set(ids), (k, claimed)
+        sweep = bool(step["sweep"])
+        assert sweep or not claimed, (k, "readings without a sweep")
         visible = []
-        for index, beacon_id in enumerate(ids):
+        for index, beacon_id in enumerate(ids if sweep else []):
             beacon = beacons[beacon_id]
             distance = math.hypot(after[0] - beacon[0], after[1] - beacon[1])
             if abs(distance - max_range) <= range_tolerance or distance <= range_tolerance:

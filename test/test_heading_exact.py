@@ -118,7 +118,7 @@ def test_independent_ekf_along_the_trace_gives_the_plan_covariances(roadmap, met
     covariance = START_COV
     per_leg = {}
     for step in steps:
-        reads = bool(step["visible_beacons"]) or step["kind"] == "drive"
+        reads = step["sweep"]
         covariance = reference_ekf(covariance, step["pose_before"], step["control"], step["pose_after"], reads)
         np.testing.assert_allclose(step["covariance"], covariance, rtol=1e-9, atol=1e-15)
         per_leg[step["leg"]] = covariance

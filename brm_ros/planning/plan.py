@@ -83,8 +83,10 @@ def plan_steps(query: Query, plan: Plan) -> list[dict]:
     list of dict
         Per step: ``leg`` (index into the plan's edges), ``kind`` (``turn`` or
         ``drive``), ``pose_before``, ``control`` (D, C, T), ``pose_after``,
-        ``G``, ``R``, ``M``, ``visible_beacons`` (ids of the beacons read after
-        the step) and ``covariance`` (after the step), as lists.
+        ``G``, ``R``, ``M``, ``sweep`` (whether a UWB sweep follows the step:
+        every drive step, the steps of a turn that takes sweeps),
+        ``visible_beacons`` (ids of the beacons read in that sweep) and
+        ``covariance`` (after the step), as lists.
     """
     ids = query.roadmap.world.beacon_ids
     steps: list[dict] = []
@@ -119,13 +121,15 @@ def _trajectory(query: Query, plan: Plan):
             covariance = ekf.covariance_step(covariance, turn.G[t], turn.R[t], turn.M[t])
             yield {"leg": leg, "kind": "turn", "pose_before": turn.states_before[t], "control": turn.controls[t],
                    "pose_after": turn.states_after[t], "G": turn.G[t], "R": turn.R[t], "M": turn.M[t],
-                   "visible": sweep_visible if turn.reads[t] else no_beacon, "covariance": covariance}
+                   "sweep": bool(turn.reads[t]), "visible": sweep_visible if turn.reads[t] else no_beacon,
+                   "covariance": covariance}
         store, run = query.edge_steps(edge)
         for t in range(run.start, run.stop):
             covariance = ekf.covariance_step(covariance, store.G[t], store.R[t], store.M[t])
             yield {"leg": leg, "kind": "drive", "pose_before": store.states_before[t],
                    "control": store.controls[t], "pose_after": store.states_after[t], "G": store.G[t],
-                   "R": store.R[t], "M": store.M[t], "visible": store.visible[t], "covariance": covariance}
+                   "R": store.R[t], "M": store.M[t], "sweep": True, "visible": store.visible[t],
+                   "covariance": covariance}
         heading = edge_heading
 
 

@@ -12,7 +12,6 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from ..core.validation import covariance_array
 from ..config import control_noise_from, range_model_from
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
@@ -157,8 +156,8 @@ class BeliefPlanner:
         roadmap = build_roadmap(world, roadmap_params, progress)
         planner = cls(roadmap, search, time.perf_counter() - clock)
         compiled_search.warm_up()        # the first query must not pay for compiling the search
-        if start_covariance is not None:
-            planner.start_covariance = covariance_array("start_covariance", start_covariance)
+        if start_covariance is not None:        # checked by every plan (INVALID_START_COVARIANCE)
+            planner.start_covariance = np.asarray(start_covariance, float)
         return planner
 
     @classmethod
