@@ -1,8 +1,9 @@
 # Parameters of the brm_sim node: a simulated UWB/odometry robot that follows
-# the planner's path. ROS 2 parameter-file layout:
-#   ros2 run brm_ros brm_sim --ros-args --params-file config/brm_sim.yaml
-# Units in brackets. Relative file names are relative to this config/ folder
-# (share/brm_ros/config when installed).
+# the planner's path. ROS 2 parameter-file layout; the simulated robot's
+# motion.* and range.* model is the shared config/brm_model.yaml:
+#   ros2 run brm_ros brm_sim --ros-args --params-file config/brm_model.yaml --params-file config/brm_sim.yaml
+# Units in brackets (tables: docs/parameters.md). Relative file names are
+# relative to this config/ folder (share/brm_ros/config when installed).
 brm_sim:
   ros__parameters:
     seed: 1                       # same seed, same run (initial pose, motion and range noise)
@@ -49,20 +50,3 @@ brm_sim:
       max_turn_rate: 1.0          # [rad/s]
       waypoint_tolerance: 0.1     # [m]   a waypoint this close is reached
       heading_tolerance: 0.05     # [rad] turn in place while the heading error exceeds this
-
-    # Model parameters: MUST equal config/brm_planner.yaml (checked by the tests).
-    motion:
-      down_floor: 0.0001          # [m]      per step (only keeps R positive definite)
-      down_per_sqrt_meter: 0.02   # [m/√m]   down-range std after 1 m (6.3 cm after 10 m)
-      cross_floor: 0.0001         # [m]
-      cross_per_sqrt_meter: 0.01  # [m/√m]
-      turn_floor: 0.0001          # [rad]
-      turn_per_sqrt_meter: 0.01   # [rad/√m] heading drift while driving (1.8° after 10 m)
-      turn_per_sqrt_radian: 0.02  # [rad/√rad] 1.4° per 90° turn
-    range:
-      bias_slope: 0.01            # [m/m]
-      bias_offset: 0.05           # [m]
-      std_slope: 0.01             # [m/m]
-      std_offset: 0.05            # [m]
-      max_range: 12.0             # [m]
-      line_of_sight: true         # occupied cells block a beacon

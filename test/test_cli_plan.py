@@ -30,7 +30,7 @@ def scenario(tmp_path):
         {"id": 10, "x": 8.0, "y": 12.5}, {"id": 11, "x": 15.0, "y": 12.5}, {"id": 12, "x": 22.0, "y": 12.5},
         {"id": 13, "x": 26.5, "y": 11.0}]}))
     params = yaml.safe_load(open("config/brm_planner.yaml"))
-    params["brm_planner"]["ros__parameters"]["range"]["max_range"] = 6.0
+    params["brm_planner"]["ros__parameters"]["range"] = {"max_range": 6.0}    # over config/brm_model.yaml's
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     return ["--map", str(tmp_path / "map.yaml"), "--beacons", str(tmp_path / "beacons.yaml"),
             "--params", str(tmp_path / "params.yaml"), "--start", "2", "3.5", "0", "--goal", "28", "3.5"]

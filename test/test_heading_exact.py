@@ -199,11 +199,10 @@ def test_splitting_a_straight_edge_by_a_node_leaves_the_prediction_unchanged(off
 
 def test_simulator_defaults_take_the_sweeps_the_planner_predicts():
     """One sweep per step_length of driving and per turn_step of turning, in the shipped configs."""
-    from brm_ros.config import load_parameters
-    from brm_ros.sim.settings import config_directory
+    from brm_ros.config import load_node_parameters
 
-    planner = load_parameters(config_directory() / "brm_planner.yaml")
-    sim = load_parameters(config_directory() / "brm_sim.yaml", "brm_sim")
+    planner = load_node_parameters("brm_planner")
+    sim = load_node_parameters("brm_sim")
     assert sim["controller.speed"] / sim["range_rate"] == pytest.approx(planner["roadmap.step_length"])
     assert sim["controller.max_turn_rate"] / sim["range_rate"] == pytest.approx(planner["roadmap.turn_step"])
     assert RoadmapParams().step_length == planner["roadmap.step_length"]

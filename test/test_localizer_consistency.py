@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.config import load_parameters
+from brm_ros.config import load_node_parameters
 from brm_ros.core.ekf import predict_covariance
 from brm_ros.core.motion_model import motion_jacobians, process_noise, motion, wrap_angle
 from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
 from brm_ros.localization.settings import localizer_settings_from
-from brm_ros.sim.settings import config_directory, sim_settings_from
+from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world
 
 ROUTE = np.array([[3.0, 12.0], [3.0, 22.4], [12.0, 22.4], [12.0, 21.9]])
@@ -28,10 +28,9 @@ CHECK_STEPS = (50, 100, 200, 300, 400)
 
 
 def settings_pair(seed, **sim_overrides):
-    sim = sim_settings_from({**load_parameters(config_directory() / "brm_sim.yaml", "brm_sim"),
+    sim = sim_settings_from({**load_node_parameters("brm_sim"),
                              "seed": seed, **sim_overrides})
-    localizer = localizer_settings_from(load_parameters(config_directory() / "brm_localizer.yaml",
-                                                        "brm_localizer"))
+    localizer = localizer_settings_from(load_node_parameters("brm_localizer"))
     return sim, localizer
 
 

@@ -7,14 +7,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from brm_ros.config import load_parameters
+from brm_ros.config import load_node_parameters
 from brm_ros.nodes import planner_core as pc
 from brm_ros.nodes.planner_core import (GraphKeeper, PlannerCore, PlanRequest, WorldInputs, arrival_times,
                                         beacons_from_flat_list, build_belief_planner, planner_settings_from)
 from brm_ros.planning.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap import RoadmapParams
-from brm_ros.sim.settings import config_directory
 
 RESOLUTION = 0.1
 BEACONS = np.array([[8.0, 12.5], [15.0, 12.5], [22.0, 12.5], [26.5, 11.0]])
@@ -91,8 +90,8 @@ def close(core, builder) -> None:
 
 
 # ----------------------------------------------------------------------------- parameters
-def test_the_shipped_parameters_file_repeats_every_default():
-    params = load_parameters(config_directory() / "brm_planner.yaml")
+def test_the_shipped_parameters_files_repeat_every_default():
+    params = load_node_parameters("brm_planner", validate=False)      # brm_model.yaml + brm_planner.yaml, raw
     expected = {key: value for key, value in pc.PLANNER_DEFAULTS.items() if key != "beacons"}
     assert set(params) == set(expected), set(params) ^ set(expected)
     for key, value in expected.items():
@@ -266,7 +265,7 @@ def built_core():
 
 
 def test_core_plans_equal_the_offline_planner(built_core):
-    params = {**load_parameters(config_directory() / "brm_planner.yaml"), **SMALL}
+    params = {**load_node_parameters("brm_planner"), **SMALL}
     world = world_from_parameters(corridor_map(), BEACONS, params)
     reference = BeliefPlanner.build(world, RoadmapParams.from_parameters(params)).plan(
         START, np.diag([0.01, 0.01, 0.0025]), GOAL)

@@ -27,7 +27,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from brm_ros.cli.plan import main as brm_plan
-from brm_ros.config import load_parameters
+from brm_ros.config import load_node_parameters
 from brm_ros.nodes.planner_core import PLANNER_DEFAULTS, arrival_times
 from brm_ros.nodes.planner_node import COMMAND_QOS, LATCHED_QOS, PlannerNode
 from brm_ros.planning.occupancy_map import OccupancyMap
@@ -210,7 +210,7 @@ def stop(executor: MultiThreadedExecutor, nodes) -> None:
 
 def offline_plan(map_msg: OccupancyGrid, start=START, goal=GOAL, covariance=DEFAULT_COVARIANCE):
     """BeliefPlanner on the map as the node decoded it, with the shipped parameters + SMALL."""
-    params = {**load_parameters(config_directory() / "brm_planner.yaml"), **SMALL}
+    params = {**load_node_parameters("brm_planner"), **SMALL}
     world = world_from_parameters(occupancy_grid_to_map(map_msg), BEACONS, params)
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params))
     return world, planner.plan(start, covariance, goal)
@@ -252,7 +252,7 @@ def _write_map_files(tmp_path, grid: np.ndarray) -> tuple:
     document = yaml.safe_load((config_directory() / "brm_planner.yaml").read_text())
     section = document["brm_planner"]["ros__parameters"]
     section["roadmap"]["samples"] = SMALL["roadmap.samples"]
-    section["range"]["max_range"] = SMALL["range.max_range"]
+    section["range"] = {"max_range": SMALL["range.max_range"]}      # over config/brm_model.yaml's
     section["map_yaml"] = str(tmp_path / "map.yaml")
     section["beacons_yaml"] = str(tmp_path / "beacons.yaml")
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(document))
@@ -264,7 +264,8 @@ def test_on_map_files_the_node_gives_the_plan_of_brm_plan(start_system, tmp_path
     assert brm_plan(["--map", str(map_yaml), "--beacons", str(beacons_yaml), "--params", str(params_file),
                      "--start", *map(str, START), "--goal", *map(str, GOAL), "--json"]) == 0
     offline = json.loads(capsys.readouterr().out)
-    system = start_system(cli_args=["--ros-args", "--params-file", str(params_file)])
+    system = start_system(cli_args=["--ros-args", "--params-file", str(config_directory() / "brm_model.yaml"),
+                                    "--params-file", str(params_file)])
     assert system.planner.get_parameter("roadmap.samples").value == SMALL["roadmap.samples"]
     system.spin_until(lambda: system.planner.core.graph is not None, BUILD_TIMEOUT, "roadmap from the files")
     path = system.call(GOAL)
@@ -273,10 +274,10 @@ def test_on_map_files_the_node_gives_the_plan_of_brm_plan(start_system, tmp_path
     np.testing.assert_allclose(covariances, offline["covariances"], rtol=1e-9, atol=0)
 
 
-def test_the_shipped_parameters_file_declares_every_parameter(start_system):
-    shipped = config_directory() / "brm_planner.yaml"
-    system = start_system(cli_args=["--ros-args", "--params-file", str(shipped)])
-    expected = load_parameters(shipped)
+def test_the_shipped_parameters_files_declare_every_parameter(start_system):
+    system = start_system(cli_args=["--ros-args", "--params-file", str(config_directory() / "brm_model.yaml"),
+                                    "--params-file", str(config_directory() / "brm_planner.yaml")])
+    expected = load_node_parameters("brm_planner")
     for name in PLANNER_DEFAULTS:
         value = system.planner.get_parameter(name).value
         if name in expected:
@@ -370,7 +371,7 @@ def test_a_map_update_blocking_the_corridor_reroutes_the_active_goal_and_the_nex
     rerouted = path_to_poses(system.latest("plan", since=received))
     assert uses_north(rerouted) != north
     world = world_from_parameters(occupancy_grid_to_map(map_msg), BEACONS,
-                                  {**load_parameters(config_directory() / "brm_planner.yaml"), **SMALL})
+                                  {**load_node_parameters("brm_planner"), **SMALL})
     assert np.all(world.segments_free(rerouted[:-1, :2], rerouted[1:, :2]))
     served = path_to_poses(system.call(GOAL))
     assert uses_north(served) != north and np.all(world.segments_free(served[:-1, :2], served[1:, :2]))

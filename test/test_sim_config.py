@@ -1,27 +1,26 @@
-"""Parameters files: the simulator and the localizer use the planner's models, and every key is known."""
+"""Parameters files: the three nodes read one model file, and every key is known."""
 import numpy as np
 import pytest
 
-from brm_ros.config import load_parameters
+from brm_ros.config import load_node_parameters, load_parameters
 from brm_ros.localization.settings import localizer_parameter_defaults, localizer_settings_from
 from brm_ros.sim.settings import config_directory, resolve_config_path, sim_parameter_defaults, sim_settings_from
 
 CONFIG = config_directory()
 FILES = {"brm_planner": "brm_planner.yaml", "brm_sim": "brm_sim.yaml", "brm_localizer": "brm_localizer.yaml"}
+MODEL_FILE = CONFIG / "brm_model.yaml"
 
 
 def model_keys(params):
     return {key: value for key, value in params.items() if key.startswith(("motion.", "range."))}
 
 
-def test_sim_localizer_and_planner_files_agree_on_every_model_parameter():
-    models = {node: model_keys(load_parameters(CONFIG / name, node)) for node, name in FILES.items()}
-    planner = models["brm_planner"]
-    assert planner, "the planner file has no motion.* / range.* parameters"
-    for node in ("brm_sim", "brm_localizer"):
-        assert set(models[node]) == set(planner), (node, set(models[node]) ^ set(planner))
-        for key, value in planner.items():
-            assert models[node][key] == value and type(models[node][key]) is type(value), (node, key)
+def test_every_node_reads_its_model_from_the_one_shared_file():
+    model = load_parameters(MODEL_FILE, "any_node")                 # the "/**" section applies to every node
+    assert model and set(model) == set(model_keys(model)), set(model) - set(model_keys(model))
+    for node, name in FILES.items():
+        assert not model_keys(load_parameters(CONFIG / name, node)), f"{name} repeats model parameters"
+        assert model_keys(load_node_parameters(node)) == model, node
 
 
 @pytest.mark.parametrize("node, defaults, parse", [
@@ -29,7 +28,7 @@ def test_sim_localizer_and_planner_files_agree_on_every_model_parameter():
     ("brm_localizer", localizer_parameter_defaults, localizer_settings_from),
 ])
 def test_shipped_files_parse_and_repeat_the_code_defaults(node, defaults, parse):
-    params = load_parameters(CONFIG / FILES[node], node)
+    params = load_node_parameters(node)
     parse(params)                                   # every key is known and valid
     code = defaults()
     assert set(params) == set(code), set(params) ^ set(code)

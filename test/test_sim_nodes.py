@@ -198,7 +198,8 @@ def test_nodes_survive_bad_input_and_initialpose_resets(system):
 def params_file_context():
     context = Context()
     rclpy.init(context=context, args=[
-        "--ros-args", "--params-file", str(config_directory() / "brm_sim.yaml"),
+        "--ros-args", "--params-file", str(config_directory() / "brm_model.yaml"),
+        "--params-file", str(config_directory() / "brm_sim.yaml"),
         "--params-file", str(config_directory() / "brm_localizer.yaml"),
         "-p", "brm_sim:step_mode:=true"])
     yield context
@@ -206,16 +207,14 @@ def params_file_context():
 
 
 def test_shipped_params_files_load_through_ros(params_file_context):
-    from brm_ros.config import load_parameters
+    from brm_ros.config import load_node_parameters
     from brm_ros.localization.settings import localizer_settings_from
     from brm_ros.sim.settings import sim_settings_from
     sim = SimNode(context=params_file_context)
     localizer = LocalizerNode(context=params_file_context)
     try:
-        expected_sim = sim_settings_from({**load_parameters(config_directory() / "brm_sim.yaml", "brm_sim"),
-                                          "step_mode": True})
-        expected_localizer = localizer_settings_from(
-            load_parameters(config_directory() / "brm_localizer.yaml", "brm_localizer"))
+        expected_sim = sim_settings_from({**load_node_parameters("brm_sim"), "step_mode": True})
+        expected_localizer = localizer_settings_from(load_node_parameters("brm_localizer"))
         for got, expected in ((sim.settings, expected_sim), (localizer.settings, expected_localizer)):
             for field in type(got).__dataclass_fields__:
                 assert np.array_equal(np.asarray(getattr(got, field), dtype=object),

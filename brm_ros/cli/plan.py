@@ -18,7 +18,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..config import default_params_file, load_parameters
+from ..config import default_model_file, default_params_file, load_node_parameters
+from ..parameters import node_schema
 from ..planning.beacons import load_beacons_yaml
 from ..planning.occupancy_map import load_map_yaml
 from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance,
@@ -67,6 +68,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-edges", type=int, default=None, metavar="N",
                         help="exact: only walks of at most N edges")
     parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
+    parser.add_argument("--model", default=None,
+                        help=f"shared motion/range model file, read before --params (default: {default_model_file()})")
     parser.add_argument("--samples", type=int, help="roadmap nodes (default: roadmap.samples)")
     parser.add_argument("--sampler", choices=("uniform", "medial_axis", "beacon_biased"))
     parser.add_argument("--k", type=int, help="nearest neighbours to connect (default: roadmap.k)")
@@ -114,12 +117,13 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     say = (lambda text: None) if (args.quiet or args.json) else (lambda text: print(text, file=sys.stderr))
     clock = time.perf_counter()
-    params = load_parameters(args.params)
+    params = load_node_parameters("brm_planner", args.params, args.model)   # model file, then --params
     for name, value in (("roadmap.samples", args.samples), ("roadmap.k", args.k), ("roadmap.seed", args.seed),
                         ("roadmap.sampler", args.sampler), ("search.method", args.method),
                         ("search.measure", args.measure), ("search.measure_block", args.block)):
         if value is not None:
             params[name] = value
+    params = node_schema("brm_planner").check(params)      # the flags as the node would check them
     occupancy_map = load_map_yaml(args.map)
     ids, beacons = load_beacons_yaml(args.beacons)
     world = world_from_parameters(occupancy_map, beacons, params, beacon_ids=ids)

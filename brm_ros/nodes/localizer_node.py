@@ -27,7 +27,6 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from brm_ros.nodes.entry import run_node
@@ -38,7 +37,9 @@ from std_msgs.msg import Header
 
 from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
-from brm_ros.localization.settings import localizer_parameter_defaults, localizer_settings_from
+from brm_ros.localization.settings import localizer_settings_from
+from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes, refuse_read_only
+from brm_ros.parameters import node_schema
 from msg_adapters import (
     gaussian_to_pose_with_covariance_stamped,
     pose_array_to_beacons,
@@ -79,11 +80,9 @@ class LocalizerNode(Node):
 
     def __init__(self, node_name: str = "brm_localizer", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        descriptor = ParameterDescriptor(dynamic_typing=True)
-        defaults = localizer_parameter_defaults()
-        for name, default in defaults.items():
-            self.declare_parameter(name, default, descriptor)
-        self.settings = localizer_settings_from({name: self.get_parameter(name).value for name in defaults})
+        self._schema = node_schema("brm_localizer")
+        self._params = declare_schema(self, self._schema)      # brm_ros.parameters.LOCALIZER: one declaration
+        self.settings = localizer_settings_from(self._params)
         settings = self.settings
         localizer = EkfLocalizer(settings.initial_pose, settings.initial_covariance,
                                  settings.control_noise, settings.range_model, settings.gate)
@@ -102,6 +101,7 @@ class LocalizerNode(Node):
         self.create_subscription(PoseWithCovarianceStamped, settings.initialpose_topic, self._on_initialpose,
                                  INITIALPOSE_QOS)
         self.publish_belief()
+        handle_parameter_changes(self, self._schema, self._apply_parameters)
         self.get_logger().info(f"belief starts at {np.round(localizer.mean, 3).tolist()}, gate {settings.gate}")
 
     @property
@@ -116,6 +116,27 @@ class LocalizerNode(Node):
         self._belief_pub.publish(gaussian_to_pose_with_covariance_stamped(
             header, self.localizer.mean, self.localizer.covariance))
         self.beliefs_published += 1
+
+    # ------------------------------------------------------------- parameters
+    def _apply_parameters(self, changes: dict) -> Optional[str]:
+        """A run-time change, applied from the next message, or ``ValueError`` (refused, with the reason).
+
+        The model, ``gate``, ``skip_stationary``, ``max_pending`` and
+        ``range_frame_prefix`` change the running filter; the others are
+        read-only (the initial belief is reset through ``/initialpose``).
+        """
+        refuse_read_only(self._schema, self._params, changes)
+        candidate = {**self._params, **changes}
+        settings = localizer_settings_from(candidate)
+        localizer = self.localizer
+        localizer.control_noise = settings.control_noise
+        localizer.range_model = settings.range_model
+        localizer.gate = settings.gate
+        self.fusion.skip_stationary = settings.skip_stationary
+        self.fusion.max_pending = settings.max_pending
+        self.settings = settings
+        self._params = candidate
+        return f"parameters {', '.join(sorted(changes))} applied"
 
     # ------------------------------------------------------------- callbacks
     def _on_odometry(self, msg: Odometry) -> None:

@@ -3,9 +3,9 @@
 Everything the node decides lives here so that it can be tested without a ROS
 graph; :mod:`brm_ros.nodes.planner_node` only converts messages and calls in.
 
-* **Parameters** (:data:`PLANNER_DEFAULTS`, :func:`planner_settings_from`):
-  every key of ``config/brm_planner.yaml`` plus the node-only ones, validated
-  as a whole; :meth:`PlannerCore.update_parameters` applies a run-time change
+* **Parameters** (declared in :data:`brm_ros.parameters.PLANNER`, validated by
+  :func:`~brm_ros.nodes.planner_settings.planner_settings_from`):
+  :meth:`PlannerCore.update_parameters` applies a run-time change
   atomically or rejects it with a reason.
 * **Graph lifecycle** (:class:`GraphKeeper`): the roadmap is rebuilt in one
   background thread whenever the map, the beacons or a model/roadmap
@@ -37,15 +37,17 @@ from typing import Any, Optional
 
 import numpy as np
 
-from brm_ros.config import control_noise_from, range_model_from
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.validation import covariance_array, finite_array
-from brm_ros.localization import parameter_values as pv
+from brm_ros.nodes.planner_settings import (MODEL_PREFIXES, PLANNER_DEFAULTS, READ_ONLY_PARAMETERS,
+                                            WORLD_SOURCE_PARAMETERS, PlannerSettings, beacons_from_flat_list,
+                                            model_parameters, planner_parameters, planner_settings_from)
+from brm_ros.nodes.planner_settings import plain as _plain
 from brm_ros.planning.beacons import load_beacons_yaml
 from brm_ros.planning.incremental import update_beacons, update_map
 from brm_ros.planning.monitoring import Deviation, plan_deviation
 from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml
-from brm_ros.planning.planner import BeliefPlanner, SearchParams, default_start_covariance, world_from_parameters
+from brm_ros.planning.planner import BeliefPlanner, SearchParams, world_from_parameters
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams
 from brm_ros.planning.search import Plan
 from brm_ros.sim.settings import resolve_config_path
@@ -73,245 +75,7 @@ OK = "OK"
 TRIGGERS = ("service", "goal", "roadmap", "belief")
 
 # --------------------------------------------------------------------------- parameters
-#: ``roadmap.*`` defaults: :class:`RoadmapParams` plus the obstacle settings of the world.
-ROADMAP_DEFAULTS: dict[str, Any] = {
-    "roadmap.samples": 400,
-    "roadmap.sampler": "medial_axis",
-    "roadmap.k": 10,
-    "roadmap.connection_radius": 0.0,
-    "roadmap.seed": 1,
-    "roadmap.robot_radius": 0.2,
-    "roadmap.unknown_is_occupied": True,
-    "roadmap.occupied_min": 65,
-    "roadmap.step_length": 0.2,
-    "roadmap.turn_step": 0.4,
-    "roadmap.tile_size": 5.0,
-}
-
-#: Input topic names (read-only after start-up).
-TOPIC_DEFAULTS: dict[str, Any] = {
-    "map_topic": "/map",
-    "beacons_topic": "/beacons",
-    "initialpose_topic": "/initialpose",
-    "belief_topic": "belief",
-    "goal_topic": "/goal_pose",
-    "diagnostics_topic": "/diagnostics",
-}
-
-#: Every ``brm_planner`` parameter with its default; ``config/brm_planner.yaml``
-#: repeats them (except ``beacons``: ROS parameter files cannot hold an empty list).
-PLANNER_DEFAULTS: dict[str, Any] = {
-    "frame_id": "map",
-    **pv.model_defaults(),
-    **ROADMAP_DEFAULTS,
-    "search.method": "brm",
-    "search.measure": "trace",
-    "search.measure_block": "full",
-    "search.max_collision_probability": 1.0,
-    "search.length_weight": 0.0,
-    "search.max_uncertainty": 0.0,
-    "search.dominance_tolerance": 1e-5,
-    "search.label_budget": 20000,
-    "default_start_covariance": [0.01, 0.01, 0.0025],
-    "max_planning_time": 5.0,
-    "start_tolerance": 0.5,
-    "nominal_speed": 0.5,
-    "nominal_turn_rate": 1.0,
-    "replan_on_belief": False,
-    "replan_min_interval": 1.0,
-    "replan_gate": 0.0,
-    "replan_covariance_ratio": 0.0,
-    "replan_period": 0.0,
-    "publish_markers": True,
-    "map_yaml": "",
-    "beacons_yaml": "",
-    "beacons": [],
-    **TOPIC_DEFAULTS,
-}
-
-#: Parameters fixed at start-up (a change is rejected).
-READ_ONLY_PARAMETERS = frozenset({"frame_id", *TOPIC_DEFAULTS})
-#: Parameters that shape the roadmap: a change rebuilds it.
-MODEL_PREFIXES = ("motion.", "range.", "roadmap.")
-#: Parameters that name a world source: a change loads it.
-WORLD_SOURCE_PARAMETERS = ("map_yaml", "beacons_yaml", "beacons")
-
-
-def model_parameters(params: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``motion.*``, ``range.*`` and ``roadmap.*`` entries (what a roadmap depends on)."""
-    return {key: value for key, value in params.items() if key.startswith(MODEL_PREFIXES)}
-
-
-def _plain(value: Any) -> Any:
-    """Parameter value as plain Python (ROS gives arrays as ``array.array``)."""
-    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
-        return value
-    try:
-        return list(value)
-    except TypeError:
-        return value
-
-
-def beacons_from_flat_list(values, key: str = "beacons") -> np.ndarray:
-    """``[x0, y0, x1, y1, ...]`` as a ``(B, 2)`` array (``B`` may be 0).
-
-    Raises
-    ------
-    ValueError
-        Odd length, non-numbers or non-finite values.
-    """
-    if isinstance(values, (str, bytes)):
-        raise ValueError(f"{key}: expected a flat list [x0, y0, x1, y1, ...], got {values!r}")
-    items = list(values)
-    if any(isinstance(v, bool) for v in items):
-        raise ValueError(f"{key}: expected numbers, got {items!r}")
-    try:
-        flat = np.asarray(items, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{key}: expected a flat list of numbers, got {items!r}") from None
-    if flat.size % 2:
-        raise ValueError(f"{key}: expected pairs x, y (an even count), got {flat.size} numbers")
-    if not np.all(np.isfinite(flat)):
-        raise ValueError(f"{key}: values must be finite")
-    return flat.reshape(-1, 2)
-
-
-@dataclass(frozen=True)
-class PlannerSettings:
-    """Validated ``brm_planner`` parameters (units in ``config/brm_planner.yaml``).
-
-    Attributes
-    ----------
-    frame_id : str
-        Frame of maps, beacons, poses and plans.
-    search : SearchParams
-        Search method, measure and ``max_planning_time``.
-    roadmap : RoadmapParams
-    default_start_covariance : ndarray, shape (3, 3)
-    start_tolerance : float
-        [m] a service start this close to the latest belief takes its covariance.
-    nominal_speed, nominal_turn_rate : float
-        [m/s], [rad/s] for the expected arrival time of each waypoint (turn rate 0: turns are free).
-    replan_on_belief : bool
-    replan_min_interval : float
-        [s] between belief-triggered replans.
-    replan_gate : float
-        Replan when the belief mean's squared Mahalanobis distance from the
-        active plan (χ²(2) under the prediction) exceeds this; 0 = off.
-    replan_covariance_ratio : float
-        Replan when the belief's variance in some direction exceeds the
-        prediction's by this factor; 0 = off.
-    replan_period : float
-        [s] replan the active goal at least this often; 0 = off.
-    publish_markers : bool
-    map_yaml, beacons_yaml : str
-        Files loaded at start-up ("" = none); relative names are relative to ``config/``.
-    beacons : ndarray, shape (B, 2)
-        The ``beacons`` parameter (B = 0 when unset).
-    topics : dict
-        Input topic names.
-    """
-
-    frame_id: str
-    search: SearchParams
-    roadmap: RoadmapParams
-    default_start_covariance: np.ndarray
-    start_tolerance: float
-    nominal_speed: float
-    nominal_turn_rate: float
-    replan_on_belief: bool
-    replan_min_interval: float
-    replan_gate: float
-    replan_covariance_ratio: float
-    replan_period: float
-    publish_markers: bool
-    map_yaml: str
-    beacons_yaml: str
-    beacons: np.ndarray
-    topics: dict
-
-
-def _nonnegative_number(params: Mapping[str, Any], key: str) -> float:
-    value = pv.number(params, key)
-    if value < 0:
-        raise ValueError(f"{key}: must be >= 0, got {value!r}")
-    return value
-
-
-def _validate_model(params: Mapping[str, Any]) -> RoadmapParams:
-    """Check every ``motion.*``, ``range.*`` and ``roadmap.*`` value; the roadmap settings."""
-    control_noise_from(params)
-    range_model_from(params)
-    for key in ("roadmap.samples", "roadmap.k", "roadmap.seed"):
-        pv.integer(params, key, minimum=0 if key == "roadmap.seed" else 1)
-    pv.text(params, "roadmap.sampler")
-    for key in ("roadmap.connection_radius", "roadmap.robot_radius"):
-        _nonnegative_number(params, key)
-    pv.positive_number(params, "roadmap.step_length")
-    pv.positive_number(params, "roadmap.turn_step")
-    pv.boolean(params, "roadmap.unknown_is_occupied")
-    occupied_min = pv.integer(params, "roadmap.occupied_min")
-    if not 1 <= occupied_min <= 100:
-        raise ValueError(f"roadmap.occupied_min: must lie in 1..100 (%), got {occupied_min}")
-    try:
-        return RoadmapParams.from_parameters(params)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"roadmap.{error}") from None
-
-
-def planner_settings_from(params: Mapping[str, Any]) -> PlannerSettings:
-    """Validate a complete parameter set.
-
-    Parameters
-    ----------
-    params : mapping
-        Dotted names to values; missing names take :data:`PLANNER_DEFAULTS`.
-
-    Returns
-    -------
-    PlannerSettings
-
-    Raises
-    ------
-    ValueError
-        Naming the first bad parameter (unknown names included).
-    """
-    pv.check_known(params, PLANNER_DEFAULTS, "brm_planner")
-    p = {**PLANNER_DEFAULTS, **{key: _plain(value) for key, value in params.items()}}
-    roadmap = _validate_model(p)
-    for key in ("search.method", "search.measure", "search.measure_block"):
-        pv.text(p, key)
-    max_planning_time = _nonnegative_number(p, "max_planning_time")
-    search = SearchParams.from_parameters({**{k: v for k, v in p.items() if k.startswith("search.")},
-                                           "max_planning_time": max_planning_time})
-    try:
-        start_covariance = covariance_array("default_start_covariance", default_start_covariance(p))
-    except ValueError as error:
-        message = str(error)
-        raise ValueError(message if message.startswith("default_start_covariance")
-                         else f"default_start_covariance: {message}") from None
-    for key in ("map_yaml", "beacons_yaml"):
-        pv.text(p, key)
-    topics = {key: pv.text(p, key, allow_empty=False) for key in TOPIC_DEFAULTS}
-    return PlannerSettings(
-        frame_id=pv.text(p, "frame_id", allow_empty=False),
-        search=search,
-        roadmap=roadmap,
-        default_start_covariance=start_covariance,
-        start_tolerance=_nonnegative_number(p, "start_tolerance"),
-        nominal_speed=pv.positive_number(p, "nominal_speed"),
-        nominal_turn_rate=_nonnegative_number(p, "nominal_turn_rate"),
-        replan_on_belief=pv.boolean(p, "replan_on_belief"),
-        replan_min_interval=_nonnegative_number(p, "replan_min_interval"),
-        replan_gate=_nonnegative_number(p, "replan_gate"),
-        replan_covariance_ratio=_nonnegative_number(p, "replan_covariance_ratio"),
-        replan_period=_nonnegative_number(p, "replan_period"),
-        publish_markers=pv.boolean(p, "publish_markers"),
-        map_yaml=p["map_yaml"],
-        beacons_yaml=p["beacons_yaml"],
-        beacons=beacons_from_flat_list(p["beacons"]),
-        topics=topics,
-    )
+# Declared in brm_ros.parameters; validated in brm_ros.nodes.planner_settings (re-exported here).
 
 
 # --------------------------------------------------------------------------- world and graph
@@ -801,9 +565,8 @@ class PlannerCore:
     def __init__(self, params: Mapping[str, Any] | None = None, log: Optional[Log] = None,
                  on_graph_event: Optional[Callable[[GraphEvent], None]] = None,
                  build: Builder = build_belief_planner, clock: Callable[[], float] = time.monotonic) -> None:
-        params = {key: _plain(value) for key, value in (params or {}).items()}
-        self.settings = planner_settings_from(params)
-        self._params = {**PLANNER_DEFAULTS, **params}
+        self._params = planner_parameters(params or {})
+        self.settings = planner_settings_from(self._params)
         self._log = log or (lambda level, message: None)
         self._on_graph_event = on_graph_event or (lambda event: None)
         self._clock = clock
@@ -1103,9 +866,9 @@ class PlannerCore:
             for key, value in changes.items():
                 if key in READ_ONLY_PARAMETERS and value != self._params.get(key):
                     raise ValueError(f"{key}: read-only after start-up (restart the node to change it)")
-            candidate = {**self._params, **changes}
+            candidate = planner_parameters({**self._params, **changes})
             settings = planner_settings_from(candidate)
-            changed = {key for key, value in changes.items() if not _equal_values(value, self._params.get(key))}
+            changed = {key for key in changes if not _equal_values(candidate[key], self._params.get(key))}
             source_changes = {key for key in changed if key in WORLD_SOURCE_PARAMETERS}
             occupancy_map, beacons = self._load_sources(settings, only=source_changes)
             model_changed = any(key.startswith(MODEL_PREFIXES) for key in changed)

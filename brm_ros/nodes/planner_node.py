@@ -30,16 +30,14 @@ from __future__ import annotations
 import sys
 import threading
 from collections import Counter, deque
-from typing import Any, Callable, Optional
+from typing import Callable, Optional
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
@@ -49,7 +47,9 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from brm_ros.nodes.planner_core import PLANNER_DEFAULTS, READ_ONLY_PARAMETERS, GraphEvent, PlanOutcome, PlannerCore
+from brm_ros.nodes.planner_core import GraphEvent, PlanOutcome, PlannerCore
+from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes
+from brm_ros.parameters import node_schema
 from msg_adapters import (
     covariance_markers,
     covariances_to_cloud,
@@ -77,48 +77,6 @@ MARKER_SIGMAS = (1.0, 3.0)
 #: A build running longer than this [s] is reported every this many seconds.
 BUILD_HEARTBEAT_S = 5.0
 
-DESCRIPTIONS = {
-    "frame_id": "frame of maps, beacons, poses and plans (read-only)",
-    "max_planning_time": "[s] attach + search longer than this fails with TIMEOUT (0 = no limit)",
-    "start_tolerance": "[m] a ~/plan start this close to the latest belief uses the belief's covariance",
-    "nominal_speed": "[m/s] speed for the expected arrival stamps of the ~/plan poses",
-    "nominal_turn_rate": "[rad/s] turning time in the arrival stamps (0 = turns take no time)",
-    "replan_on_belief": "replan the active goal on each new belief (rate-limited)",
-    "replan_min_interval": "[s] at most one belief-triggered replan per this interval",
-    "replan_gate": "replan when the belief mean's squared Mahalanobis distance from the plan exceeds this (0 = off)",
-    "replan_covariance_ratio": "replan when the belief is this many times more uncertain than planned (0 = off)",
-    "replan_period": "[s] replan the active goal at least this often (0 = off)",
-    "publish_markers": "publish ~/plan_markers (1 and 3 sigma ellipses)",
-    "map_yaml": "Nav2 map_server YAML to load ('' = wait for the map topic); relative to config/",
-    "beacons_yaml": "beacons YAML to load ('' = beacons topic or the beacons parameter)",
-    "beacons": "fallback beacons as a flat list [x0, y0, x1, y1, ...] (m)",
-    "default_start_covariance": "start covariance without a belief: 3 variances or 9 numbers",
-}
-
-
-def declare_planner_parameters(node: Node) -> dict[str, Any]:
-    """Declare every ``brm_planner`` parameter with its default and type; return their values.
-
-    Types are those of the defaults (``beacons`` is dynamically typed: its
-    default, the empty list, has no element type). Frame and topic names are
-    read-only.
-
-    Raises
-    ------
-    ValueError
-        A value of the wrong type (from ``--params-file`` or overrides).
-    """
-    for name, default in PLANNER_DEFAULTS.items():
-        descriptor = ParameterDescriptor(description=DESCRIPTIONS.get(name, ""),
-                                         read_only=name in READ_ONLY_PARAMETERS,
-                                         dynamic_typing=name == "beacons")
-        try:
-            node.declare_parameter(name, default, descriptor)
-        except InvalidParameterTypeException as error:
-            raise ValueError(f"{name}: wrong type ({error}); the default is {default!r}") from None
-    return {name: node.get_parameter(name).value for name in PLANNER_DEFAULTS}
-
-
 class PlannerNode(Node):
     """The ``brm_planner`` node; keyword arguments go to :class:`rclpy.node.Node`.
 
@@ -144,7 +102,8 @@ class PlannerNode(Node):
 
     def __init__(self, node_name: str = "brm_planner", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        params = declare_planner_parameters(self)
+        self._schema = node_schema("brm_planner")
+        params = declare_schema(self, self._schema)      # brm_ros.parameters.PLANNER: one declaration
         self.outcomes: Counter = Counter()
         self.rejected_inputs: Counter = Counter()
         self.last_outcome: Optional[PlanOutcome] = None
@@ -190,7 +149,7 @@ class PlannerNode(Node):
                                             callback_group=self._service_group)
         self._heartbeat = self.create_timer(BUILD_HEARTBEAT_S, self._guarded("heartbeat", self._log_long_build),
                                             callback_group=group)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        handle_parameter_changes(self, self._schema, self._apply_parameters)
         settings = self.core.settings
         map_source = settings.map_yaml if self.core.occupancy_map is not None else topics["map_topic"]
         beacon_source = (settings.beacons_yaml or "the beacons parameter") if self.core.beacons is not None \
@@ -371,23 +330,14 @@ class PlannerNode(Node):
                                    f"{status.build_elapsed_s:.0f} s so far")
 
     # ------------------------------------------------------------- parameters
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        changes = {p.name: p.value for p in parameters if p.name in PLANNER_DEFAULTS}
-        if not changes:
-            return SetParametersResult(successful=True)
-        try:
-            update = self.core.update_parameters(changes)
-        except ValueError as error:
-            self.get_logger().warning(f"parameter change rejected: {error}")
-            return SetParametersResult(successful=False, reason=str(error))
-        except Exception as error:  # noqa: BLE001
-            self.get_logger().error(f"parameter change failed: {type(error).__name__}: {error}")
-            return SetParametersResult(successful=False, reason=f"internal error: {error}")
-        if update.names:
-            self.get_logger().info(f"parameters {', '.join(update.names)} changed"
-                                   + (f"; rebuilding the roadmap (#{update.rebuild_generation})"
-                                      if update.rebuild_generation is not None else ""))
-        return SetParametersResult(successful=True)
+    def _apply_parameters(self, changes: dict) -> Optional[str]:
+        """A run-time change: the core applies it as a whole or raises ``ValueError`` (refused, with the reason)."""
+        update = self.core.update_parameters(changes)
+        if not update.names:
+            return None
+        return (f"parameters {', '.join(update.names)} changed"
+                + (f"; rebuilding the roadmap (#{update.rebuild_generation})"
+                   if update.rebuild_generation is not None else ""))
 
     # ------------------------------------------------------------- helpers
     def _log(self, level: str, message: str) -> None:

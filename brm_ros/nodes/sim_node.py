@@ -24,13 +24,12 @@ control period (tests, demos); otherwise a steady-clock timer steps at
 from __future__ import annotations
 
 import sys
-from typing import Any, Mapping, Optional
+from typing import Optional
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped, Twist, TwistWithCovariance, Vector3
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -44,7 +43,9 @@ from std_msgs.msg import Header
 from brm_ros.core.motion_model import control_noise_covariance
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.odometry import odometry_increment
-from brm_ros.sim.settings import sim_parameter_defaults, sim_settings_from
+from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes, refuse_read_only
+from brm_ros.parameters import node_schema
+from brm_ros.sim.settings import SimSettings, sim_settings_from
 from brm_ros.sim.simulation import SimulationStep
 from brm_ros.sim.uwb import RangeReadings, reading_limits
 from brm_ros.sim.world import build_simulation, load_world
@@ -67,14 +68,6 @@ ODOMETRY_QOS = reliable_volatile(50)
 RANGE_QOS = reliable_volatile(200)
 CLOCK_QOS = reliable_volatile(10)
 BELIEF_QOS = reliable_volatile(1)
-
-
-def declare_parameters_from(node: Node, defaults: Mapping[str, Any]) -> dict[str, Any]:
-    """Declare every parameter with its default (any type accepted) and read them back."""
-    descriptor = ParameterDescriptor(dynamic_typing=True)
-    for name, default in defaults.items():
-        node.declare_parameter(name, default, descriptor)
-    return {name: node.get_parameter(name).value for name in defaults}
 
 
 def odometry_message(header: Header, child_frame_id: str, pose: np.ndarray, covariance: np.ndarray,
@@ -136,7 +129,9 @@ class SimNode(Node):
 
     def __init__(self, node_name: str = "brm_sim", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        self.settings = sim_settings_from(declare_parameters_from(self, sim_parameter_defaults()))
+        self._schema = node_schema("brm_sim")
+        self._params = declare_schema(self, self._schema)      # brm_ros.parameters.SIM: one declaration
+        self.settings = sim_settings_from(self._params)
         settings = self.settings
         self.world = load_world(settings)
         self.simulation = build_simulation(settings, self.world)
@@ -162,20 +157,56 @@ class SimNode(Node):
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if settings.simulated_time else None)
         self.create_subscription(Path, settings.plan_topic, self._on_plan, LATCHED_QOS)
+        self._belief_subscription = None
         if settings.steer_on == "belief":
-            self.create_subscription(PoseWithCovarianceStamped, settings.belief_topic, self._on_belief,
-                                     BELIEF_QOS)
+            self._subscribe_belief()
         self._publish_clock(self.simulation.time)
         self._publish_world()
         self._timer = None
         if not settings.step_mode:
-            period = settings.control_period / settings.real_time_factor
-            self._timer = self.create_timer(period, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._start_timer()
+        handle_parameter_changes(self, self._schema, self._apply_parameters)
         self.get_logger().info(
             f"simulating from {np.round(self.simulation.robot.true_pose, 3).tolist()} with "
             f"{self.world.beacons.shape[0]} beacons, {'a map' if self.world.grid is not None else 'no map'}, "
             f"{settings.control_rate} Hz, seed {settings.seed}"
             + (", step mode" if settings.step_mode else ""))
+
+    # ------------------------------------------------------------- parameters
+    def _apply_parameters(self, changes: dict) -> Optional[str]:
+        """A run-time change, applied from the next step, or ``ValueError`` (refused, with the reason).
+
+        The controller, the model (the simulated robot's noise and its
+        radio), ``steer_on``, ``real_time_factor`` and ``range_frame_prefix``
+        change the running simulation; the others are read-only.
+        """
+        refuse_read_only(self._schema, self._params, changes)
+        candidate = {**self._params, **changes}
+        settings = sim_settings_from(candidate)
+        self._apply_settings(settings)
+        self._params = candidate
+        return f"parameters {', '.join(sorted(changes))} applied"
+
+    def _apply_settings(self, settings: SimSettings) -> None:
+        previous, simulation = self.settings, self.simulation
+        simulation.follower.parameters = settings.follower
+        simulation.robot.noise = settings.control_noise
+        simulation.range_model = settings.range_model
+        simulation.steer_on = settings.steer_on
+        self.settings = settings
+        if settings.steer_on == "belief" and self._belief_subscription is None:
+            self._subscribe_belief()
+        if self._timer is not None and settings.real_time_factor != previous.real_time_factor:
+            self.destroy_timer(self._timer)
+            self._start_timer()
+
+    def _subscribe_belief(self) -> None:
+        self._belief_subscription = self.create_subscription(
+            PoseWithCovarianceStamped, self.settings.belief_topic, self._on_belief, BELIEF_QOS)
+
+    def _start_timer(self) -> None:
+        period = self.settings.control_period / self.settings.real_time_factor
+        self._timer = self.create_timer(period, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # ------------------------------------------------------------- stepping
     def step(self) -> SimulationStep:

@@ -85,6 +85,17 @@ class SimulatedRobot:
         """Covariance of the dead-reckoned pose, shape (3, 3) (a copy)."""
         return self._odometry_covariance.copy()
 
+    @property
+    def noise(self) -> ControlNoise:
+        """The control-noise law of the executed motion and of the odometry covariance."""
+        return self._noise
+
+    @noise.setter
+    def noise(self, noise: ControlNoise) -> None:
+        if not isinstance(noise, ControlNoise):
+            raise TypeError(f"noise: expected a ControlNoise, got {type(noise).__name__}")
+        self._noise = noise
+
     def step(self, control) -> np.ndarray:
         """Execute one commanded control.
 

@@ -1,10 +1,11 @@
-"""Parameters of the ``brm_sim`` node (``config/brm_sim.yaml``), validated.
+"""Parameters of the ``brm_sim`` node, validated.
 
-The same dotted names serve the ROS node (declared with these defaults and
-overridden by ``--params-file``) and ROS-free use through
-:func:`brm_ros.config.load_parameters` (``node_name="brm_sim"``). The
-``motion.*`` and ``range.*`` parameters must equal the planner's
-(``config/brm_planner.yaml``): the simulated robot *is* the planner's model.
+The parameters are declared in :data:`brm_ros.parameters.SIM` (name, type,
+default, unit, range, description, read-only); the ROS node declares them
+from there, and ROS-free use reads the same files through
+:func:`brm_ros.config.load_node_parameters` (``config/brm_model.yaml`` for the
+shared ``motion.*`` / ``range.*`` model, then ``config/brm_sim.yaml``): the
+simulated robot *is* the planner's model.
 """
 from __future__ import annotations
 
@@ -18,55 +19,24 @@ import numpy as np
 from brm_ros.config import control_noise_from, range_model_from
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
-from brm_ros.localization import parameter_values as pv
+from brm_ros.parameters import SIM_NODE, covariance_from_list, node_schema
 
 from .controller import FollowerParameters
-from .simulation import STEER_SOURCES
 
 NODE_NAME = "brm_sim"
 
-#: Defaults of every ``brm_sim`` parameter (the shipped YAML repeats them).
-SIM_DEFAULTS: dict[str, Any] = {
-    "seed": 1,
-    "frame_id": "map",
-    "odom_frame_id": "odom",
-    "base_frame_id": "base_link",
-    "plan_topic": "/brm_planner/plan",
-    "odom_topic": "/odom",
-    "ground_truth_topic": "/ground_truth",
-    "range_topic": "/uwb/range",
-    "beacons_topic": "/beacons",
-    "map_topic": "/map",
-    "belief_topic": "belief",
-    "range_frame_prefix": "uwb_",
-    "map_yaml": "maps/office.yaml",
-    "beacons_yaml": "maps/office_beacons.yaml",
-    "map_unknown_is_occupied": True,
-    "map_occupied_min": 65,
-    "initial_pose": [3.0, 12.0, 0.0],
-    "initial_pose_variance": [0.01, 0.01, 0.0025],
-    "control_rate": 10.0,
-    "odometry_rate": 10.0,
-    "range_rate": 2.5,
-    "simulated_time": True,
-    "step_mode": False,
-    "real_time_factor": 1.0,
-    "steer_on": "ground_truth",
-    "controller.speed": 0.5,
-    "controller.max_turn_rate": 1.0,
-    "controller.waypoint_tolerance": 0.1,
-    "controller.heading_tolerance": 0.05,
-}
+#: Defaults of the node-only ``brm_sim`` parameters (from the schema).
+SIM_DEFAULTS: dict[str, Any] = {p.name: p.default for p in SIM_NODE.parameters}
 
 
 def sim_parameter_defaults() -> dict[str, Any]:
     """All ``brm_sim`` parameter names with their defaults (model ones included)."""
-    return {**SIM_DEFAULTS, **pv.model_defaults()}
+    return node_schema(NODE_NAME).defaults()
 
 
 @dataclass(frozen=True)
 class SimSettings:
-    """Validated ``brm_sim`` parameters (see ``config/brm_sim.yaml`` for units)."""
+    """Validated ``brm_sim`` parameters (units in ``docs/parameters.md``)."""
 
     seed: int
     frame_id: str
@@ -103,8 +73,23 @@ class SimSettings:
         return 1.0 / self.control_rate
 
 
+def period_multiple(control_rate: float, rate: float, key: str) -> int:
+    """How many control periods one period at ``rate`` spans (an integer >= 1).
+
+    Raises
+    ------
+    ValueError
+        ``rate`` does not divide ``control_rate``, naming ``key``.
+    """
+    ratio = control_rate / rate
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"{key}: {rate} Hz must divide control_rate {control_rate} Hz "
+                         f"(control_rate / {key} must be a whole number >= 1)")
+    return int(round(ratio))
+
+
 def sim_settings_from(params: Mapping[str, Any]) -> SimSettings:
-    """Validate ``brm_sim`` parameters; missing ones take :data:`SIM_DEFAULTS`.
+    """Validate ``brm_sim`` parameters; missing ones take their defaults.
 
     Parameters
     ----------
@@ -120,45 +105,27 @@ def sim_settings_from(params: Mapping[str, Any]) -> SimSettings:
     ValueError
         Unknown names or bad values, naming the parameter.
     """
-    defaults = sim_parameter_defaults()
-    pv.check_known(params, defaults, NODE_NAME)
-    p = {**defaults, **params}
-    control_rate = pv.positive_number(p, "control_rate")
-    variance = pv.vector(p, "initial_pose_variance", (3,))
-    if np.any(variance < 0):
-        raise ValueError(f"initial_pose_variance: variances must be >= 0, got {variance.tolist()}")
+    p = node_schema(NODE_NAME).complete(params)
+    control_rate = p["control_rate"]
+    variance = np.diag(covariance_from_list(p["initial_pose_variance"], "initial_pose_variance")).copy()
     try:
-        follower = FollowerParameters(**{name: pv.number(p, f"controller.{name}")
+        follower = FollowerParameters(**{name: p[f"controller.{name}"]
                                          for name in ("speed", "max_turn_rate", "waypoint_tolerance",
                                                       "heading_tolerance")})
     except ValueError as error:
         raise ValueError(f"controller.{error}") from None
+    node_only = {name: p[name] for name in (
+        "seed", "frame_id", "odom_frame_id", "base_frame_id", "plan_topic", "odom_topic", "ground_truth_topic",
+        "range_topic", "beacons_topic", "map_topic", "belief_topic", "range_frame_prefix", "map_yaml",
+        "beacons_yaml", "map_unknown_is_occupied", "map_occupied_min", "simulated_time", "step_mode",
+        "real_time_factor", "steer_on")}
     return SimSettings(
-        seed=pv.integer(p, "seed", minimum=0),
-        frame_id=pv.text(p, "frame_id", allow_empty=False),
-        odom_frame_id=pv.text(p, "odom_frame_id", allow_empty=False),
-        base_frame_id=pv.text(p, "base_frame_id", allow_empty=False),
-        plan_topic=pv.text(p, "plan_topic", allow_empty=False),
-        odom_topic=pv.text(p, "odom_topic", allow_empty=False),
-        ground_truth_topic=pv.text(p, "ground_truth_topic", allow_empty=False),
-        range_topic=pv.text(p, "range_topic", allow_empty=False),
-        beacons_topic=pv.text(p, "beacons_topic", allow_empty=False),
-        map_topic=pv.text(p, "map_topic", allow_empty=False),
-        belief_topic=pv.text(p, "belief_topic", allow_empty=False),
-        range_frame_prefix=pv.text(p, "range_frame_prefix"),
-        map_yaml=pv.text(p, "map_yaml"),
-        beacons_yaml=pv.text(p, "beacons_yaml"),
-        map_unknown_is_occupied=pv.boolean(p, "map_unknown_is_occupied"),
-        map_occupied_min=pv.integer(p, "map_occupied_min", minimum=0),
-        initial_pose=pv.vector(p, "initial_pose", (3,)),
+        **node_only,
+        initial_pose=np.asarray(p["initial_pose"], dtype=float),
         initial_pose_variance=variance,
         control_rate=control_rate,
-        odometry_every=pv.period_multiple(control_rate, pv.positive_number(p, "odometry_rate"), "odometry_rate"),
-        range_every=pv.period_multiple(control_rate, pv.positive_number(p, "range_rate"), "range_rate"),
-        simulated_time=pv.boolean(p, "simulated_time"),
-        step_mode=pv.boolean(p, "step_mode"),
-        real_time_factor=pv.positive_number(p, "real_time_factor"),
-        steer_on=pv.text(p, "steer_on", choices=STEER_SOURCES),
+        odometry_every=period_multiple(control_rate, p["odometry_rate"], "odometry_rate"),
+        range_every=period_multiple(control_rate, p["range_rate"], "range_rate"),
         follower=follower,
         control_noise=control_noise_from(p),
         range_model=range_model_from(p),

@@ -1,0 +1,72 @@
+"""The shared model: ``motion.*`` (control noise) and ``range.*`` (UWB ranges).
+
+The defaults are the fields of the core dataclasses
+(:class:`~brm_ros.core.motion_model.ControlNoise`,
+:class:`~brm_ros.core.range_model.RangeModel`, which stay numpy-only); this
+module adds unit, admissible range and description. All three nodes declare
+these parameters, and all three read them from one file,
+``config/brm_model.yaml`` (a ``/**:`` section, passed as an extra
+``--params-file``).
+"""
+from __future__ import annotations
+
+from dataclasses import MISSING, fields
+
+from brm_ros.core.motion_model import ControlNoise
+from brm_ros.core.range_model import RangeModel
+
+from .spec import BOOL, DOUBLE, Parameter, Section
+
+#: unit, keyword arguments of :class:`Parameter` (bounds), description; by field name.
+_MOTION = {
+    "down_floor": ("m", {"low": 0.0}, "down-range std per step (only keeps R positive definite)"),
+    "down_per_sqrt_meter": ("m/√m", {"low": 0.0}, "down-range std after driving 1 m (σ_D² grows linearly with ρ)"),
+    "cross_floor": ("m", {"low": 0.0}, "cross-range std per step"),
+    "cross_per_sqrt_meter": ("m/√m", {"low": 0.0}, "cross-range std after driving 1 m"),
+    "turn_floor": ("rad", {"low": 0.0}, "heading std per step"),
+    "turn_per_sqrt_meter": ("rad/√m", {"low": 0.0}, "heading std after driving 1 m"),
+    "turn_per_sqrt_radian": ("rad/√rad", {"low": 0.0}, "heading std after turning 1 rad"),
+}
+_RANGE = {
+    "bias_slope": ("m/m", {"low": -1.0, "low_open": True}, "range bias growth per metre of distance (μ_m)"),
+    "bias_offset": ("m", {}, "range bias at zero distance (μ_c)"),
+    "std_slope": ("m/m", {"low": 0.0}, "range noise std growth per metre (σ_m)"),
+    "std_offset": ("m", {"low": 0.0, "low_open": True}, "range noise std at zero distance (σ_c)"),
+    "max_range": ("m", {"low": 0.0, "low_open": True}, "no reading beyond this distance"),
+    "line_of_sight": ("", {}, "occupied cells block a beacon (needs a map)"),
+}
+
+
+def _from_dataclass(prefix: str, cls, metadata: dict) -> tuple[Parameter, ...]:
+    parameters = []
+    names = {f.name for f in fields(cls)}
+    if names != set(metadata):
+        raise RuntimeError(f"{prefix}: the schema and {cls.__name__} disagree on "
+                           f"{', '.join(sorted(names ^ set(metadata)))}")
+    for f in fields(cls):
+        if f.default is MISSING:
+            raise RuntimeError(f"{cls.__name__}.{f.name} has no default")
+        unit, bounds, description = metadata[f.name]
+        kind = BOOL if isinstance(f.default, bool) else DOUBLE
+        parameters.append(Parameter(f"{prefix}.{f.name}", kind, f.default, description, unit, **bounds))
+    return tuple(parameters)
+
+
+MOTION = Section(
+    "motion", "Motion model (`motion.*`)",
+    "Control-noise law W(u) = diag(σ_D², σ_C², σ_T²) of one step, ρ = distance of the step, |T| its turn: "
+    "σ_D² = down_floor² + down_per_sqrt_meter² ρ, σ_C² = cross_floor² + cross_per_sqrt_meter² ρ, "
+    "σ_T² = turn_floor² + turn_per_sqrt_meter² ρ + turn_per_sqrt_radian² |T| "
+    "(`brm_ros.core.motion_model.ControlNoise`).",
+    _from_dataclass("motion", ControlNoise, _MOTION))
+
+RANGE = Section(
+    "range", "UWB range model (`range.*`)",
+    "r = d + (bias_slope d + bias_offset) + N(0, (std_slope d + std_offset)²) "
+    "(`brm_ros.core.range_model.RangeModel`).",
+    _from_dataclass("range", RangeModel, _RANGE))
+
+#: Both model sections, in file order.
+MODEL_SECTIONS = (MOTION, RANGE)
+#: The dotted prefixes of the model parameters.
+MODEL_PREFIXES = ("motion.", "range.")
