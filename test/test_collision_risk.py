@@ -223,7 +223,7 @@ def test_brm_plan_cli_flags(tmp_path, capsys):
     (tmp_path / "beacons.yaml").write_text(yaml.safe_dump({"beacons": [
         {"id": i, "x": float(x), "y": float(y)} for i, (x, y) in enumerate(world.beacons)]}))
     params = yaml.safe_load(open("config/brm_planner.yaml"))
-    params["brm_planner"]["ros__parameters"]["range"]["max_range"] = 6.0
+    params["brm_planner"]["ros__parameters"]["range"] = {"max_range": 6.0}    # over config/brm_model.yaml's
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     argv = ["--map", str(tmp_path / "map.yaml"), "--beacons", str(tmp_path / "beacons.yaml"),
             "--params", str(tmp_path / "params.yaml"), "--start", "2", "3.5", "0", "--goal", "28", "3.5",
