@@ -34,6 +34,7 @@ brm_planner:
       max_uncertainty: 0.0        # exact: bound on the uncertainty at every node (0 = none)
       dominance_tolerance: 1.0e-5 # exact: ε of the PSD dominance test [m², rad²]
       label_budget: 20000         # exact: labels before the best plan so far is returned
+      max_edges: 0                # exact: only walks of at most this many edges (0 = no limit)
 
     # Start covariance when no belief is known: variances [m², m², rad²]
     default_start_covariance: [0.01, 0.01, 0.0025]

@@ -80,8 +80,12 @@ def test_trace_re_propagated_by_a_plain_ekf(world, scenario, capsys):
     Joseph update per reading. Nothing but the poses, controls and visible ids is read from the trace."""
     argv = scenario + SMALL if world == "corridors" else OFFICE
     out = _run_json(capsys, argv + ["--json", "--trace"])
+    # The model file (shared by every node), then the planner's file over it, as the CLI reads them.
+    shared = yaml.safe_load(open(CONFIG / "brm_model.yaml"))["/**"]["ros__parameters"]
     params = yaml.safe_load(open(_argument(argv, "--params")))["brm_planner"]["ros__parameters"]
-    noise, model, roadmap = params["motion"], params["range"], params["roadmap"]
+    noise = {**shared["motion"], **params.get("motion", {})}
+    model = {**shared["range"], **params.get("range", {})}
+    roadmap = params["roadmap"]
     assert out["model"]["range.max_range"] == model["max_range"]          # the CLI used the file we read
     document = yaml.safe_load(open(_argument(argv, "--beacons")))
     beacons = {entry.get("id", index): (float(entry["x"]), float(entry["y"]))

@@ -254,7 +254,7 @@ def test_brm_plan_reads_the_model_file(tmp_path, monkeypatch):
     model.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"range": {"max_range": 5.5}}}}))
     seen = {}
 
-    def stop(world, roadmap_params, search, progress):
+    def stop(world, roadmap_params, search, progress, **_):
         seen["max_range"] = world.range_model.max_range
         raise ValueError("stop here")
 

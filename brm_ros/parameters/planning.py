@@ -60,4 +60,5 @@ SEARCH = Section(
         Parameter("dominance_tolerance", DOUBLE, 1e-5, "exact: ε of the PSD dominance test", "m², rad²",
                   low=0.0),
         Parameter("label_budget", INTEGER, 20000, "exact: labels before the best plan so far is returned", low=1),
+        Parameter("max_edges", INTEGER, 0, "exact: only walks of at most this many edges (0 = no limit)", low=0),
     ))

@@ -296,14 +296,16 @@ def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = Non
     ValueError
         An unknown or ambiguous name.
     """
-    from ..config import load_parameters
+    from ..config import load_node_parameters
+    from ..parameters import node_schema
 
+    schema = node_schema("brm_planner")
     if params is None or isinstance(params, Mapping):
-        values = load_parameters()
+        values = load_node_parameters("brm_planner")        # the shipped model + planner files
         values.update(dict(params or {}))
     else:
-        values = load_parameters(params)
-    known = sorted(set(values) | _KNOWN_NAMES)
+        values = load_node_parameters("brm_planner", params)
+    known = sorted(set(schema.names) | set(values))
     for name, value in (overrides or {}).items():
         dotted = name.replace("__", ".")
         if dotted not in known:
@@ -313,14 +315,7 @@ def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = Non
                 raise ValueError(f"{name}: {what} parameter name")
             dotted = matches[0]
         values[dotted] = value
-    return values
-
-
-#: Parameter names the front door accepts even when the parameters file leaves them out.
-_KNOWN_NAMES = ({f"roadmap.{f.name}" for f in fields(RoadmapParams)}
-                | {f"search.{f.name}" for f in fields(SearchParams) if f.name != "max_planning_time"}
-                | {"max_planning_time", "default_start_covariance", "roadmap.robot_radius",
-                   "roadmap.unknown_is_occupied", "roadmap.occupied_min"})
+    return schema.check(values)
 
 
 __all__ = ["BeliefPlanner", "PlanningError", "SearchParams", "default_start_covariance", "plan_steps",
