@@ -50,9 +50,12 @@ def generate_launch_description() -> LaunchDescription:
 
     def node(name: str, *overrides: dict) -> Node:
         return Node(package="brm_ros", executable=name, name=name, output="screen",
-                    parameters=[LaunchConfiguration(PARAMS_FILE_ARGUMENTS[name]), *overrides])
+                    parameters=[LaunchConfiguration("model_file"), LaunchConfiguration(PARAMS_FILE_ARGUMENTS[name]),
+                                *overrides])
 
     return LaunchDescription([
+        DeclareLaunchArgument("model_file", default_value=str(config_file("brm_model.yaml")),
+                              description="motion and range model shared by all three nodes (read first)"),
         *(_params_file_argument(name) for name in PARAMS_FILE_ARGUMENTS),
         DeclareLaunchArgument("use_sim_time", default_value="true", choices=["true", "false"],
                               description="planner and localizer run on the simulator's /clock"),

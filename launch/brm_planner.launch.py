@@ -34,12 +34,14 @@ def _planner_node(context: LaunchContext) -> list[Node]:
         if value:
             overrides[name] = value
     return [Node(package="brm_ros", executable="brm_planner", name="brm_planner", output="screen",
-                 parameters=[LaunchConfiguration("params_file"), overrides])]
+                 parameters=[LaunchConfiguration("model_file"), LaunchConfiguration("params_file"), overrides])]
 
 
 def generate_launch_description() -> LaunchDescription:
     """The launch arguments and the planner node."""
     return LaunchDescription([
+        DeclareLaunchArgument("model_file", default_value=str(config_file("brm_model.yaml")),
+                              description="motion and range model shared by every node (read first)"),
         DeclareLaunchArgument("params_file", default_value=str(config_file("brm_planner.yaml")),
                               description="ROS 2 parameters file of brm_planner"),
         DeclareLaunchArgument("use_sim_time", default_value="false", choices=["true", "false"],
