@@ -237,5 +237,5 @@ def test_brm_plan_cli_flags(tmp_path, capsys):
     assert (tmp_path / "p.png").exists()
     assert main(argv + ["--max-collision-probability", "1e-300"]) == 1
     assert "NO_VALID_PATH" in capsys.readouterr().err
-    assert main(argv + ["--max-collision-probability", "2"]) == 1
-    assert "INVALID_PARAMETER" in capsys.readouterr().err
+    assert main(argv + ["--max-collision-probability", "2"]) == 2          # a bad flag: a usage error
+    assert "max_collision_probability: must be in (0, 1]" in capsys.readouterr().err
