@@ -136,9 +136,15 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
             "mean_goal_error_m": float(errors.mean()), "median_goal_error_m": float(np.median(errors)),
             "max_goal_error_m": float(errors.max()),
             "mean_filter_std_m": float(np.mean([r["filter_std_m"] for r in subset])),
+            # Predicted vs executed: the plan's σ at the goal against the rms of |true − believed| there.
+            "rms_localization_error_m": float(np.sqrt(np.mean([r["localization_error_m"] ** 2 for r in subset]))),
+            "median_localization_error_m": float(np.median([r["localization_error_m"] for r in subset])),
             "entered_obstacle_fraction": float(np.mean([r["entered_obstacle"] for r in subset])),
             "arrived_fraction": float(np.mean([r["arrived"] for r in subset])),
         })
+    for row in summary:
+        row["predicted_over_rms"] = (row["predicted_std_m"] / row["rms_localization_error_m"]
+                                     if row["rms_localization_error_m"] > 0 else float("nan"))
     summary_csv = os.path.join(out_dir, "summary.csv")
     write_csv(summary_csv, summary)
     columns = [("method", "method", ""), ("path_length_m", "path [m]", ".1f"),
@@ -146,6 +152,8 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
                ("max_predicted_std_m", "max predicted σ on the way [m]", ".3f"), ("search_s", "search [s]", ".3f"),
                ("runs", "runs", "d"), ("mean_goal_error_m", "mean true goal error [m]", ".3f"),
                ("median_goal_error_m", "median [m]", ".3f"), ("max_goal_error_m", "max [m]", ".3f"),
+               ("rms_localization_error_m", "rms |true−believed| at goal [m]", ".3f"),
+               ("predicted_over_rms", "predicted σ / rms", ".2f"),
                ("entered_obstacle_fraction", "runs entering an obstacle", ".2f"),
                ("arrived_fraction", "arrived", ".2f")]
     width, height = world.occupancy_map.size_m

@@ -200,6 +200,31 @@ def tasks(config: QualityConfig) -> list[tuple]:
     return [(config, index, level) for level in range(len(config.levels)) for index in range(config.layouts)]
 
 
+def _rms(values) -> float:
+    """Root mean square of ``values`` (nan when empty)."""
+    values = np.asarray(values, float)
+    return float(np.sqrt(np.mean(values ** 2))) if values.size else float("nan")
+
+
+def _ratio(numerator: float, denominator: float) -> float:
+    """``numerator / denominator``, nan when the denominator is not positive."""
+    return float(numerator / denominator) if denominator > 0 else float("nan")
+
+
+def _median_layout_ratio(subset: list[dict]) -> float:
+    """Median over layouts of (predicted σ / rms |true − believed| over that layout's runs).
+
+    A layout's own plan has one predicted σ; the ratio per layout compares like with like, and the median
+    is robust to the occasional falsely converged run (error metres, σ centimetres) that decides the rms.
+    """
+    ratios = []
+    for index in sorted({r["layout"] for r in subset}):
+        rows = [r for r in subset if r["layout"] == index]
+        ratios.append(_ratio(rows[0]["predicted_std_m"], _rms([r["localization_error_m"] for r in rows])))
+    ratios = [r for r in ratios if np.isfinite(r)]
+    return float(np.median(ratios)) if ratios else float("nan")
+
+
 def summarise(config: QualityConfig, rows: list[dict]) -> list[dict]:
     """Per (level, method): mean, SEM (over layouts), quartiles of the true goal error; paired gap."""
     out = []
@@ -222,6 +247,12 @@ def summarise(config: QualityConfig, rows: list[dict]) -> list[dict]:
                 "q75_goal_error_m": float(np.percentile(errors, 75)) if errors.size else float("nan"),
                 "mean_predicted_std_m": float(np.mean([r["predicted_std_m"] for r in subset])),
                 "mean_localization_error_m": float(np.mean([r["localization_error_m"] for r in subset])),
+                # Predicted vs executed: the planner's σ against the rms of |true − believed| at the goal
+                # (what the predicted covariance describes); about 1 for a consistent prediction.
+                "rms_localization_error_m": _rms([r["localization_error_m"] for r in subset]),
+                "predicted_over_rms": _ratio(np.mean([r["predicted_std_m"] for r in subset]),
+                                             _rms([r["localization_error_m"] for r in subset])),
+                "median_predicted_over_rms": _median_layout_ratio(subset),
                 "mean_path_length_m": float(np.mean([r["path_length_m"] for r in subset])),
                 "arrived_fraction": float(np.mean([bool(r["arrived"]) for r in subset])),
                 # A consistent filter's true error exceeds 3× its own σ (sqrt tr Σ_xy) in about 1 % of runs
@@ -326,6 +357,8 @@ SUMMARY_COLUMNS = [
     ("level", "LEVEL", "g"), ("method", "method", ""), ("n_runs", "runs", "d"),
     ("mean_goal_error_m", "mean goal error [m]", ".3f"), ("sem_goal_error_m", "± SEM", ".3f"),
     ("median_goal_error_m", "median [m]", ".3f"), ("mean_predicted_std_m", "predicted σ [m]", ".3f"),
+    ("rms_localization_error_m", "rms |true−believed| [m]", ".3f"),
+    ("predicted_over_rms", "predicted σ / rms", ".2f"), ("median_predicted_over_rms", "median per layout", ".2f"),
     ("mean_path_length_m", "path [m]", ".1f"), ("paired_gap_m", "gap shortest−BRM [m]", ".3f"),
     ("paired_gap_sem_m", "± SEM", ".3f"), ("overconfident_fraction", "error > 3σ_filter", ".2f"),
     ("arrived_fraction", "arrived", ".2f"),
