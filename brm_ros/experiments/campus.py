@@ -28,33 +28,52 @@ from .examples import WORLD_BUILDERS, ExampleConfig, make_world, run_example
 NAME = "campus"
 TITLE = "Campus-scale example, ~1 km a side (paper Fig. 8)"
 
-#: Cluster centres as fractions of the side: a chain up the east side and along the north edge.
-CLUSTERS = tuple([(0.9, y) for y in np.arange(0.1, 0.86, 0.075)] + [(x, 0.9) for x in np.arange(0.825, 0.14, -0.075)])
-#: Beacons scattered uniformly over the free space besides the clusters.
-SCATTERED = 15
+#: The goal: the crossing of the west border street with the interior street nearest this height (fraction).
+GOAL_HEIGHT = 0.55
+#: No street light within this distance of the goal (m): every route drives its last stretch in the dark.
+GOAL_DARK = 100.0
+#: The gateway: a small cluster on the west street, this far north of the goal (m), its spread (m) and size.
+#: It is seen only from the west street's block north of the goal (buildings block the radio), so a route
+#: that comes down the west street re-localises 45 m before the goal; one that arrives along the goal's
+#: own street or up the west street does not.
+GATEWAY_DISTANCE, GATEWAY_SPREAD, GATEWAY_BEACONS = 60.0, 3.0, 3
 
 
 def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> ExampleConfig:
-    base = ExampleConfig(NAME, quick, seed, runs=1 if quick else 12, samples=200 if quick else 2500,
+    base = ExampleConfig(NAME, quick, seed, runs=1 if quick else 12, samples=300 if quick else 2500,
                          sampler="medial_axis", k=10, step_length=1.0, robot_radius=1.0, max_range=40.0, speed=5.0,
-                         methods=("brm", "minmax", "shortest"))
+                         methods=("brm", "minmax", "shortest"), measure_block="position")
     return dataclasses.replace(base, runs=runs) if runs else base
 
 
+def street_lines(size: float, block: float = 110.0) -> np.ndarray:
+    """Centre lines of the streets (x or y, m): the border streets and those between the blocks."""
+    count = int(size // block)
+    offset = 0.5 * (size - count * block)
+    lines = offset + block * np.arange(count + 1)
+    lines[0], lines[-1] = border_street_centre(size, block), size - border_street_centre(size, block)
+    return lines
+
+
 def build(cfg: ExampleConfig):
-    size = 250.0 if cfg.quick else 1000.0
+    """The campus world, start pose and goal (see the module docstring)."""
+    size = 400.0 if cfg.quick else 1000.0
     occupancy = maps.campus_map(size=size, resolution=1.0)
-    edge = border_street_centre(size)
-    beacons = maps.clustered_beacons(occupancy, np.array(CLUSTERS) * size, per_cluster=2 if cfg.quick else 4,
-                                     spread=0.02 * size, seed=cfg.seed)
-    scattered = random_free_beacons(occupancy, SCATTERED, seed=cfg.seed)
-    # Nothing within 150 m (quick: 40 m) of the goal: the arrival belief must depend on the route.
-    scattered = scattered[np.hypot(*(scattered - (0.0, size)).T) > (40.0 if cfg.quick else 150.0) + edge]
-    beacons = np.concatenate([beacons, scattered])
-    world = make_world(cfg, occupancy, beacons)
-    start = nearest_free(world, (size - edge, edge))
-    goal = nearest_free(world, (edge, size - edge))
+    lines = street_lines(size)
+    bare = make_world(cfg, occupancy, np.zeros((0, 2)))
+    start = nearest_free(bare, (lines[-1], lines[0]))
+    goal = nearest_free(bare, (lines[0], lines[np.argmin(np.abs(lines[1:-1] - GOAL_HEIGHT * size)) + 1]))
+    crossings = np.array([(x, y) for x in lines for y in lines])
+    lights = maps.clustered_beacons(occupancy, crossings, per_cluster=1, spread=STREET_LIGHT_SPREAD, seed=cfg.seed)
+    lights = lights[np.hypot(*(lights - goal).T) > GOAL_DARK]
+    gateway = maps.clustered_beacons(occupancy, [goal + (0.0, GATEWAY_DISTANCE)], per_cluster=GATEWAY_BEACONS,
+                                     spread=GATEWAY_SPREAD, seed=cfg.seed + 1)
+    world = make_world(cfg, occupancy, np.concatenate([lights, gateway]))
     return world, np.array([*start, np.pi / 2]), goal
+
+
+#: A street light at every crossing, placed with this jitter (m).
+STREET_LIGHT_SPREAD = 3.0
 
 
 def border_street_centre(size: float, block: float = 110.0, street: float = 16.0) -> float:
@@ -74,4 +93,4 @@ WORLD_BUILDERS[NAME] = build
 
 
 def run(cfg: ExampleConfig, executor, out_dir: str):
-    return run_example(cfg, executor, out_dir, "Campus (1 km × 1 km)" if not cfg.quick else "Campus (quick, 250 m)")
+    return run_example(cfg, executor, out_dir, "Campus (1 km × 1 km)" if not cfg.quick else "Campus (quick, 400 m)")

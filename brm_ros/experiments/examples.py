@@ -147,6 +147,9 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
                                      if row["rms_localization_error_m"] > 0 else float("nan"))
     summary_csv = os.path.join(out_dir, "summary.csv")
     write_csv(summary_csv, summary)
+    profile = os.path.join(out_dir, f"{config.name}_sigma.png")
+    plot_sigma_profile(profile, query, [plans[m] for m in config.methods], summary, rows,
+                       f"{title}: predicted σ along each plan vs the executed error at the goal")
     columns = [("method", "method", ""), ("path_length_m", "path [m]", ".1f"),
                ("predicted_std_m", "predicted σ at goal [m]", ".3f"),
                ("max_predicted_std_m", "max predicted σ on the way [m]", ".3f"), ("search_s", "search [s]", ".3f"),
@@ -161,8 +164,63 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
              f"(range {config.max_range:g} m, walls block), {roadmap.node_count} nodes ({config.sampler}), "
              f"{roadmap.edge_count} directed edges, {roadmap.mean_steps_per_edge():.1f} steps of "
              f"{config.step_length:g} m per edge; roadmap build {build_s:.1f} s; seed {config.seed}.")
-    return finish(config.name, out_dir, [trials_csv, summary_csv, figure], format_table(summary, columns),
-                  summary, started, notes)
+    return finish(config.name, out_dir, [trials_csv, summary_csv, figure, profile],
+                  format_table(summary, columns), summary, started, notes)
 
 
-__all__ = ["ExampleConfig", "WORLD_BUILDERS", "example_world", "execution_trial", "make_world", "run_example"]
+def plot_sigma_profile(path: str, query, plans: list, summary: list[dict], rows: list[dict], title: str) -> None:
+    """Predicted position σ = sqrt(tr Σ_xy) against distance travelled, one line per plan.
+
+    At each plan's end: the rms of the executed |true − believed| at the goal (filled marker) and every
+    run's own |true − believed| (small dots), so prediction and execution can be compared at a glance.
+
+    Parameters
+    ----------
+    path : str
+        PNG to write.
+    query : Query
+        The attached query the plans were searched on.
+    plans : list of Plan
+    summary : list of dict
+        One row per plan (same order), with ``method`` and ``rms_localization_error_m``.
+    rows : list of dict
+        The execution trials (``method``, ``localization_error_m``).
+    title : str
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..planning.planner import step_covariances
+    from ..planning.plotting import METHOD_COLOURS
+
+    figure, ax = plt.subplots(figsize=(10, 4.4))
+    for plan, row in zip(plans, summary):
+        method = row["method"]
+        colour = METHOD_COLOURS.get(method, None)
+        positions, covariances = step_covariances(query, plan)
+        positions = np.vstack([query.start_pose[None, :2], positions])
+        travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(positions, axis=0).T))])
+        sigma = np.sqrt(np.concatenate([[np.trace(plan.covariances[0][:2, :2])],
+                                        covariances[:, 0, 0] + covariances[:, 1, 1]]))
+        ax.plot(travelled, sigma, color=colour, linewidth=1.4,
+                label=f"{method}: predicted σ (goal {sigma[-1]:.2f} m, max {sigma.max():.2f} m)")
+        runs = [r["localization_error_m"] for r in rows if r["method"] == method]
+        ax.plot(np.full(len(runs), travelled[-1]), runs, ".", color=colour, alpha=0.5, markersize=4)
+        ax.plot(travelled[-1], row["rms_localization_error_m"], "D", color=colour, markeredgecolor="k",
+                markersize=7, label=f"{method}: executed rms |true − believed| at goal "
+                                    f"{row['rms_localization_error_m']:.2f} m ({len(runs)} runs)")
+    ax.set_yscale("log")
+    ax.set_xlabel("distance travelled [m]")
+    ax.set_ylabel("position σ / error [m]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(title, fontsize=9)
+    figure.tight_layout()
+    figure.savefig(path, dpi=130)
+    plt.close(figure)
+
+
+__all__ = ["ExampleConfig", "WORLD_BUILDERS", "example_world", "execution_trial", "make_world", "plot_sigma_profile",
+           "run_example"]
