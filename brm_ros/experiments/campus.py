@@ -2,18 +2,38 @@
 
 Map: :func:`.maps.campus_map` (1000 m × 1000 m at 1 m): 110 m city blocks
 with 16 m streets, one to three buildings per block, some open quads; the
-robot must stay outside the buildings. Start in the bottom-right corner,
-goal in the top-left corner, both on the street along the border.
-Beacons: 21 Gaussian clusters (std 20 m, 4 each, on free cells, every 75 m)
-forming a chain up the east side and along the north edge, the last one
-about 170 m from the goal, plus 15 scattered uniformly, minus those within
-150 m of the goal (so the arrival belief depends on the route). Range 40 m
-(σ = 0.05 m + 1 % of the distance), buildings block; 2,500 medial-axis
-nodes, 1 m EKF steps (a coarser step for the larger scale: one set of
-readings per metre), robot radius 1 m; BRM, min-max BRM and the shortest
-path, each executed ``runs`` times (12) at 5 m/s.
-``--quick``: the same recipe on 250 m, 200 nodes, 2 per cluster, no
-scattered beacon within 40 m of the goal, 1 run.
+robot must stay outside the buildings. Start in the bottom-right corner;
+goal on the west border street where it meets the interior street nearest
+0.55 of the height ((6.5, 554.5) m).
+
+Beacons (redesigned so that the goal belief depends on the route *and* every
+prediction stays where an EKF means something):
+
+* **street lights**: one beacon at every street crossing (jitter 3 m), so no
+  route is dark for much longer than a block (110 m): predicted σ on the way
+  stays in the metres, never tens of metres;
+* **a dark goal pocket**: no street light within ``GOAL_DARK`` = 100 m of the
+  goal, so every route drives its last ~70 m or more without a reading;
+* **a gateway**: 3 beacons (spread 3 m) on the west street 60 m *north* of
+  the goal, out of range (40 m) of the goal and of the goal's own street
+  (buildings block the radio). A route that comes down the west street
+  re-localises there 60 m before the goal; one that arrives along the goal's
+  street from the east (the shortest path) or up the west street from the
+  south does not.
+
+The previous design (a beacon chain along the east and north edges, ~170 m
+of dark before the goal on every route, the middle of the campus dark)
+predicted σ up to 64 m on the way and 11.4 m at the goal for every route:
+far outside the EKF linearisation's range, and the goal belief hardly
+depended on the route (plain BRM 130.5037 vs min-max 130.4921 in trace).
+
+Range 40 m (σ = 0.05 m + 1 % of the distance), buildings block; 2,500
+medial-axis nodes, 1 m EKF steps (one set of readings per metre), robot
+radius 1 m; the objective is the trace of the position block of Σ at the goal
+(what the experiment scores); BRM, min-max BRM and the shortest path, each
+executed ``runs`` times (12) at 5 m/s.
+``--quick``: the same recipe on 400 m (a 3 × 3 block grid, 16 crossings),
+300 nodes, 1 run.
 """
 from __future__ import annotations
 
