@@ -9,9 +9,13 @@ goal on the west border street where it meets the interior street nearest
 Beacons (redesigned so that the goal belief depends on the route *and* every
 prediction stays where an EKF means something):
 
-* **street lights**: one beacon at every street crossing (jitter 3 m), so no
-  route is dark for much longer than a block (110 m): predicted σ on the way
-  stays in the metres, never tens of metres;
+* **street lights**: one beacon at every street crossing and one half-way
+  along every block's side (every 55 m along each street, jitter 3 m), so a
+  robot on a street is never more than ~30 m from a light: predicted σ on
+  the way stays well under a metre on every route. (A first version with
+  lights at the crossings only, 110 m apart, predicted up to 6-10 m on the
+  way, and the executed filters were lost on re-acquiring a single light:
+  median true goal errors ~100 m for BRM and shortest path.)
 * **a dark goal pocket**: no street light within ``GOAL_DARK`` = 100 m of the
   goal, so every route drives its last ~70 m or more without a reading;
 * **a gateway**: 3 beacons (spread 3 m) on the west street 60 m *north* of
@@ -83,8 +87,8 @@ def build(cfg: ExampleConfig):
     bare = make_world(cfg, occupancy, np.zeros((0, 2)))
     start = nearest_free(bare, (lines[-1], lines[0]))
     goal = nearest_free(bare, (lines[0], lines[np.argmin(np.abs(lines[1:-1] - GOAL_HEIGHT * size)) + 1]))
-    crossings = np.array([(x, y) for x in lines for y in lines])
-    lights = maps.clustered_beacons(occupancy, crossings, per_cluster=1, spread=STREET_LIGHT_SPREAD, seed=cfg.seed)
+    lights = maps.clustered_beacons(occupancy, street_light_positions(lines), per_cluster=1,
+                                    spread=STREET_LIGHT_SPREAD, seed=cfg.seed)
     lights = lights[np.hypot(*(lights - goal).T) > GOAL_DARK]
     gateway = maps.clustered_beacons(occupancy, [goal + (0.0, GATEWAY_DISTANCE)], per_cluster=GATEWAY_BEACONS,
                                      spread=GATEWAY_SPREAD, seed=cfg.seed + 1)
@@ -92,8 +96,15 @@ def build(cfg: ExampleConfig):
     return world, np.array([*start, np.pi / 2]), goal
 
 
-#: A street light at every crossing, placed with this jitter (m).
+#: Street lights at every crossing and half-way along every block, placed with this jitter (m).
 STREET_LIGHT_SPREAD = 3.0
+
+
+def street_light_positions(lines: np.ndarray) -> np.ndarray:
+    """Nominal street-light positions: every crossing of ``lines`` and the middle of every block's side."""
+    middles = 0.5 * (lines[:-1] + lines[1:])
+    along = np.sort(np.concatenate([lines, middles]))
+    return np.array([(x, y) for x in lines for y in along] + [(x, y) for x in middles for y in lines])
 
 
 def border_street_centre(size: float, block: float = 110.0, street: float = 16.0) -> float:
