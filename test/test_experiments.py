@@ -203,7 +203,7 @@ def test_campus_quick_route_decides_the_goal_belief(quick):
     brm, minmax, shortest = (pick(summary, method=m) for m in ("brm", "minmax", "shortest"))
     # Paper Fig. 8: the BRM detours through beacon coverage (here: down the west street past the gateway) and
     # arrives far better localised than the shortest path, which drives its last ~100 m in the dark.
-    # Predictions, deterministic for the seed: 1.24 m (brm), 1.12 m (minmax), 7.87 m (shortest).
+    # Predictions, deterministic for the seed: 1.124 m (brm), 1.124 m (minmax), 6.90 m (shortest).
     for plan in (brm, minmax):
         assert plan["predicted_std_m"] < 0.5 * shortest["predicted_std_m"]
         assert plan["path_length_m"] > shortest["path_length_m"]
@@ -213,7 +213,9 @@ def test_campus_quick_route_decides_the_goal_belief(quick):
     # all along every plan (the old design predicted 64 m on the way).
     assert all(r["max_predicted_std_m"] < 10.0 for r in summary)
     # (Plain BRM is not guaranteed to beat min-max on its own objective: one label per node, pruned by trace,
-    # is a heuristic under the covariances' partial order; on this campus min-max's goal is the better one.)
+    # is a heuristic under the covariances' partial order; full size, min-max's goal is the better one,
+    # quick size they tie to 4e-5. At full size the plain BRM also crosses the dark goal pocket on the way to
+    # the gateway (σ 6.4 m) and most executions are lost: docs/experiments/README.md.)
     assert all(r["runs"] == brm["runs"] > 0 and r["arrived_fraction"] == 1.0 for r in summary)
 
 
