@@ -132,8 +132,7 @@ def test_range_quick_brm_wins_at_short_range_and_the_gap_closes_at_long_range(qu
     # its plan misses the readings; the full-size run shows it, docs/experiments/README.md.)
     assert brm_short["mean_goal_error_m"] < sp_short["mean_goal_error_m"]
     # ... with a long range (20 m) both converge: the executed gap is less than half the short-range one, and
-    # the predicted relative gap less than a quarter. (The executed shortest path does much better than its
-    # prediction: the planner charges a turn of π at each of its ~15 nodes, which a straight drive never makes.)
+    # the predicted relative gap less than a quarter.
     assert abs(brm_long["paired_gap_m"]) < 0.5 * brm_short["paired_gap_m"]
 
     def relative_gap(brm, shortest):
