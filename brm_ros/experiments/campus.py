@@ -71,7 +71,20 @@ def config(quick: bool = False, seed: int = 2009, layouts=None, runs=None) -> Ex
 
 
 def street_lines(size: float, block: float = 110.0) -> np.ndarray:
-    """Centre lines of the streets (x or y, m): the border streets and those between the blocks."""
+    """Centre lines of the streets (x or y, m): the border streets and those between the blocks.
+
+    Parameters
+    ----------
+    size : float
+        Map side (m).
+    block : float
+        Block pitch of :func:`.maps.campus_map` (m).
+
+    Returns
+    -------
+    ndarray, shape (count + 1,)
+        Increasing coordinates; the same along x and y (the map is square).
+    """
     count = int(size // block)
     offset = 0.5 * (size - count * block)
     lines = offset + block * np.arange(count + 1)
@@ -80,7 +93,21 @@ def street_lines(size: float, block: float = 110.0) -> np.ndarray:
 
 
 def build(cfg: ExampleConfig):
-    """The campus world, start pose and goal (see the module docstring)."""
+    """The campus world, start pose and goal (see the module docstring).
+
+    Parameters
+    ----------
+    cfg : ExampleConfig
+        ``cfg.quick`` selects the 400 m map; ``cfg.seed`` the jitter of the lights and the gateway.
+
+    Returns
+    -------
+    world : World
+        Street lights (outside the dark goal pocket) first, the gateway's beacons last.
+    start : ndarray, shape (3,)
+        Bottom-right corner, heading north.
+    goal : ndarray, shape (2,)
+    """
     size = 400.0 if cfg.quick else 1000.0
     occupancy = maps.campus_map(size=size, resolution=1.0)
     lines = street_lines(size)
@@ -101,7 +128,18 @@ STREET_LIGHT_SPREAD = 3.0
 
 
 def street_light_positions(lines: np.ndarray) -> np.ndarray:
-    """Nominal street-light positions: every crossing of ``lines`` and the middle of every block's side."""
+    """Nominal street-light positions: every crossing of ``lines`` and the middle of every block's side.
+
+    Parameters
+    ----------
+    lines : ndarray, shape (L,)
+        Street centre lines (:func:`street_lines`).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Positions (m), before the jitter of :data:`STREET_LIGHT_SPREAD`.
+    """
     middles = 0.5 * (lines[:-1] + lines[1:])
     along = np.sort(np.concatenate([lines, middles]))
     return np.array([(x, y) for x in lines for y in along] + [(x, y) for x in middles for y in lines])
