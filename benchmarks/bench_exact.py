@@ -16,12 +16,16 @@ Configurations (``--budgets`` and ``--tolerances`` change them):
   (anytime: the best plan when time is up; packaging the plan adds a little);
 * ε = 1e-4 (coarser dominance).
 
-A last table runs brm with the collision-probability bound δ (``--delta``) and
-reports how many queries stay feasible and the time to fill the risk tables
-on first use versus later queries.
+A last table runs brm with the collision-probability bound δ (``--delta``),
+once per bound of :mod:`brm_ros.planning.collision_risk` (``block``, the
+default, and the ``isotropic`` one it replaced, evaluated by the same table
+code; each starts from empty tables), and reports how many queries stay
+feasible, the time to fill the risk tables on first use versus later queries,
+and the table entries computed.
 
     python benchmarks/bench_exact.py [--queries 20] [--seed 0]
     python benchmarks/bench_exact.py --samples 200      # same map, a 200-node roadmap
+    python benchmarks/bench_exact.py --skip-exact       # only the collision-bound table
 """
 from __future__ import annotations
 
@@ -34,6 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from brm_ros.planning.collision_risk import BOUNDS, QueryRisk  # noqa: E402
 from brm_ros.planning.query import attach_query  # noqa: E402
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap  # noqa: E402
 from brm_ros.planning.search import plan_query  # noqa: E402
@@ -52,6 +57,7 @@ def main(argv=None) -> int:
     parser.add_argument("--budget", type=int, default=20_000)
     parser.add_argument("--coarse-tolerance", type=float, default=1e-4)
     parser.add_argument("--delta", type=float, default=0.1)
+    parser.add_argument("--skip-exact", action="store_true", help="skip the exact configurations")
     args = parser.parse_args(argv)
 
     start, goal = np.array([5.0, 5.0, 0.0]), np.array([95.0, 95.0])
@@ -80,7 +86,7 @@ def main(argv=None) -> int:
     # Best-of-two brm times (the first run of a query also warms caches).
     brm_times = [min(brm.search_s, plan_query(query, covariance, "brm").search_s) for query, brm in queries]
 
-    configs = [
+    configs = [] if args.skip_exact else [
         (f"budget {args.budget // 1000}k, eps 1e-5", lambda t: dict(label_budget=args.budget)),
         ("no budget, eps 1e-5, time limit 9x brm",
          lambda t: dict(label_budget=10 ** 9, max_planning_time=9 * t)),
@@ -116,26 +122,34 @@ def main(argv=None) -> int:
               f"{np.median(times):>12.1f} {times.max():>12.1f} {int(np.sum(times <= 10)):>3d}/{len(queries):<2d} "
               f"{int(np.sum(complete)):>4d}/{len(queries):<3d} {int(np.median(labels)):>10d}")
 
-    print(f"\ncollision bound delta = {args.delta:g} (brm):")
-    feasible, first, later, slower = 0, None, [], []
-    for (query, brm), t_brm in zip(queries, brm_times):
-        clock = time.perf_counter()
+    print(f"\ncollision bound delta = {args.delta:g} (brm), per bound (tables start empty):")
+    for bound in BOUNDS:
+        for query, _ in queries:                       # empty tables: the first query fills them
+            query.__dict__.pop("_collision_risk", None)
+        roadmap.__dict__.pop("_collision_risk", None)
+        QueryRisk.default_bound = bound
         try:
-            plan = plan_query(query, covariance, "brm", max_collision_probability=args.delta)
-            feasible += 1
-            slower.append(plan.goal_uncertainty / brm.goal_uncertainty)
-        except PlanningError:
-            pass
-        seconds = time.perf_counter() - clock
-        if first is None:
-            first = seconds
-        else:
-            later.append(seconds / t_brm)
-    entries = roadmap._collision_risk["entry"][2].entries_computed
-    print(f"  feasible {feasible}/{len(queries)}; goal uncertainty vs unconstrained brm: median "
-          f"{np.median(slower) if slower else float('nan'):.3f}; first query {first:.2f} s (fills tables), "
-          f"later queries {np.median(later):.1f}x brm time; {entries} table entries of "
-          f"{roadmap.edge_count} x 81 computed")
+            feasible, first, later, slower = 0, None, [], []
+            for (query, brm), t_brm in zip(queries, brm_times):
+                clock = time.perf_counter()
+                try:
+                    plan = plan_query(query, covariance, "brm", max_collision_probability=args.delta)
+                    feasible += 1
+                    slower.append(plan.goal_uncertainty / brm.goal_uncertainty)
+                except PlanningError:
+                    pass
+                seconds = time.perf_counter() - clock
+                if first is None:
+                    first = seconds
+                else:
+                    later.append(seconds / t_brm)
+        finally:
+            QueryRisk.default_bound = "block"
+        entries = roadmap._collision_risk["entry"][2].entries_computed
+        print(f"  {bound:<9}: feasible {feasible}/{len(queries)}; goal uncertainty vs unconstrained brm: median "
+              f"{np.median(slower) if slower else float('nan'):.3f}; first query {first:.2f} s (fills tables), "
+              f"later queries {np.median(later):.1f}x brm time; {entries} table entries computed "
+              f"({roadmap.edge_count} edges)")
     return 0
 
 

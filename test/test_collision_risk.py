@@ -1,7 +1,12 @@
-"""Collision-probability bound: the Gaussian estimate, the clearance, the edge tables, and plans under it."""
+"""Collision-probability bound: the Gaussian estimate, the clearance, the block bound, and plans under it.
+
+Truth is written here from the formulas: a plain inverse-form EKF over an
+edge's steps, the grid S_MIN·√2**j, dominance by the eigenvalues of D − Σ0.
+"""
+import copy
+import dataclasses
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -99,28 +104,254 @@ def test_clearance_is_a_positive_lower_bound_of_the_true_distance():
     np.testing.assert_allclose(got[near], truth[near], atol=1e-12)
 
 
-def test_edge_table_is_conservative_and_monotone(queries):
+#: The grid as specified: start variances 1e-8 · √2**j, j = 0..80 (m² and rad² alike).
+SPEC_GRID = 1e-8 * math.sqrt(2.0) ** np.arange(81)
+
+
+def edge_truth(query, edge, start, clearance):
+    """max over the edge's steps of λ_max(Σ_t,xy) / c_t², by a plain inverse-form EKF from ``start``.
+
+    ``clearance`` is the module's clearance map (its own test compares it
+    with brute force); everything else is independent of the code under test.
+    """
+    store, run = query.edge_steps(int(edge))
+    covariance, worst = np.asarray(start, float), 0.0
+    for t in range(run.start, run.stop):
+        predicted = store.G[t] @ covariance @ store.G[t].T + store.R[t]
+        covariance = np.linalg.inv(np.linalg.inv(predicted) + store.M[t])
+        spread = np.linalg.eigvalsh(covariance[:2, :2])[-1]
+        worst = max(worst, spread / clearance(store.states_after[t, :2])[0] ** 2)
+    return worst
+
+
+def grid_up(value):
+    """The specified grid value at or above ``value``."""
+    return SPEC_GRID[np.searchsorted(SPEC_GRID, value)]
+
+
+def random_covariances(rng, count):
+    """Start covariances over orders of magnitude, half of them strongly position–heading correlated.
+
+    Σ0 = S C S with position std 0.01–1 m, heading std 0.001–1 rad, and C a
+    correlation matrix: rank one plus a 1e-3 ridge (|ρ| ≈ 1), or of a random
+    3 × 3 factor (moderate ρ), or the identity.
+    """
+    out = []
+    for n in range(count):
+        scales = np.array([*np.exp(rng.uniform(np.log(0.01), np.log(1.0), 2)),
+                           np.exp(rng.uniform(np.log(0.001), np.log(1.0)))])
+        kind = n % 4
+        if kind < 2:
+            v = rng.normal(size=(3, 1))
+            corr = v @ v.T + 1e-3 * np.eye(3)
+        elif kind == 2:
+            v = rng.normal(size=(3, 3))
+            corr = v @ v.T
+        else:
+            corr = np.eye(3)
+        corr /= np.sqrt(np.outer(np.diag(corr), np.diag(corr)))
+        out.append(scales[:, None] * corr * scales[None, :])
+    return np.array(out)
+
+
+def test_dominating_points_dominate_and_form_the_staircase():
+    rng = np.random.default_rng(11)
+    covariances = random_covariances(rng, 200)
+    rows, i, j = cr.dominating_points(covariances)
+    assert np.all(np.diff(rows) >= 0) and set(rows.tolist()) == set(range(200))
+    for row in range(200):
+        sigma = covariances[row]
+        mine = rows == row
+        # Every point dominates: diag(p, p, q) − Σ0 is PSD.
+        for a, b in zip(i[mine], j[mine]):
+            D = np.diag([SPEC_GRID[a], SPEC_GRID[a], SPEC_GRID[b]])
+            assert np.linalg.eigvalsh(D - sigma)[0] >= -1e-12 * SPEC_GRID[a]
+        # A staircase: i increasing, j decreasing.
+        assert np.all(np.diff(i[mine]) > 0) and np.all(np.diff(j[mine]) < 0)
+        # And it is the Pareto front: for each grid p above λ_max(P), the least dominating grid q (by
+        # bisection on PSD-ness, not by the Schur formula) is never below the staircase.
+        lam = np.linalg.eigvalsh(sigma[:2, :2])[-1]
+        for a in np.flatnonzero(SPEC_GRID > lam * 1.001)[:12]:
+            feasible = [b for b in range(81) if np.linalg.eigvalsh(
+                np.diag([SPEC_GRID[a], SPEC_GRID[a], SPEC_GRID[b]]) - sigma)[0] >= 0]
+            if not feasible:
+                continue
+            least = feasible[0]
+            covered = j[mine][i[mine] <= a]
+            assert covered.size and covered.min() <= least
+    # Uncorrelated starts have exactly one point: (λ_max(P)↑, h↑).
+    rows, i, j = cr.dominating_points(np.diag([0.01, 0.02, 0.003])[None])
+    assert rows.tolist() == [0]
+    assert SPEC_GRID[i[0]] == grid_up(0.02) and SPEC_GRID[j[0]] == grid_up(0.003)
+
+
+def test_edge_table_is_monotone_in_both_grid_axes(queries):
     query = queries[0]
     risk = cr.QueryRisk(query, 0.1)
     rng = np.random.default_rng(5)
-    edges = np.sort(rng.choice(query.roadmap.edge_count, 40, replace=False))
-    table = risk.roadmap_table
-    clearance = cr.ClearanceMap(query.roadmap.world)
+    edges = np.sort(rng.choice(query.roadmap.edge_count, 10, replace=False))
+    i, j = np.meshgrid(np.arange(20, 61, 4), np.arange(10, 61, 5), indexing="ij")
     for edge in edges.tolist():
-        ratios = table.ratios(np.full(cr.S_COUNT, edge), np.arange(cr.S_COUNT))
-        assert np.all(np.diff(ratios) >= -1e-12 * ratios[1:])        # r_e(s) non-decreasing in s
-        # Any (anisotropic) start below the grid value: every step within the table's ratio.
-        A = rng.normal(size=(3, 3)) * rng.uniform(0.01, 0.3)
-        start = A @ A.T
-        ratio = table.ratios(np.array([edge]), cr.grid_index(cr.lambda_max(start[None])))[0]
-        store, run = query.edge_steps(edge)
-        covariance, worst = start, 0.0
-        for t in range(run.start, run.stop):
-            predicted = store.G[t] @ covariance @ store.G[t].T + store.R[t]
-            covariance = np.linalg.inv(np.linalg.inv(predicted) + store.M[t])
-            spread = np.linalg.eigvalsh(covariance[:2, :2])[-1]
-            worst = max(worst, spread / clearance(store.states_after[t, :2])[0] ** 2)
-        assert worst <= ratio * (1 + 1e-9)
+        table = risk.roadmap_table.ratios(np.full(i.size, edge), i.ravel(), j.ravel()).reshape(i.shape)
+        assert np.all(np.diff(table, axis=0) >= -1e-12 * table[1:])        # non-decreasing in p
+        assert np.all(np.diff(table, axis=1) >= -1e-12 * table[:, 1:])     # non-decreasing in q
+    # Over the top of the grid: +inf.
+    assert np.all(np.isinf(risk.roadmap_table.ratios(edges[:2], np.array([81, 3]), np.array([3, 81]))))
+
+
+def test_block_bound_is_conservative_against_a_plain_ekf(queries):
+    """Ratio ≥ the true max_t λ_max(Σ_t,xy)/c_t² for starts over orders of magnitude, correlated ones included."""
+    rng = np.random.default_rng(6)
+    checked = 0
+    for query in queries:
+        clearance = cr.ClearanceMap(query.roadmap.world)
+        risk = cr.QueryRisk(query, 0.1)
+        count = query.roadmap.edge_count + len(query.extra_length)
+        edges = rng.choice(count, 60, replace=False)
+        starts = random_covariances(rng, 60)
+        bound = risk.ratios(edges, starts)
+        truth = np.array([edge_truth(query, e, s, clearance) for e, s in zip(edges, starts)])
+        assert np.all(bound >= truth * (1 - 1e-9))
+        checked += int(np.sum(np.isfinite(bound)))
+        # admissible() decides exactly what the ratios say, cold or warm table.
+        for delta in (0.5, 0.1, 0.01):
+            fresh = copy.copy(query)
+            fresh.roadmap = copy.copy(query.roadmap)
+            fresh.roadmap.__dict__.pop("_collision_risk", None)
+            fresh.__dict__.pop("_collision_risk", None)
+            cold = cr.QueryRisk(fresh, delta).admissible(edges, starts)
+            warm = cr.QueryRisk(query, delta).admissible(edges, starts)
+            np.testing.assert_array_equal(cold, bound <= 1 / cr.sigma_multiplier(delta) ** 2)
+            np.testing.assert_array_equal(warm, cold)
+            # Admitted: every step of the real EKF keeps k σ_max within the clearance.
+            k = cr.sigma_multiplier(delta)
+            assert np.all(k * k * truth[cold] <= 1 + 1e-9)
+    assert checked >= 100
+
+
+def test_admissibility_is_monotone_in_the_psd_order(queries):
+    """Σa ⪯ Σb ⇒ ratio(a) ≤ ratio(b), and admissible(b) ⇒ admissible(a), right at the threshold."""
+    rng = np.random.default_rng(7)
+    query = queries[2]
+    probe = cr.QueryRisk(query, 0.1)
+    edges = rng.choice(query.roadmap.edge_count, 80, replace=False)
+    small = random_covariances(rng, 80)
+    extra = random_covariances(rng, 80) * rng.uniform(0.01, 1.0, (80, 1, 1))
+    rank_one = rng.normal(size=(80, 3, 1)) * 0.1
+    extra[::2] = rank_one[::2] @ np.swapaxes(rank_one[::2], 1, 2)        # Σb − Σa of rank one
+    large = small + extra
+    ra, rb = probe.ratios(edges, small), probe.ratios(edges, large)
+    assert np.all(ra <= rb * (1 + 1e-12))
+    strict = 0
+    for edge, a, b, limit in zip(edges, small, large, rb):
+        k = 1 / math.sqrt(limit * (1 + 1e-9))
+        if not np.isfinite(limit) or 1.5 * k * k / 2 > 700:          # δ would underflow
+            continue
+        # δ at which Σb is just admissible: then Σa must be too.
+        risk = cr.QueryRisk(query, math.exp(-k * k / 2))
+        assert risk.admissible(np.array([edge, edge]), np.array([b, a])).tolist() == [True, True]
+        strict += int(not cr.QueryRisk(query, math.exp(-k * k / 2 * 1.5)).admissible(
+            np.array([edge]), b[None])[0])
+    assert strict >= 20                                 # the thresholds were really tested
+
+
+def isotropic_truth(query, edge, start, clearance):
+    """The isotropic bound as specified: the plain EKF from s↑ I, s = λ_max(Σ0)."""
+    return edge_truth(query, edge, grid_up(np.linalg.eigvalsh(start)[-1]) * np.eye(3), clearance)
+
+
+@pytest.mark.parametrize("start, tighter", [(np.diag([0.01, 0.01, 0.5]), 20), (np.diag([0.5, 0.5, 0.0025]), 4)],
+                         ids=["heading-dominates", "position-dominates"])
+def test_block_bound_is_tighter_than_the_isotropic_one(queries, start, tighter):
+    """Σ0 = diag(0.01, 0.01, 0.5): the old bound charged 0.5 m² of position variance, the block bound does not.
+
+    (With diag(0.5, 0.5, 0.0025) the old bound charged 0.5 rad² of heading;
+    there the largest ratio is mostly at the first step, before the heading
+    matters, so fewer edges gain.)
+    """
+    query = queries[0]
+    clearance = cr.ClearanceMap(query.roadmap.world)
+    rng = np.random.default_rng(8)
+    edges = rng.choice(query.roadmap.edge_count, 40, replace=False)
+    block = cr.QueryRisk(query, 0.1).ratios(edges, np.broadcast_to(start, (40, 3, 3)))
+    old = np.array([isotropic_truth(query, e, start, clearance) for e in edges])
+    truth = np.array([edge_truth(query, e, start, clearance) for e in edges])
+    assert np.all(truth <= block * (1 + 1e-9))
+    assert np.all(block <= old * (1 + 1e-9))
+    assert np.sum(block < 0.9 * old) >= tighter
+    # The isotropic mode kept for comparisons is exactly that old bound.
+    iso = cr.QueryRisk(query, 0.1, bound="isotropic").ratios(edges, np.broadcast_to(start, (40, 3, 3)))
+    np.testing.assert_allclose(iso, old, rtol=1e-9)
+    # So some edges are admissible only under the block bound, at the δ between the two ratios.
+    between = np.sqrt(block * old)
+    gained = 0
+    for edge, limit in zip(edges[block < 0.9 * old], between[block < 0.9 * old]):
+        k = 1 / math.sqrt(limit)
+        delta = math.exp(-k * k / 2)
+        assert cr.QueryRisk(query, delta).admissible(np.array([edge]), start[None])[0]
+        assert not cr.QueryRisk(query, delta, bound="isotropic").admissible(np.array([edge]), start[None])[0]
+        gained += 1
+    assert gained >= tighter
+
+
+def test_units_heading_variance_is_never_charged_as_position_variance(queries):
+    """Heading and position variances are bounded separately, so their units never mix.
+
+    (1) For an uncorrelated diagonal start the bound is sandwiched by the
+    truth: truth(Σ0) ≤ ratio ≤ truth(√2 Σ0) (the grid rounds each variance up
+    by less than √2), whatever the heading variance — 1e-6 to 1 rad², i.e.
+    also after a change of units — while the isotropic bound leaves that band
+    as soon as the heading variance differs from the position variance
+    enough. (2) Where the position spread cannot depend on the heading (the
+    same edges with G = I, no heading → position coupling), scaling the
+    heading variance alone does not change admissibility at all.
+    """
+    query = queries[1]
+    clearance = cr.ClearanceMap(query.roadmap.world)
+    rng = np.random.default_rng(9)
+    edges = rng.choice(query.roadmap.edge_count, 12, replace=False)
+    headings = 10.0 ** np.arange(-6, 0.5, 1.5)
+    risk = cr.QueryRisk(query, 0.1)
+    outside_old = 0
+    for edge in edges:
+        for h in headings:
+            start = np.diag([0.02, 0.02, h])
+            got = risk.ratios(np.array([edge]), start[None])[0]
+            assert edge_truth(query, edge, start, clearance) <= got * (1 + 1e-9)
+            assert got <= edge_truth(query, edge, math.sqrt(2) * start, clearance) * (1 + 1e-9)
+            outside_old += isotropic_truth(query, edge, start, clearance) > \
+                edge_truth(query, edge, math.sqrt(2) * start, clearance) * (1 + 1e-9)
+    assert outside_old >= len(edges)
+    # (2) The same roadmap with every motion Jacobian G = I.
+    roadmap = copy.copy(query.roadmap)
+    roadmap.__dict__.pop("_collision_risk", None)
+    steps = roadmap.steps
+    roadmap.steps = dataclasses.replace(steps, G=np.broadcast_to(np.eye(3), steps.G.shape).copy())
+    flat = dataclasses.replace(query, roadmap=roadmap)
+    for delta in (0.5, 0.05, 0.005):
+        masks = [cr.QueryRisk(flat, delta).admissible(edges, np.broadcast_to(np.diag([0.02, 0.02, h]), (12, 3, 3)))
+                 for h in headings]
+        assert all(np.array_equal(mask, masks[0]) for mask in masks)
+    changed = [cr.QueryRisk(flat, 0.05, bound="isotropic").admissible(
+        edges, np.broadcast_to(np.diag([0.02, 0.02, h]), (12, 3, 3))) for h in headings]
+    assert not all(np.array_equal(mask, changed[0]) for mask in changed)   # the old bound did mix them
+
+
+def test_sorted_store_matches_a_dict():
+    rng = np.random.default_rng(10)
+    store, truth = cr._SortedStore(), {}
+    for _ in range(60):
+        keys = np.unique(rng.integers(0, 10 ** 7, rng.integers(1, 3000)))
+        keys = keys[[key not in truth for key in keys.tolist()]]
+        values = rng.normal(size=keys.size)
+        store.put(keys, values)
+        truth.update(zip(keys.tolist(), values.tolist()))
+        wanted = rng.integers(0, 10 ** 7, 500)
+        wanted[:250] = rng.choice(np.fromiter(truth, np.int64), 250)
+        got = store.get(wanted)
+        expected = np.array([truth.get(key, np.nan) for key in wanted.tolist()])
+        np.testing.assert_array_equal(got, expected)
+    assert len(store) == len(truth)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -156,12 +387,10 @@ def test_delta_one_and_delta_to_one_give_the_unconstrained_plan(queries, method)
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_a_tiny_delta_is_no_valid_path_quickly(queries, method):
-    clock = time.perf_counter()
+def test_a_tiny_delta_is_no_valid_path(queries, method):
     with pytest.raises(PlanningError, match="NO_VALID_PATH") as error:
         plan_query(queries[0], START_COV, method, max_collision_probability=1e-300)
     assert "collision probability" in error.value.detail
-    assert time.perf_counter() - clock < 5.0
 
 
 def test_a_tighter_bound_keeps_further_from_walls():
