@@ -468,3 +468,33 @@ def test_brm_plan_cli_flags(tmp_path, capsys):
     assert "NO_VALID_PATH" in capsys.readouterr().err
     assert main(argv + ["--max-collision-probability", "2"]) == 2          # a bad flag: a usage error
     assert "max_collision_probability: must be in (0, 1]" in capsys.readouterr().err
+
+
+def test_turn_check_bounds_every_step_of_the_turn():
+    """turns_admissible's spread, λ_max(Σ_xy) + steps · floor², is at least the largest λ_max(Σ_xy) over the
+    steps of the real turn (predict with R, sweep at the node), written out here from the model."""
+    from brm_ros.core.motion_model import ControlNoise
+
+    noise = ControlNoise(down_floor=0.003, cross_floor=0.001)
+    rng = np.random.default_rng(4)
+    M = np.diag([50.0, 20.0, 0.0])
+    for _ in range(200):
+        A = rng.normal(size=(3, 3))
+        covariance = A @ A.T * 10 ** rng.uniform(-4, -1)
+        turn = rng.uniform(-np.pi, np.pi)
+        sweeps = int(np.rint(abs(turn) / 0.4))
+        steps = max(sweeps, 1)
+        worst, current, heading = 0.0, covariance.copy(), rng.uniform(-np.pi, np.pi)
+        for k in range(steps):
+            phi = heading + (k + 0.5) * turn / steps
+            c, s = np.cos(phi), np.sin(phi)
+            V = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            W = np.diag([noise.down_floor ** 2, noise.cross_floor ** 2,
+                         noise.turn_floor ** 2 + noise.turn_per_sqrt_radian ** 2 * abs(turn / steps)])
+            current = current + V @ W @ V.T
+            worst = max(worst, np.linalg.eigvalsh(current[:2, :2])[-1])
+            if sweeps:
+                current = np.linalg.inv(np.linalg.inv(current) + M)
+                worst = max(worst, np.linalg.eigvalsh(current[:2, :2])[-1])
+        bound = np.linalg.eigvalsh(covariance[:2, :2])[-1] + steps * max(noise.down_floor, noise.cross_floor) ** 2
+        assert worst <= bound * (1 + 1e-12)

@@ -10,7 +10,7 @@ from scipy.sparse.csgraph import dijkstra
 from .errors import PlanningError, no_path
 from .label_search import deadline_check
 from .plan import follow_path
-from .propagation import drive_by_transfer
+from .propagation import admissible, drive_by_transfer
 from .query import Query, turn_onto_edges
 
 
@@ -47,7 +47,7 @@ def admissible_shortest(query, nodes, start_covariance, metric, risk, deadline, 
     edges = np.array(plan.edges, np.int64)
     sources = np.array(nodes[:-1], np.int64)
     turned = turn_onto_edges(query, edges, sources, plan.covariances[:-1], plan.waypoints[:-1, 2])
-    if risk.path_admissible(edges, turned):
+    if admissible(query, risk, edges, sources, plan.covariances[:-1], plan.waypoints[:-1, 2], turned).all():
         return nodes, len(nodes), extra
     count = query.node_count
     distance = np.full(count, np.inf)
@@ -75,7 +75,8 @@ def admissible_shortest(query, nodes, start_covariance, metric, risk, deadline, 
         ids, targets = ids[unsettled], targets[unsettled]
         turned = turn_onto_edges(query, ids, np.full(ids.size, node), np.broadcast_to(covariance[node], (ids.size, 3, 3)),
                                  np.full(ids.size, heading[node]))
-        ok = risk.admissible(ids, turned)
+        ok = admissible(query, risk, ids, np.full(ids.size, node), np.broadcast_to(covariance[node], (ids.size, 3, 3)),
+                        np.full(ids.size, heading[node]), turned)
         lengths = np.array([query.edge_length(int(e)) for e in ids[ok]])
         better = d + lengths < distance[targets[ok]]
         if not better.any():

@@ -132,7 +132,7 @@ covariances (was 1,844).
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 from scipy import ndimage
@@ -635,48 +635,38 @@ class QueryRisk:
         return bool(self.admissible(np.asarray(edges, np.int64), np.asarray(covariances)[:len(edges)]).all())
 
 
-def filter_propagate(propagate: Callable, risk: QueryRisk) -> Callable:
-    """Wrap a search's ``propagate`` so that inadmissible out-edges do not exist for it.
+def turns_admissible(risk: "QueryRisk", positions: np.ndarray, covariances: np.ndarray, steps: np.ndarray,
+                     floor_variance: float) -> np.ndarray:
+    """Mask of turns in place whose every step keeps k σ_max within the clearance of the node. Shape (n,).
 
-    The search then only ever relaxes edges that are admissible from the label
-    being expanded, which is how the bound enters ``brm``, ``brm-ekf`` and
-    ``minmax`` without touching their logic.
+    During a turn the position does not move and G = I: each step adds R,
+    whose x-y block is at most ``floor_variance`` (the larger down/cross-range
+    floor) in every direction, and each sweep only shrinks Σ. So every step's
+    λ_max(Σ_xy) is at most λ_max(Σ_node,xy) + steps · floor_variance, and the
+    turn is admissible when k² times that is within the clearance² of the node
+    (conservative, and monotone in Σ_node like the edge test). A node passed
+    straight through (no turn step) needs no check: the arriving edge's last
+    step checked it.
+
+    Parameters
+    ----------
+    risk : QueryRisk
+    positions : ndarray, shape (n, 2)
+        The nodes where the turns happen.
+    covariances : ndarray, shape (n, 3, 3)
+        Σ on arrival at the node.
+    steps : ndarray of int, shape (n,)
+        EKF steps of each turn.
+    floor_variance : float
+        max(down_floor², cross_floor²) of the control-noise law.
     """
-    if not risk.active:
-        return propagate
-
-    def filtered(query, nodes: list, covariances: np.ndarray) -> list:
-        results = propagate(query, nodes, covariances)
-        ids = [query.out_edges(node)[0] for node in nodes]
-        counts = [len(i) for i in ids]
-        if sum(counts) == 0:
-            return results
-        keep = risk.admissible(np.concatenate(ids), np.repeat(np.asarray(covariances), counts, axis=0))
-        bounds = np.cumsum([0] + counts)
-        return [(targets[keep[bounds[i]:bounds[i + 1]]], after[keep[bounds[i]:bounds[i + 1]]])
-                for i, (targets, after) in enumerate(results)]
-
-    return filtered
+    steps = np.asarray(steps)
+    if not risk.active or steps.size == 0:
+        return np.ones(steps.shape, bool)
+    spread = _lambda_max_xy(np.asarray(covariances, float)) + steps * float(floor_variance)
+    clearance = risk.roadmap_table.clearance_map(np.asarray(positions, float).reshape(-1, 2))
+    return (steps == 0) | (risk.k * risk.k * spread <= clearance * clearance)
 
 
-def step_margins(query, plan, max_collision_probability: float,
-                 clearance: Optional[ClearanceMap] = None) -> tuple[np.ndarray, np.ndarray]:
-    """k σ_max and clearance at every EKF step of a plan, by plain sequential EKF (a diagnostic).
-
-    Returns
-    -------
-    radius : ndarray, shape (T,)
-        k · sqrt(λ_max(Σ_t,xy)).
-    clearance : ndarray, shape (T,)
-        The clearance lower bound at μ_t (m).
-    """
-    from .planner import step_covariances
-
-    k = sigma_multiplier(max_collision_probability)
-    positions, covariances = step_covariances(query, plan)
-    clearance = clearance or ClearanceMap(query.roadmap.world)
-    return k * np.sqrt(np.maximum(_lambda_max_xy(covariances), 0.0)), clearance(positions)
-
-
-__all__ = ["BOUNDS", "ClearanceMap", "EdgeRiskTable", "GRID", "QueryRisk", "dominating_points", "filter_propagate",
-           "grid_index", "isotropic_points", "lambda_max", "schur_heading", "sigma_multiplier", "step_margins"]
+__all__ = ["BOUNDS", "ClearanceMap", "EdgeRiskTable", "GRID", "QueryRisk", "dominating_points",
+           "grid_index", "isotropic_points", "lambda_max", "schur_heading", "sigma_multiplier", "turns_admissible"]

@@ -133,6 +133,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ..core.star_product import apply_scattering
 from .measures import Measure
+from .propagation import admissible
 from .query import Query, turn_onto_edges
 
 #: Relative round-off allowance τ of the "exact" dominance tests.
@@ -510,7 +511,8 @@ class ExactSearch:
             return
         turned = turn_onto_edges(query, edge_ids, labels.node[parent], labels.cov[parent], labels.heading[parent])
         if self.risk_active:
-            keep = self.risk.admissible(edge_ids, turned)
+            keep = admissible(query, self.risk, edge_ids, labels.node[parent], labels.cov[parent],
+                              labels.heading[parent], turned)
             edge_ids, targets, parent, hops, turned = (edge_ids[keep], targets[keep], parent[keep], hops[keep],
                                                        turned[keep])
             if edge_ids.size == 0:
@@ -612,7 +614,8 @@ def _seed(query, labels, walk, start_cov, measure, edge_length, upper, risk, max
     for source, edge, node in zip(walk[:-1], edges, walk[1:]):
         edge_id = np.array([edge])
         turned = turn_onto_edges(query, edge_id, np.array([source]), covariance[None], np.array([heading]))
-        if risk is not None and risk.active and not risk.admissible(edge_id, turned)[0]:
+        if risk is not None and risk.active and not admissible(query, risk, edge_id, np.array([source]),
+                                                                covariance[None], np.array([heading]), turned)[0]:
             return
         covariance = apply_scattering(query.transfers(edge_id), turned, validate=False)[0]
         heading = float(query.headings(edge_id)[0])

@@ -14,8 +14,9 @@ import numpy as np
 
 from ..core import ekf
 from ..core.star_product import apply_scattering
-from .collision_risk import QueryRisk
+from .collision_risk import QueryRisk, turns_admissible
 from .query import Query, turn_onto_edges
+from .turns import turn_angle, turn_step_count
 
 #: ``propagate(query, nodes (w,), covariances (w, 3, 3), headings (w,)) ->
 #: [(edge_ids (d,), targets (d,), covariances (d, 3, 3)), ...]``: the beliefs after
@@ -50,12 +51,36 @@ def _expand(query: Query, nodes: list, covariances: np.ndarray, headings: np.nda
     turned = turn_onto_edges(query, edge_ids, sources, np.repeat(np.asarray(covariances), counts, axis=0),
                              np.repeat(np.asarray(headings, float), counts))
     if risk is not None and risk.active:
-        keep = risk.admissible(edge_ids, turned)
+        keep = admissible(query, risk, edge_ids, sources, np.repeat(np.asarray(covariances), counts, axis=0),
+                          np.repeat(np.asarray(headings, float), counts), turned)
         bounds = np.cumsum([0] + counts)
         ids = [i[keep[bounds[n]:bounds[n + 1]]] for n, i in enumerate(ids)]
         targets = [t[keep[bounds[n]:bounds[n + 1]]] for n, t in enumerate(targets)]
         edge_ids, turned = edge_ids[keep], turned[keep]
     return _split(ids, targets, drive(query, edge_ids, turned) if edge_ids.size else np.empty((0, 3, 3)))
+
+
+def admissible(query: Query, risk: QueryRisk, edge_ids: np.ndarray, sources: np.ndarray, arrivals: np.ndarray,
+               headings: np.ndarray, turned: np.ndarray) -> np.ndarray:
+    """Mask of (turn at the source, then edge) moves that keep the collision bound. Shape (d,).
+
+    Parameters
+    ----------
+    edge_ids, sources : ndarray of int, shape (d,)
+    arrivals : ndarray, shape (d, 3, 3)
+        Σ on arrival at the source (before the turn).
+    headings : ndarray, shape (d,)
+        Arrival headings.
+    turned : ndarray, shape (d, 3, 3)
+        Σ after the turn (:func:`~brm_ros.planning.query.turn_onto_edges`).
+    """
+    if not risk.active or len(edge_ids) == 0:
+        return np.ones(len(edge_ids), bool)
+    roadmap = query.roadmap
+    steps = turn_step_count(turn_angle(headings, query.headings(edge_ids)), roadmap.params.turn_step)
+    positions = np.array([query.position(int(n)) for n in sources]).reshape(-1, 2)
+    floor = max(roadmap.world.noise.down_floor, roadmap.world.noise.cross_floor) ** 2
+    return risk.admissible(edge_ids, turned) & turns_admissible(risk, positions, arrivals, steps, floor)
 
 
 def make_propagate(drive: "Drive", risk: Optional[QueryRisk] = None) -> Propagate:
@@ -119,5 +144,5 @@ def propagate_by_ekf(query: Query, nodes: list, covariances: np.ndarray, heading
     return _expand(query, nodes, covariances, headings, drive_by_ekf)
 
 
-__all__ = ["Drive", "Propagate", "drive_by_ekf", "drive_by_transfer", "make_propagate", "propagate_by_ekf",
+__all__ = ["Drive", "Propagate", "admissible", "drive_by_ekf", "drive_by_transfer", "make_propagate", "propagate_by_ekf",
            "propagate_by_transfer"]
