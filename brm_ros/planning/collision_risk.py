@@ -118,16 +118,19 @@ sorted key array (vectorised lookups), and :meth:`QueryRisk.admissible`
 decides most edges from one shared, coarser dominating point and one lower
 corner before it evaluates a whole staircase (see there).
 
-Measured (CPU time, ``bench_exact.py``'s 2,000-node map, 22,176 edges, 20
-brm queries at δ = 0.1, against the isotropic code it replaced in the same
-process): the first constrained query fills its tables in 1.6–2.0 s (was
-1.2–1.7 s), later queries take 2.8–3.5 × the unconstrained search (was
-1.9–2.5 ×), 138,000 entries after 20 queries (was 94,000). Tightness on the
-office map (400 nodes, default start diag(0.01, 0.01, 0.0025)): the edge
-ratio over the plain-EKF truth has median 1.04 (was 1.29); over the
-covariances a brm search meets, median 1.22 and 90th percentile 1.7 (was
-1.53 and 6.1). At δ = 0.01, 2,002 of 3,892 edges are admissible from those
-covariances (was 1,844).
+Measured (CPU time, the map of ``bench_exact.py``: 2,000 nodes, 22,176
+edges, 20 brm queries, against the isotropic code it replaced, in the same
+process): the first constrained query fills its tables in 1.4–1.6 s (was
+1.0 s), later queries take 3.0–3.4 × the unconstrained search (was
+1.9–2.1 ×), about 140,000 entries after 20 queries (was 90,000; 16 bytes
+each, the old dense table took 14 MB); feasible at δ = 0.01: 16 of 20
+queries (was 15). Tightness on the office map (400 nodes, default start
+diag(0.01, 0.01, 0.0025)): the edge ratio over the plain-EKF truth has
+median 1.04 (was 1.29); over the covariances a brm search meets, median
+1.22 and 90th percentile 1.7 (was 1.53 and 6.1), of which the grid rounding
+is about half (1.08 and 1.5 for the best continuous diag(p, p, q*(p))). At
+δ = 0.01, 2,002 of 3,892 edges are admissible from those covariances (was
+1,844).
 """
 from __future__ import annotations
 
