@@ -61,7 +61,7 @@ weighs length) length_a ≤ length_b, and (if a hop limit is set) hops_a ≤ hop
 Then for every continuation W from that node: every node constraint holds for
 a·W if it holds for b·W (the measure at each later node is no larger), every
 edge of W admissible from b's beliefs is admissible from a's (admissibility is
-monotone in λ_max, see collision_risk), the hop limit holds, and J(a·W) ≤ J(b·W).
+monotone in the PSD order, see collision_risk), the hop limit holds, and J(a·W) ≤ J(b·W).
 So dropping b loses nothing: by induction along an optimal walk, some kept
 (or expanded) label at each of its nodes dominates the optimal walk's label
 there, and at the goal the search finds an objective no larger than the
