@@ -14,20 +14,33 @@ units (see :meth:`OccupancyMap.world_to_local`), with squares grown by
 ``TOUCH_EPS`` cells so that a corner hit is not lost to rounding: a segment
 passing within 1e-9 cells of a cell counts as touching it.
 
-The traversal is exact (not sampled) and vectorised: each segment is swept
-along its major axis one unit slab (a column or a row of cells) at a time;
-within a slab the segment's extent along the minor axis covers at most three
-cells, so all segments' slabs are processed as flat arrays with no Python
-loop per segment.
+The traversal is exact (not sampled): each segment is swept along its major
+axis one unit slab (a column or a row of cells) at a time; within a slab the
+segment's extent along the minor axis covers at most three cells. The numpy
+implementation processes all segments' slabs as flat arrays with no Python
+loop per segment; where numba is importable (and ``BRM_ROS_DISABLE_JIT`` is
+not set) :func:`segments_free` runs the same sweep as a compiled loop that
+stops at a segment's first blocked cell, with the same floating-point
+operations in the same order, so the answers are the same bit for bit
+(``test_collision_compiled.py`` compares the two).
 """
 from __future__ import annotations
 
-from typing import Iterator
+import math
+import os
+from typing import Iterator, Optional
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
 from brm_ros.planning.occupancy_map import MapError, OccupancyMap
+
+try:  # numba is a dependency, but collision checks must not break where it cannot be imported
+    if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
+        raise ImportError("disabled by BRM_ROS_DISABLE_JIT")
+    import numba
+except ImportError:  # pragma: no cover - exercised by the no-JIT tests in a subprocess
+    numba = None
 
 #: Cells are grown by this many cells before intersecting (robust corner hits).
 TOUCH_EPS = 1e-9
@@ -35,6 +48,15 @@ TOUCH_EPS = 1e-9
 _SLABS_PER_PASS = 1 << 19
 #: (point, beacon) pairs handled per pass in :func:`line_of_sight`.
 _PAIRS_PER_PASS = 1 << 16
+
+
+def compiled_available() -> bool:
+    """Whether :func:`segments_free` uses the compiled sweep (numba importable and not disabled)."""
+    return numba is not None
+
+
+def _jit(function):
+    return numba.njit(cache=True, nogil=True)(function) if numba is not None else function
 
 
 def inflate(mask: np.ndarray, radius_m: float, resolution: float) -> np.ndarray:
@@ -136,14 +158,26 @@ def segments_free(
         blocked (endpoint cells excepted when ``ignore_endpoint_cells``).
         A segment touching a cell beyond the grid edge is never free.
     """
+    return _segments_free(grid, blocked, p0, p1, ignore_endpoint_cells, compiled=None)
+
+
+def _segments_free(grid: OccupancyMap, blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray,
+                   ignore_endpoint_cells: bool = False, compiled: Optional[bool] = None) -> np.ndarray:
+    """:func:`segments_free` by the compiled sweep (``compiled`` None: where available, True) or numpy (False)."""
     blocked = _check_blocked(grid, blocked)
     uv0, uv1 = _segment_endpoints_local(grid, p0, p1)
     # Both endpoints strictly inside (with margin) <=> every touched cell is in
     # the grid (the segment is their convex hull); this also bounds the work.
     inside = _strictly_inside(grid, uv0) & _strictly_inside(grid, uv1)
     free = inside.copy()
-    blocked_flat = blocked.ravel()
     candidates = np.flatnonzero(inside)
+    if compiled is None:
+        compiled = numba is not None
+    if compiled:
+        if candidates.size:
+            _sweep_free(uv0, uv1, candidates, np.ascontiguousarray(blocked), bool(ignore_endpoint_cells), free)
+        return free
+    blocked_flat = blocked.ravel()
     for chunk in _chunks_by_slab_count(uv0[candidates], uv1[candidates]):
         seg_ids = candidates[chunk]
         seg, flat = _slab_flat_cells(uv0[seg_ids], uv1[seg_ids], grid.width)
@@ -376,6 +410,65 @@ def _slab_flat_cells(uv0: np.ndarray, uv1: np.ndarray, width: int):
     stride = np.where(u_major, width, 1)
     flat = [base + np.minimum(j_first + step, j_last) * stride for step in range(3)]
     return segment, flat
+
+
+@_jit
+def _sweep_free(uv0: np.ndarray, uv1: np.ndarray, candidates: np.ndarray, blocked: np.ndarray,
+                ignore_endpoint_cells: bool, free: np.ndarray) -> None:
+    """The slab sweep of :func:`_slab_geometry` / :func:`_slab_flat_cells`, one segment at a time.
+
+    Sets ``free[i] = False`` for each candidate segment ``i`` (all cells in the
+    grid) that touches a blocked cell (endpoint cells excepted when
+    ``ignore_endpoint_cells``), stopping at the first one. Every
+    floating-point operation is the numpy version's, in the same order.
+    """
+    height, width = blocked.shape
+    eps = TOUCH_EPS
+    for n in range(candidates.shape[0]):
+        i = candidates[n]
+        u0, v0, u1, v1 = uv0[i, 0], uv0[i, 1], uv1[i, 0], uv1[i, 1]
+        u_major = abs(u1 - u0) >= abs(v1 - v0)
+        if u_major:
+            a0, a1, b0, b1 = u0, u1, v0, v1
+        else:
+            a0, a1, b0, b1 = v0, v1, u0, u1
+        if a1 < a0:
+            a0, a1, b0, b1 = a1, a0, b1, b0
+        k_min = math.ceil(a0 - 1 - eps)
+        k_max = math.floor(a1 + eps)
+        run = a1 - a0
+        slope = (b1 - b0) / run if run > 0 else 0.0
+        hit = False
+        for k in range(k_min, k_max + 1):
+            a_lo = max(a0, k - eps)
+            a_hi = min(a1, k + 1 + eps)
+            b_at_lo = b0 + (a_lo - a0) * slope
+            b_at_hi = b0 + (a_hi - a0) * slope
+            b_lo = min(b_at_lo, b_at_hi)
+            b_hi = max(b_at_lo, b_at_hi)
+            j_first = math.ceil(b_lo - 1 - eps)
+            j_last = math.floor(b_hi + eps)
+            for step in range(3):
+                j = min(j_first + step, j_last)
+                if u_major:
+                    row, col = j, k
+                else:
+                    row, col = k, j
+                if row < 0 or row >= height or col < 0 or col >= width:
+                    hit = True                   # never for candidates (strictly inside); kept safe
+                    break
+                if not blocked[row, col]:
+                    continue
+                if ignore_endpoint_cells:
+                    if (col - eps <= u0 and u0 <= col + 1 + eps and row - eps <= v0 and v0 <= row + 1 + eps) or \
+                            (col - eps <= u1 and u1 <= col + 1 + eps and row - eps <= v1 and v1 <= row + 1 + eps):
+                        continue
+                hit = True
+                break
+            if hit:
+                break
+        if hit:
+            free[i] = False
 
 
 def _supercover(uv0: np.ndarray, uv1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -6,7 +6,9 @@ block motion), the beacons, and the motion and range models.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 from scipy import ndimage
@@ -46,7 +48,7 @@ def sight_clearance(occupancy_map: OccupancyMap, obstacles: np.ndarray,
 
 
 def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.ndarray,
-                targets: np.ndarray, iterations: int = 16) -> np.ndarray:
+                targets: np.ndarray, iterations: int = 16, *, compiled: Optional[bool] = None) -> np.ndarray:
     """Segments certainly free of obstacles, by sphere tracing on the clearance map.
 
     March from each point toward its target by the clearance at the current
@@ -60,6 +62,10 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
         From :func:`sight_clearance`.
     points, targets : ndarray, shape (P, 2)
     iterations : int
+    compiled : bool, optional
+        Run the march as a compiled loop (None: where numba is available, as
+        :func:`collision.segments_free`); the same floating-point operations in
+        the same order as the numpy version, so the same answers.
 
     Returns
     -------
@@ -68,9 +74,18 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
     delta = targets - points
     length = np.hypot(delta[:, 0], delta[:, 1])
     direction = delta / np.where(length > 0, length, 1.0)[:, None]
+    certified = np.zeros(len(points), dtype=bool)
+    if compiled is None:
+        compiled = collision.compiled_available()
+    if compiled:
+        if len(points):
+            ox, oy, yaw = occupancy_map.origin
+            _march(np.ascontiguousarray(points, float), np.ascontiguousarray(direction), length,
+                   np.ascontiguousarray(clearance, float), float(ox), float(oy), math.cos(yaw), math.sin(yaw),
+                   float(occupancy_map.resolution), int(iterations), certified)
+        return certified
     travelled = np.zeros(len(points))
     active = np.ones(len(points), dtype=bool)
-    certified = np.zeros(len(points), dtype=bool)
     height, width = clearance.shape
     for _ in range(iterations):
         index = np.flatnonzero(active)
@@ -87,6 +102,30 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
         active[index[done | stuck]] = False
         travelled[index] += radius
     return certified
+
+
+@collision._jit
+def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, clearance: np.ndarray, ox: float,
+           oy: float, c: float, s: float, resolution: float, iterations: int, certified: np.ndarray) -> None:
+    """The loop of :func:`trace_clear`, one segment at a time (``OccupancyMap.world_to_cell`` written out)."""
+    height, width = clearance.shape
+    stuck_below = 1e-3 * resolution
+    for i in range(points.shape[0]):
+        travelled = 0.0
+        for _ in range(iterations):
+            dx = (points[i, 0] + travelled * direction[i, 0]) - ox
+            dy = (points[i, 1] + travelled * direction[i, 1]) - oy
+            col = math.floor((c * dx + s * dy) / resolution)
+            row = math.floor((-s * dx + c * dy) / resolution)
+            radius = 0.0
+            if row >= 0 and row < height and col >= 0 and col < width:
+                radius = clearance[row, col]
+            if radius >= length[i] - travelled:
+                certified[i] = True
+                break
+            if radius < stuck_below:
+                break
+            travelled += radius
 
 
 @dataclass(frozen=True)
