@@ -15,7 +15,7 @@ import numpy as np
 from ..config import control_noise_from, range_model_from
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
-from .query import Query, attach_query
+from .query import AttachCache, Query, attach_query
 from .roadmap import BeliefRoadmap, PlanningError, Progress, RoadmapParams, build_roadmap
 from .search import METHODS, Plan, plan_query
 from .turns import turn_steps
@@ -122,11 +122,14 @@ class BeliefPlanner:
     search : SearchParams
     build_s : float
         Wall time of the roadmap build.
+    attach_cache : AttachCache
+        Query ends reused by :meth:`attach` (same answers, see :class:`AttachCache`).
     """
 
     roadmap: BeliefRoadmap
     search: SearchParams = field(default_factory=SearchParams)
     build_s: float = 0.0
+    attach_cache: AttachCache = field(default_factory=AttachCache, repr=False, compare=False)
 
     @classmethod
     def build(cls, world: World, roadmap_params: RoadmapParams = RoadmapParams(),
@@ -141,8 +144,8 @@ class BeliefPlanner:
         return self.roadmap.world
 
     def attach(self, start_pose, goal_xy) -> Query:
-        """Attach start and goal (see :func:`attach_query`)."""
-        return attach_query(self.roadmap, start_pose, goal_xy)
+        """Attach start and goal (see :func:`attach_query`), reusing the ends of recent queries."""
+        return attach_query(self.roadmap, start_pose, goal_xy, cache=self.attach_cache)
 
     def plan(self, start_pose, start_covariance, goal_xy, method: Optional[str] = None,
              measure: Optional[str] = None, block: Optional[str] = None,

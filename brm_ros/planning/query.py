@@ -6,7 +6,10 @@ or goal costs almost nothing beyond the search.
 """
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -169,7 +172,170 @@ def check_position(roadmap: BeliefRoadmap, xy: np.ndarray, which: str) -> None:
                             f"(inflated by the robot radius {world.robot_radius:.2f} m)")
 
 
-def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy) -> Query:
+@dataclass(frozen=True)
+class QueryEnd:
+    """One end of a query attached to the roadmap: everything that does not depend on the other end.
+
+    The start's end holds the edges start → its k nearest connectable nodes,
+    the goal's the edges from the goal's k nearest connectable nodes → goal.
+    Each edge's steps and transfer depend only on its own end points
+    (:func:`~brm_ros.planning.edges.edge_transfers` is bit-reproducible per
+    edge), so a query assembled from two ends equals the one computed in one go.
+
+    Attributes
+    ----------
+    which : str
+        ``start`` or ``goal``.
+    xy : ndarray, shape (2,)
+    nodes : ndarray of int, shape (X,)
+        The roadmap nodes connected to this end.
+    steps : EdgeSteps
+        The X edges' steps (away from the start, towards the goal).
+    transfers : ndarray, shape (X, 6, 6)
+    length, heading : ndarray, shape (X,)
+    information : ndarray, shape (3, 3)
+        M of one sweep at this end.
+    visible : ndarray of bool, shape (B,)
+    """
+
+    which: str
+    xy: np.ndarray
+    nodes: np.ndarray
+    steps: EdgeSteps
+    transfers: np.ndarray
+    length: np.ndarray
+    heading: np.ndarray
+    information: np.ndarray
+    visible: np.ndarray
+
+
+def attach_end(roadmap: BeliefRoadmap, xy: np.ndarray, which: str, *, checked: bool = False) -> QueryEnd:
+    """Check and connect one end of a query (``which`` = ``start`` or ``goal``).
+
+    Parameters
+    ----------
+    roadmap : BeliefRoadmap
+    xy : array_like, shape (2,)
+    which : str
+    checked : bool
+        The position has passed :func:`check_position` already.
+
+    Raises
+    ------
+    PlanningError
+        START_/GOAL_ OUTSIDE_MAP or OCCUPIED, NO_VALID_PATH when nothing can be connected.
+    """
+    xy = np.array(xy, float).reshape(2)
+    if not checked:
+        check_position(roadmap, xy, which)
+    towards = which == "goal"
+    nodes = _nearest_connectable(roadmap, xy, towards=towards).astype(np.int64)
+    if not nodes.size:
+        raise PlanningError("NO_VALID_PATH", f"the {which} cannot be connected to the roadmap")
+    there = roadmap.nodes[nodes]
+    here = np.broadcast_to(xy, there.shape)
+    p0, p1 = (there, here) if towards else (here, there)
+    steps = discretise_edges(roadmap.world, p0, p1, roadmap.params.step_length)
+    delta = p1 - p0
+    end = np.array([[xy[0], xy[1], 0.0]])
+    visible = roadmap.world.visible(end)
+    information = roadmap.world.information(end, visible)
+    return QueryEnd(which, xy, nodes, steps, edge_transfers(steps), np.linalg.norm(delta, axis=1),
+                    np.arctan2(delta[:, 1], delta[:, 0]), information[0], visible[0])
+
+
+class AttachCache:
+    """The query ends last attached to one roadmap, reused by :func:`attach_query`.
+
+    A node replans for every new belief towards the same goal: the goal's end
+    (its nearest connectable nodes, their edges' steps and transfers, the
+    sweep there) is then computed once, and only the start's end per query;
+    likewise the start's end for several goals from one start. Ends are keyed
+    on the exact position (the bytes of the two float64 coordinates) and
+    belong to one roadmap: used with another roadmap object, the cache starts
+    over. Thread-safe (the node serves the service and the replans from two
+    executor threads); a Query built from cached ends equals the uncached one
+    bit for bit (``test_attach_cache.py``).
+
+    Parameters
+    ----------
+    size : int
+        Ends kept per kind (start, goal), least recently used dropped first.
+    """
+
+    def __init__(self, size: int = 4) -> None:
+        if int(size) != size or size < 1:
+            raise ValueError(f"size: must be a positive integer, got {size!r}")
+        self.size = int(size)
+        self._lock = threading.Lock()
+        self._roadmap: Optional[BeliefRoadmap] = None
+        self._ends: dict[str, OrderedDict] = {"start": OrderedDict(), "goal": OrderedDict()}
+        self.hits = 0
+        self.misses = 0
+
+    @property
+    def roadmap(self) -> Optional[BeliefRoadmap]:
+        """The roadmap the cached ends belong to (None before the first use)."""
+        return self._roadmap
+
+    def clear(self) -> None:
+        """Forget every cached end."""
+        with self._lock:
+            for ends in self._ends.values():
+                ends.clear()
+
+    def lookup(self, roadmap: BeliefRoadmap, xy: np.ndarray, which: str) -> Optional[QueryEnd]:
+        """The cached ``which`` end at exactly ``xy`` on ``roadmap``, or None (counted as a miss)."""
+        key = _position_key(xy)
+        with self._lock:
+            if self._roadmap is not roadmap:
+                self._roadmap = roadmap
+                for ends in self._ends.values():
+                    ends.clear()
+            ends = self._ends[which]
+            cached = ends.get(key)
+            if cached is None:
+                self.misses += 1
+                return None
+            ends.move_to_end(key)
+            self.hits += 1
+            return cached
+
+    def store(self, roadmap: BeliefRoadmap, end: QueryEnd) -> None:
+        """Keep ``end`` (attached on ``roadmap``; ignored if the cache has moved on to another roadmap)."""
+        key = _position_key(end.xy)
+        with self._lock:
+            if self._roadmap is not roadmap:
+                return
+            ends = self._ends[end.which]
+            ends[key] = end
+            ends.move_to_end(key)
+            while len(ends) > self.size:
+                ends.popitem(last=False)
+
+    def end(self, roadmap: BeliefRoadmap, xy: np.ndarray, which: str) -> QueryEnd:
+        """The end at ``xy`` on ``roadmap``: cached, or attached now (and cached)."""
+        end = self.lookup(roadmap, xy, which)
+        if end is None:
+            end = attach_end(roadmap, xy, which)        # outside the lock: another thread may attach meanwhile
+            self.store(roadmap, end)
+        return end
+
+
+def _position_key(xy) -> bytes:
+    """Exact key of a position: the bytes of its two float64 coordinates."""
+    return np.asarray(xy, np.float64).reshape(2).tobytes()
+
+
+def _concatenate_steps(a: EdgeSteps, b: EdgeSteps) -> EdgeSteps:
+    """The edges of ``a`` then those of ``b`` in one store."""
+    lengths = np.concatenate([a.lengths, b.lengths])
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    return EdgeSteps(lengths, offsets, *(np.concatenate([getattr(a, name), getattr(b, name)]) for name in
+                                         ("states_before", "controls", "states_after", "G", "R", "M", "visible")))
+
+
+def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy, cache: Optional[AttachCache] = None) -> Query:
     """Attach start and goal to the roadmap for one query.
 
     Parameters
@@ -179,6 +345,9 @@ def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy) -> Query:
         Start mean pose (x, y, θ).
     goal_xy : array_like, shape (2,) or (3,)
         Goal position (a heading, if given, is ignored: the goal is a position).
+    cache : AttachCache, optional
+        Reuse the ends attached before at the same positions on this roadmap
+        (:class:`AttachCache`); the Query is the same as without it.
 
     Returns
     -------
@@ -195,40 +364,35 @@ def attach_query(roadmap: BeliefRoadmap, start_pose, goal_xy) -> Query:
         goal_xy = finite_array("goal", np.asarray(goal_xy, float).reshape(-1)[:2], trailing_shape=(2,))
     except ValueError as error:
         raise PlanningError("INVALID_POSE", str(error)) from None
-    check_position(roadmap, start_pose[:2], "start")
-    check_position(roadmap, goal_xy, "goal")
-    n = roadmap.node_count
-    start, goal = n, n + 1
-    from_start = _nearest_connectable(roadmap, start_pose[:2], towards=False)
-    to_goal = _nearest_connectable(roadmap, goal_xy, towards=True)
+    start_xy = start_pose[:2]
+    start_end = None if cache is None else cache.lookup(roadmap, start_xy, "start")
+    goal_end = None if cache is None else cache.lookup(roadmap, goal_xy, "goal")
+    # Both positions are checked before either end is connected (a cached end has been checked).
+    if start_end is None:
+        check_position(roadmap, start_xy, "start")
+    if goal_end is None:
+        check_position(roadmap, goal_xy, "goal")
+    if start_end is None:
+        start_end = attach_end(roadmap, start_xy, "start", checked=True)
+        if cache is not None:
+            cache.store(roadmap, start_end)
+    if goal_end is None:
+        goal_end = attach_end(roadmap, goal_xy, "goal", checked=True)
+        if cache is not None:
+            cache.store(roadmap, goal_end)
     # No direct start → goal edge: like every roadmap edge, the query's edges
     # are short hops to nearby nodes, so that the search sees the belief at
     # node resolution (a long direct edge would hide an uncertainty peak).
-    source = [np.full(len(from_start), start), to_goal]
-    target = [from_start, np.full(len(to_goal), goal)]
-    source = np.concatenate(source).astype(np.int64)
-    target = np.concatenate(target).astype(np.int64)
-    if not np.any(source == start):
-        raise PlanningError("NO_VALID_PATH", "the start cannot be connected to the roadmap")
-    if not np.any(target == goal):
-        raise PlanningError("NO_VALID_PATH", "the goal cannot be connected to the roadmap")
-
-    def where(ids: np.ndarray) -> np.ndarray:
-        out = np.empty((len(ids), 2))
-        is_node = ids < n
-        out[is_node] = roadmap.nodes[ids[is_node]]
-        out[ids == start] = start_pose[:2]
-        out[ids == goal] = goal_xy
-        return out
-
-    p0, p1 = where(source), where(target)
-    steps = discretise_edges(roadmap.world, p0, p1, roadmap.params.step_length)
-    ends = np.array([[*start_pose[:2], 0.0], [*goal_xy, 0.0]])
-    end_visible = roadmap.world.visible(ends)
-    delta = p1 - p0
-    return Query(roadmap, start_pose, goal_xy, source, target, np.linalg.norm(delta, axis=1),
-                 edge_transfers(steps), steps, np.arctan2(delta[:, 1], delta[:, 0]),
-                 roadmap.world.information(ends, end_visible), end_visible)
+    n = roadmap.node_count
+    source = np.concatenate([np.full(len(start_end.nodes), n, np.int64), goal_end.nodes])
+    target = np.concatenate([start_end.nodes, np.full(len(goal_end.nodes), n + 1, np.int64)])
+    return Query(roadmap, start_pose, goal_xy, source, target,
+                 np.concatenate([start_end.length, goal_end.length]),
+                 np.concatenate([start_end.transfers, goal_end.transfers]),
+                 _concatenate_steps(start_end.steps, goal_end.steps),
+                 np.concatenate([start_end.heading, goal_end.heading]),
+                 np.stack([start_end.information, goal_end.information]),
+                 np.stack([start_end.visible, goal_end.visible]))
 
 
 def turn_onto_edges(query: Query, edge_ids: np.ndarray, sources: np.ndarray, covariances: np.ndarray,
@@ -255,4 +419,5 @@ def turn_onto_edges(query: Query, edge_ids: np.ndarray, sources: np.ndarray, cov
                            roadmap.params.turn_step)
 
 
-__all__ = ["Query", "attach_query", "check_position", "turn_onto_edges"]
+__all__ = ["AttachCache", "Query", "QueryEnd", "attach_end", "attach_query", "check_position",
+           "turn_onto_edges"]
