@@ -5,17 +5,24 @@ with the shipped ``config/brm_planner.yaml`` plus ``map_yaml`` /
 ``beacons_yaml`` of the office map, ``replan_on_belief`` on); this process is
 the client. Discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
 
-1. ``~/plan`` round trip minus the node's search time (issue goal: median
-   <= 5 ms): sequential GetPlan calls from random free starts to the goal
-   room; the node's per-request ``search_ms`` and ``planning_ms`` (attach +
-   search) come from its ``/diagnostics`` status. Also the round trip of a
-   call rejected before planning (goal in another frame): the ROS floor.
-2. Replan for a new start belief on the persistent graph (goal <= 100 ms):
-   with an active ``/goal_pose``, publish a new ``belief`` and time until the
-   ``~/plan`` from that belief arrives (end to end), next to the node's
-   planning time.
+1. ``~/plan`` round trip, and round trip minus the node's search time (issue
+   14 goal: median <= 5 ms): sequential GetPlan calls from random free starts
+   to the goal room; the node's per-request ``search_ms`` and ``planning_ms``
+   (attach + search + following the path) come from its ``/diagnostics``
+   status, which the client waits for before the next call. Also the round
+   trip of a call rejected before planning (goal in another frame): the ROS
+   floor.
+2. Replan for a new start belief on the persistent graph (issue 14 goal:
+   median <= 30 ms): with an active ``/goal_pose``, publish a new ``belief``
+   and time until the ``~/plan`` from that belief arrives (end to end), next
+   to the node's planning time.
 
-    python benchmarks/bench_planner_node.py [--calls 100] [--replans 30] [--seed 0]
+Imports the installed package (``pip install -e '.[ros]'``); the shipped
+config comes from :func:`brm_ros.sim.settings.config_directory`. Prints the
+load average before and after: the numbers are only comparable on an idle
+machine.
+
+    python benchmarks/bench_planner_node.py [--calls 100] [--replans 30] [--seed 0] [--no-markers]
 """
 from __future__ import annotations
 
@@ -25,14 +32,10 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
-
 import numpy as np
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -47,9 +50,10 @@ from brm_ros.config import load_parameters  # noqa: E402
 from brm_ros.planning.beacons import load_beacons_yaml  # noqa: E402
 from brm_ros.planning.occupancy_map import load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402
+from brm_ros.sim.settings import config_directory  # noqa: E402
 from msg_adapters import gaussian_to_pose_with_covariance_stamped, path_to_poses, xytheta_to_pose  # noqa: E402
 
-CONFIG = ROOT / "config"
+CONFIG = config_directory()
 GOAL = (37.0, 12.0)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -130,8 +134,9 @@ def run(args) -> int:
                "-p", "map_yaml:=maps/office.yaml", "-p", "beacons_yaml:=maps/office_beacons.yaml",
                "-p", "replan_on_belief:=true", "-p", "replan_min_interval:=0.0",
                "-p", f"publish_markers:={'false' if args.no_markers else 'true'}",
-               "--log-level", "brm_planner:=warn"]
-    node_process = subprocess.Popen(command, cwd=ROOT, env=os.environ.copy())
+               "--log-level", "brm_planner:=error"]
+    print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {os.cpu_count()} cores")
+    node_process = subprocess.Popen(command, env=os.environ.copy())
     rclpy.init()
     client = None
     try:
@@ -164,6 +169,7 @@ def run(args) -> int:
         print(summary("node search time (search_ms)", search))
         print(summary("node planning time (attach + search)", planning))
         print(summary("round trip - search time", round_trip - search, 5.0))
+        print(summary("node planning - search (attach, follow path)", planning - search))
         print(summary("round trip - planning time (ROS overhead)", round_trip - planning))
         rejected = np.array([client.call(start, goal_frame="odom")[0] * 1e3 for start in starts[5:5 + args.calls]])
         print(summary("round trip of a rejected call (INVALID_FRAME)", rejected))
@@ -195,8 +201,9 @@ def run(args) -> int:
         latency, node_planning = np.array(latency), np.array(node_planning)
         print(f"\nreplan on a new belief (persistent office roadmap), {len(latency)} beliefs "
               f"({failed} not plannable):")
-        print(summary("node planning time (attach + search)", node_planning, 100.0))
-        print(summary("belief published -> ~/plan received", latency, 100.0))
+        print(summary("node planning time (attach + search)", node_planning))
+        print(summary("belief published -> ~/plan received", latency, 30.0))
+        print(f"\nload average {' '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min)")
     finally:
         if client is not None:
             client.node.destroy_node()

@@ -22,6 +22,15 @@ with the plan's header, plus one status per request on ``/diagnostics``. A
 new goal, or the active goal on a new roadmap, that cannot be planned clears
 ``~/plan`` (empty Path, empty cloud, markers deleted) so that a follower stops.
 
+Answer first, publish after: the service response carries the Path as soon
+as the search is done; the topics and the status follow from a guard
+condition in the service's own (mutually exclusive) callback group, which the
+executor runs only once the response has been sent. A plan for a belief, a
+goal or a new roadmap goes out on ``~/plan`` at once, its companions and
+status follow from the publication group. Markers (the costliest message) are
+built only while ``~/plan_markers`` has a subscriber; one that subscribes
+later gets the current plan's markers within :data:`MARKER_CATCH_UP_S`.
+
 There is no tf2 lookup: poses must be in ``frame_id`` (others get INVALID_FRAME).
 Run with a ``MultiThreadedExecutor`` (:func:`main` does).
 """
@@ -30,6 +39,7 @@ from __future__ import annotations
 import sys
 import threading
 from collections import Counter, deque
+from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
 import numpy as np
@@ -76,6 +86,34 @@ CLEARING_TRIGGERS = ("goal", "roadmap")
 MARKER_SIGMAS = (1.0, 3.0)
 #: A build running longer than this [s] is reported every this many seconds.
 BUILD_HEARTBEAT_S = 5.0
+#: Markers skipped for want of a subscriber are published this often [s] once one subscribes.
+MARKER_CATCH_UP_S = 0.5
+
+
+@dataclass
+class Publication:
+    """One outcome waiting for its latched topics and its ``/diagnostics`` status.
+
+    Attributes
+    ----------
+    header : std_msgs.msg.Header
+        The header of the Path (service response or ``~/plan``) and of every companion.
+    path : nav_msgs.msg.Path
+    outcome : PlanOutcome
+    latched : bool
+        Whether the outcome goes on the latched topics (a plan, or clearing them).
+    path_published : bool
+        ``~/plan`` is already out (plans for a belief, a goal or a new roadmap).
+    sequence : int
+        Order of the outcomes; only the newest latched one has its companions published.
+    """
+
+    header: Header
+    path: Path
+    outcome: PlanOutcome
+    latched: bool
+    path_published: bool
+    sequence: int
 
 DESCRIPTIONS = {
     "frame_id": "frame of maps, beacons, poses and plans (read-only)",
@@ -153,8 +191,13 @@ class PlannerNode(Node):
         self._stats_lock = threading.Lock()
         self._frame_id = str(params["frame_id"])
         self._graph_events: deque = deque()
-        self._publication_lock = threading.Lock()
-        self._pending_publication: Optional[tuple] = None
+        self._publication_lock = threading.Lock()       # one thread publishes at a time
+        self._queue_lock = threading.Lock()             # _pending, _sequence, _latest_latched, _stale_markers
+        self._path_lock = threading.Lock()              # ~/plan publications in outcome order
+        self._pending: deque = deque()
+        self._sequence = 0
+        self._latest_latched = -1
+        self._stale_markers: Optional[Publication] = None
         self._diagnostics_lock = threading.Lock()
         self._closing = False
 
@@ -170,8 +213,13 @@ class PlannerNode(Node):
         self._graph_event_guard = self.create_guard_condition(self._guarded("roadmap event",
                                                                             self._handle_graph_events),
                                                               self._input_group)
-        self._publish_guard = self.create_guard_condition(self._guarded("plan publication", self._publish_plan),
-                                                          self._publish_group)
+        publish = self._guarded("plan publication", self._publish_pending)
+        self._publish_guard = self.create_guard_condition(publish, self._publish_group)
+        # In the service's mutually exclusive group: runs only after the response has been sent.
+        self._after_response_guard = self.create_guard_condition(publish, self._service_group)
+        self._markers_timer = self.create_timer(MARKER_CATCH_UP_S, self._guarded("plan markers",
+                                                                                 self._publish_stale_markers),
+                                                callback_group=self._publish_group)
 
         self.core = PlannerCore(params, log=self._log, on_graph_event=self._queue_graph_event)
         topics = self.core.settings.topics
@@ -269,59 +317,124 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------- outputs
     def _report(self, outcome: PlanOutcome) -> Path:
-        """Log, count and publish a status for an outcome; queue it for the latched topics; the Path.
+        """Count an outcome, queue its publication and status; the Path (for the service response).
 
-        Plans are queued for publication. So is a failure to plan a new goal
-        or the active goal on a new roadmap: the topics are then cleared (an
-        empty Path stops a follower rather than leave it on a stale plan). A
-        failed service query or belief-triggered replan leaves them as they are.
+        Plans are published on the latched topics. So is a failure to plan a
+        new goal or the active goal on a new roadmap: the topics are then
+        cleared (an empty Path stops a follower rather than leave it on a
+        stale plan). A failed service query or belief-triggered replan leaves
+        them as they are. Only ``~/plan`` of a non-service outcome is
+        published here; the rest follows from :meth:`_publish_pending` (after
+        the response, for the service).
         """
         header = Header(stamp=self.get_clock().now().to_msg(), frame_id=self._frame_id)
         with self._stats_lock:
             self.outcomes[outcome.code] += 1
             self.last_outcome = outcome
         if outcome.ok:
-            plan = outcome.plan
-            path = poses_to_path(header, plan.waypoints, outcome.arrival_s)
-            if outcome.trigger == "service":
-                self.get_logger().debug(outcome.summary())
-            else:
-                self.get_logger().info(outcome.summary())
+            path = poses_to_path(header, outcome.plan.waypoints, outcome.arrival_s)
         else:
             path = Path(header=header)
-            self.get_logger().warning(outcome.summary())
-        if outcome.ok or outcome.trigger in CLEARING_TRIGGERS:
-            with self._publication_lock:
-                self._pending_publication = (header, path, outcome)
-            self._trigger(self._publish_guard)
-        self._publish_status("plan", "OK" if outcome.ok else "ERROR",
-                             outcome.summary() if outcome.ok else f"{outcome.code}: {outcome.message}",
-                             outcome.diagnostic_values(), header)
+        latched = outcome.ok or outcome.trigger in CLEARING_TRIGGERS
+        service = outcome.trigger == "service"
+        with self._queue_lock:
+            self._sequence += 1
+            item = Publication(header, path, outcome, latched, False, self._sequence)
+            if latched:
+                self._latest_latched = item.sequence
+        if latched and not service:
+            self._publish_path(item)
+        with self._queue_lock:
+            self._pending.append(item)
+        self._trigger(self._after_response_guard if service else self._publish_guard)
         return path
 
-    def _publish_plan(self) -> None:
-        """Publish the latest queued plan on the latched topics (older queued ones are superseded)."""
+    def _publish_path(self, item: Publication) -> None:
+        """``~/plan`` of a latched outcome (unless a newer one has been published)."""
+        with self._path_lock:
+            with self._queue_lock:
+                if item.sequence != self._latest_latched or item.path_published:
+                    return
+                item.path_published = True
+            self._plan_pub.publish(item.path)
+            with self._stats_lock:
+                if item.outcome.plan is None:
+                    self.plans_cleared += 1
+                else:
+                    self.plans_published += 1
+
+    def _superseded(self, item: Publication) -> bool:
+        with self._queue_lock:
+            return item.sequence != self._latest_latched
+
+    def _publish_pending(self) -> None:
+        """Publish the queued outcomes: the newest latched one's topics, then every outcome's log line and status."""
         with self._publication_lock:
-            item, self._pending_publication = self._pending_publication, None
-        if item is None:
-            return
-        header, path, outcome = item
-        plan = outcome.plan
+            while True:
+                with self._queue_lock:
+                    if not self._pending:
+                        return
+                    item = self._pending.popleft()
+                if item.latched and not self._superseded(item):
+                    self._publish_latched(item)
+                self._log_outcome(item.outcome)
+                outcome = item.outcome
+                self._publish_status("plan", "OK" if outcome.ok else "ERROR",
+                                     outcome.summary() if outcome.ok else f"{outcome.code}: {outcome.message}",
+                                     outcome.diagnostic_values(), item.header)
+
+    def _publish_latched(self, item: Publication) -> None:
+        """``~/plan`` (if not out yet), cloud, goal belief and markers of one outcome, stopping if superseded."""
+        self._publish_path(item)
+        header, plan = item.header, item.outcome.plan
         if plan is None:                                   # cleared: no plan for the active goal
             waypoints, covariances, uncertainty = np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0)
         else:
             waypoints, covariances, uncertainty = plan.waypoints, plan.covariances, plan.uncertainty
-        self._plan_pub.publish(path)
+        if self._superseded(item):
+            return
         self._covariance_pub.publish(covariances_to_cloud(header, waypoints, covariances, uncertainty))
-        if plan is not None:
+        if plan is not None and not self._superseded(item):
             self._goal_belief_pub.publish(gaussian_to_pose_with_covariance_stamped(header, waypoints[-1],
                                                                                    covariances[-1]))
-        if self.core.settings.publish_markers:
-            self._markers_pub.publish(covariance_markers(header, waypoints, covariances, sigmas=MARKER_SIGMAS))
-        if plan is None:
-            self.plans_cleared += 1
+        if self.core.settings.publish_markers and not self._superseded(item):
+            if self._markers_pub.get_subscription_count() > 0:
+                self._publish_markers(item)
+            else:
+                with self._queue_lock:
+                    self._stale_markers = item
+
+    def _publish_markers(self, item: Publication) -> None:
+        plan = item.outcome.plan
+        waypoints, covariances = (np.zeros((0, 3)), np.zeros((0, 3, 3))) if plan is None else \
+            (plan.waypoints, plan.covariances)
+        with self._queue_lock:
+            if self._stale_markers is not None and self._stale_markers.sequence <= item.sequence:
+                self._stale_markers = None
+        self._markers_pub.publish(covariance_markers(item.header, waypoints, covariances, sigmas=MARKER_SIGMAS))
+
+    def _publish_stale_markers(self) -> None:
+        """Markers of the latest latched outcome, skipped when nobody subscribed, once someone does."""
+        with self._queue_lock:
+            item = self._stale_markers
+        if item is None or self._markers_pub.get_subscription_count() == 0:
+            return
+        with self._publication_lock:
+            if not self._superseded(item) and self.core.settings.publish_markers:
+                self._publish_markers(item)
+            else:
+                with self._queue_lock:
+                    if self._stale_markers is item:
+                        self._stale_markers = None
+
+    def _log_outcome(self, outcome: PlanOutcome) -> None:
+        logger = self.get_logger()
+        if not outcome.ok:
+            logger.warning(outcome.summary())
+        elif outcome.trigger == "service":
+            logger.debug(outcome.summary())
         else:
-            self.plans_published += 1
+            logger.info(outcome.summary())
 
     def _publish_status(self, component: str, level: str, message: str, values: dict,
                         header: Optional[Header] = None) -> None:
