@@ -22,17 +22,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from brm_ros.bag import BagReader, BagWriter  # noqa: E402
+from brm_ros.bag import BagReader, BagWriter  # noqa: E402 - after the discovery range is set
 
 T0 = 1_700_000_000_000_000_000
 

@@ -28,17 +28,15 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from brm_ros.planning.query import attach_query  # noqa: E402
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap  # noqa: E402
-from brm_ros.planning.search import plan_query  # noqa: E402
-from brm_ros.planning.world import World  # noqa: E402
-from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map  # noqa: E402
+from brm_ros.planning.query import attach_query
+from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search import plan_query
+from brm_ros.planning.world import World
+from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 
 
 def main(argv=None) -> int:

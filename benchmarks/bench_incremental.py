@@ -18,17 +18,15 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from brm_ros.planning.incremental import update_beacons, update_map  # noqa: E402
-from brm_ros.planning.occupancy_map import OccupancyMap  # noqa: E402
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap  # noqa: E402
-from brm_ros.planning.world import World  # noqa: E402
-from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map  # noqa: E402
+from brm_ros.planning.incremental import update_beacons, update_map
+from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.world import World
+from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 
 ARRAYS = ("nodes", "edge_source", "edge_target", "edge_length", "out_start", "transfers")
 STEP_ARRAYS = ("lengths", "offsets", "states_before", "controls", "states_after", "G", "R", "M", "visible")

@@ -14,17 +14,15 @@ import argparse
 import resource
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from brm_ros.planning.query import attach_query  # noqa: E402
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap  # noqa: E402
-from brm_ros.planning.search import METHODS, plan_query  # noqa: E402
-from brm_ros.planning.world import World  # noqa: E402
-from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map  # noqa: E402
+from brm_ros.planning.query import attach_query
+from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.search import METHODS, plan_query
+from brm_ros.planning.world import World
+from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 
 
 def main(argv=None) -> int:

@@ -13,15 +13,13 @@ from __future__ import annotations
 import argparse
 import sys
 import timeit
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from brm_ros.core import ekf, star_product  # noqa: E402
-from brm_ros.core.motion_model import ControlNoise, linearize_motion  # noqa: E402
-from brm_ros.core.range_model import RangeModel, measurement_information  # noqa: E402
+from brm_ros.core import ekf, star_product
+from brm_ros.core.motion_model import ControlNoise, linearize_motion
+from brm_ros.core.range_model import RangeModel, measurement_information
 
 
 def straight_edges(count: int, steps: int, rng: np.random.Generator):
