@@ -47,7 +47,7 @@ import numpy as np
 
 from brm_ros.planning import compiled_search
 from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search import plan_query
 
 COVARIANCE = np.diag([0.01, 0.01, 0.0025])
@@ -197,21 +197,29 @@ def search_table(args) -> dict:
         world, params = make_world(spec)
         pairs = free_pairs(world, args.pairs, args.seed)
         for samples in args.sizes:
-            pairs_of[(map_name, samples)] = pairs
             clock = time.perf_counter()
             roadmap = build_roadmap(world, roadmap_parameters(params, samples))
             build_s = time.perf_counter() - clock
-            rows = []
+            rows, unreachable, connected = [], 0, []
+            pairs_of[(map_name, samples)] = connected
             for start, goal in pairs:
-                query = attach_query(roadmap, start, goal)
+                try:
+                    query = attach_query(roadmap, start, goal)
+                    short = best_of(query, "shortest", args.repeats)
+                except PlanningError:                       # a roadmap in pieces (narrow doors, local k)
+                    unreachable += 1
+                    continue
+                connected.append((start, goal))
                 brm = best_of(query, "brm", args.repeats, compiled=True)
-                short = best_of(query, "shortest", args.repeats)
                 ref = best_of(query, "brm", 1, compiled=False)
                 assert same_plan(brm[2], ref[2], 1e-12), "compiled and reference brm plans differ"
                 ekf = best_of(query, "brm-ekf", 1) if roadmap.node_count <= args.ekf_max_nodes else None
                 if ekf is not None:
                     assert same_plan(brm[2], ekf[2], 1e-9), "brm and brm-ekf plans differ"
                 rows.append([brm[0], short[0], brm[1], short[1], ref[0], np.nan if ekf is None else ekf[0]])
+            if not rows:
+                print(f"{map_name:<10}{roadmap.node_count:>6}{roadmap.edge_count:>7} | no pair is connected")
+                continue
             rows = np.array(rows) * 1e3
             med = np.median(rows, axis=0)
             ratio = np.median(rows[:, 0] / rows[:, 1])
@@ -219,7 +227,8 @@ def search_table(args) -> dict:
             print(f"{map_name:<10}{roadmap.node_count:>6}{roadmap.edge_count:>7} | {med[0]:>7.2f}{med[1]:>7.2f}"
                   f"{ratio:>6.1f}x | {med[2]:>7.2f}{med[3]:>7.2f}{ratio_total:>6.1f}x | {med[4]:>8.1f}"
                   f"{np.median(rows[:, 4] / rows[:, 0]):>7.0f}x | {med[5]:>8.1f}"
-                  f"{np.median(rows[:, 5] / rows[:, 4]):>7.1f}x   (build {build_s:.1f} s)")
+                  f"{np.median(rows[:, 5] / rows[:, 4]):>7.1f}x   (build {build_s:.1f} s"
+                  + (f"; {unreachable} of {len(pairs)} pairs not connected)" if unreachable else ")"))
             if samples == 2000:
                 verdicts.append((map_name, ratio, med[0]))
     print("(ekf/brm is brm-ekf over the reference brm loop: both the same Python loop, EKF steps vs one "
@@ -250,8 +259,8 @@ def jit_costs() -> None:
 
 def heading_exact_cost(args, pairs_of: dict) -> None:
     print(f"\n== search-time cost of heading-exact propagation: reference loop now vs {args.old_tree} ==")
-    for (map_name, samples), pairs in pairs_of.items():
-        if samples not in args.old_sizes:
+    for (map_name, samples), pairs in pairs_of.items():  # pairs connected on this roadmap
+        if samples not in args.old_sizes or not pairs:
             continue
         spec = {"map": map_name, "seed": args.seed, "samples": samples, "pairs": pairs, "repeats": 2}
         results = {}

@@ -2,7 +2,9 @@
 
 The roadmap is not modified: the start's out-edges and the goal's in-edges are
 computed for this query only (a handful of transfers), so a new start belief
-or goal costs almost nothing beyond the search.
+or goal costs almost nothing beyond the search. Each end is attached on its
+own (:class:`QueryEnd`), and an :class:`AttachCache` keeps recent ends: a
+node replanning for every new belief towards one goal attaches only the start.
 """
 from __future__ import annotations
 
