@@ -15,7 +15,7 @@ import numpy as np
 from ..config import control_noise_from, range_model_from
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
-from .query import Query, attach_query
+from .query import AttachCache, Query, attach_query
 from . import compiled_search
 from .errors import PlanningError
 from .roadmap import BeliefRoadmap, Progress, RoadmapParams, build_roadmap
@@ -140,12 +140,15 @@ class BeliefPlanner:
         Wall time of the roadmap build.
     start_covariance : ndarray, shape (3, 3)
         Σ0 used when :meth:`plan` is not given one (``default_start_covariance``).
+    attach_cache : AttachCache
+        Query ends reused by :meth:`attach` (same answers, see :class:`AttachCache`).
     """
 
     roadmap: BeliefRoadmap
     search: SearchParams = field(default_factory=SearchParams)
     build_s: float = 0.0
     start_covariance: np.ndarray = field(default_factory=lambda: np.diag([0.01, 0.01, 0.0025]))
+    attach_cache: AttachCache = field(default_factory=AttachCache, repr=False, compare=False)
 
     @classmethod
     def build(cls, world: World, roadmap_params: RoadmapParams = RoadmapParams(),
@@ -202,8 +205,8 @@ class BeliefPlanner:
         return self.roadmap.world
 
     def attach(self, start_pose, goal_xy) -> Query:
-        """Attach start and goal (see :func:`attach_query`)."""
-        return attach_query(self.roadmap, start_pose, goal_xy)
+        """Attach start and goal (see :func:`attach_query`), reusing the ends of recent queries."""
+        return attach_query(self.roadmap, start_pose, goal_xy, cache=self.attach_cache)
 
     def plan(self, start=None, goal=None, start_covariance=None, method: Optional[str] = None, *,
              measure: Optional[str] = None, block: Optional[str] = None,
