@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from brm_ros.config import load_node_parameters
+from brm_ros.nodes import graph_keeper
 from brm_ros.nodes import planner_core as pc
 from brm_ros.nodes.planner_core import (GraphKeeper, PlannerCore, PlanRequest, WorldInputs, arrival_times,
                                         beacons_from_flat_list, build_belief_planner, planner_settings_from)
@@ -471,8 +472,8 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
             return roadmap, stats
         return wrapper
 
-    monkeypatch.setattr(pc, "update_map", recording(pc.update_map))
-    monkeypatch.setattr(pc, "update_beacons", recording(pc.update_beacons))
+    monkeypatch.setattr(graph_keeper, "update_map", recording(graph_keeper.update_map))
+    monkeypatch.setattr(graph_keeper, "update_beacons", recording(graph_keeper.update_beacons))
     core = PlannerCore(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
