@@ -15,6 +15,7 @@ import pytest
 
 from brm_ros.bag import BagReader, BagWriter, QosProfileRecord
 from brm_ros.cli import bag as cli
+import ros_helpers
 
 T0 = 1_700_000_000_000_000_000
 TIMEOUT_S = 30.0
@@ -171,12 +172,7 @@ def ros():
     executor.add_node(node)
 
     def spin_until(condition, timeout_s=TIMEOUT_S) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not condition():
-            if time.monotonic() > deadline:
-                return False
-            executor.spin_once(timeout_sec=0.05)
-        return True
+        return ros_helpers.spin_until(executor, condition, timeout_s)
 
     yield node, spin_until
     executor.shutdown()

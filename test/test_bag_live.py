@@ -15,6 +15,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from brm_ros.bag import BagReader, BagWriter, Player, QosProfileRecord, record  # noqa: E402
+import ros_helpers
 
 DISCOVERY_TIMEOUT_S = 20.0
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -37,12 +38,7 @@ class Ros:
         return node
 
     def spin_until(self, condition: Callable[[], bool], timeout_s: float = DISCOVERY_TIMEOUT_S) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not condition():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.02)
-        return True
+        return ros_helpers.spin_until(self.executor, condition, timeout_s)
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds

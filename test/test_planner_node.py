@@ -38,6 +38,7 @@ from msg_adapters import (beacons_to_pose_array, cloud_to_covariances, gaussian_
                           map_to_occupancy_grid, occupancy_grid_to_map, path_to_poses,
                           pose_with_covariance_stamped_to_gaussian, time_to_seconds)
 from test_planner_core import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid, corridor_map
+import ros_helpers
 
 DISCOVERY_TIMEOUT = 20.0
 BUILD_TIMEOUT = 60.0
@@ -80,11 +81,7 @@ class System:
     executor: MultiThreadedExecutor
 
     def spin_until(self, condition, timeout: float = DISCOVERY_TIMEOUT, what: str = "condition") -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"{what} not met within {timeout} s")
-            self.executor.spin_once(timeout_sec=0.02)
+        ros_helpers.spin_until(self.executor, condition, timeout, what)
 
     def publish_world(self, grid: np.ndarray | None = None, beacons: np.ndarray = BEACONS) -> OccupancyGrid:
         """Publish a map (and the beacons) and wait until a roadmap of exactly this map is in use."""

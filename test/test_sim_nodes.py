@@ -7,7 +7,6 @@ against the ground truth the simulator publishes: each coordinate within
 3σ of its own variance.
 """
 import math
-import time
 
 import numpy as np
 import pytest
@@ -31,6 +30,7 @@ from brm_ros.planning.occupancy_map import load_map_yaml
 from brm_ros.sim.settings import config_directory
 from msg_adapters import (gaussian_to_pose_with_covariance_stamped, pose_to_xytheta,
                           pose_with_covariance_stamped_to_gaussian, poses_to_path, time_to_seconds)
+import ros_helpers
 
 ROUTE = np.array([[3.0, 12.0, 0.0], [3.0, 22.4, 0.0], [12.0, 22.4, 0.0]])
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -84,11 +84,7 @@ def system(ros_context):
 
 
 def spin_until(executor, condition, timeout=DISCOVERY_TIMEOUT):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError("condition not met in time")
-        executor.spin_once(timeout_sec=0.01)
+    ros_helpers.spin_until(executor, condition, timeout, "condition", period_s=0.01)
 
 
 def connect(sim, localizer, probe, executor):
