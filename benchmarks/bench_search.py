@@ -60,15 +60,19 @@ def make_world(spec: dict):
     Its source also runs in the subprocesses (``spec`` = {"map": ..., "seed": ...}), so an older
     checkout builds the same world with its own parameters.
     """
-    from brm_ros.config import load_parameters
     from brm_ros.planning.beacons import load_beacons_yaml
     from brm_ros.planning.occupancy_map import load_map_yaml
     from brm_ros.planning.planner import world_from_parameters
     from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
-    from brm_ros.sim.settings import config_directory
-
-    config = config_directory()
-    params = load_parameters(config / "brm_planner.yaml")
+    try:                                      # model file + planner file (this package)
+        from brm_ros.config import load_node_parameters
+        from brm_ros.resources import config_directory
+        config, params = config_directory(), load_node_parameters("brm_planner")
+    except ImportError:                       # an older checkout: one planner file
+        from brm_ros.config import load_parameters
+        from brm_ros.sim.settings import config_directory
+        config = config_directory()
+        params = load_parameters(config / "brm_planner.yaml")
     if spec["map"] == "office":
         ids, beacons = load_beacons_yaml(config / "maps" / "office_beacons.yaml")
         occupancy_map = load_map_yaml(config / "maps" / "office.yaml")

@@ -16,7 +16,7 @@ START_COV = np.diag([0.02, 0.02, 0.005])
 
 def _query(seed, samples, k=3, beacons=6):
     world = random_world(seed, beacons=beacons)
-    roadmap = build_roadmap(world, RoadmapParams(samples=samples, k=k, seed=seed))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
     rng = np.random.default_rng(seed)
     start, goal = rng.choice(roadmap.node_count, 2, replace=False)
     return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
@@ -87,6 +87,7 @@ def small_cases():
 
 def test_exact_with_a_hop_limit_equals_brute_force_over_all_walks(small_cases):
     assert len(small_cases) >= 5
+    compared = 0
     for seed, query, optima in small_cases:
         for hops in (len(optima) - 2, len(optima)):
             expected = optima[hops - 1]
@@ -98,6 +99,9 @@ def test_exact_with_a_hop_limit_equals_brute_force_over_all_walks(small_cases):
             assert plan.complete
             assert len(plan.edges) <= hops
             assert plan.goal_uncertainty == pytest.approx(expected, rel=1e-9), (seed, hops)
+            compared += 1
+    # Every case has a finite optimum at the full hop limit (that is how the cases were chosen).
+    assert compared >= len(small_cases) + 2, compared
 
 
 def test_exact_without_hop_limit_is_no_worse_than_any_bounded_optimum(small_cases):

@@ -13,6 +13,7 @@ import sys
 import numpy as np
 import pytest
 
+import figure_checks as figures
 from brm_ros.cli.experiments import main
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
@@ -21,6 +22,10 @@ from brm_ros.experiments.runner import read_csv
 from brm_ros.localization.ekf_localizer import EkfLocalizer
 
 WORKERS = "2"
+
+
+#: (sub-command, *extra) -> the matplotlib figures its quick run saved: (figure, path, dpi).
+SAVED_FIGURES: dict = {}
 
 
 @pytest.fixture(scope="module")
@@ -32,11 +37,18 @@ def quick(tmp_path_factory):
         key = (name, *extra)
         if key not in done:
             out = tmp_path_factory.mktemp(name)
-            assert main([name, "--quick", "--workers", WORKERS, "--out", str(out), *extra]) == 0
+            with pytest.MonkeyPatch.context() as patch:
+                SAVED_FIGURES[key] = figures.saved_figures(patch)
+                assert main([name, "--quick", "--workers", WORKERS, "--out", str(out), *extra]) == 0
             done[key] = out
         return done[key]
 
     return run
+
+
+def saved_figure(name: str, file_name: str):
+    (figure,) = [f for f, path, _ in SAVED_FIGURES[(name,)] if os.path.basename(str(path)) == file_name]
+    return figure
 
 
 def rows_of(folder, name="summary.csv"):
@@ -132,8 +144,7 @@ def test_range_quick_brm_wins_at_short_range_and_the_gap_closes_at_long_range(qu
     # its plan misses the readings; the full-size run shows it, docs/experiments/README.md.)
     assert brm_short["mean_goal_error_m"] < sp_short["mean_goal_error_m"]
     # ... with a long range (20 m) both converge: the executed gap is less than half the short-range one, and
-    # the predicted relative gap less than a quarter. (The executed shortest path does much better than its
-    # prediction: the planner charges a turn of π at each of its ~15 nodes, which a straight drive never makes.)
+    # the predicted relative gap less than a quarter.
     assert abs(brm_long["paired_gap_m"]) < 0.5 * brm_short["paired_gap_m"]
 
     def relative_gap(brm, shortest):
@@ -143,7 +154,7 @@ def test_range_quick_brm_wins_at_short_range_and_the_gap_closes_at_long_range(qu
     assert sp_long["mean_goal_error_m"] < sp_short["mean_goal_error_m"]
 
 
-def test_speed_quick_transfers_beat_sequential_ekf(quick):
+def test_speed_quick_transfers_do_the_same_search_with_less_work(quick):
     out = quick("speed")
     assert_files(out, "trials.csv", "summary.csv", "speed.png")
     trials = rows_of(out, "trials.csv")
@@ -151,10 +162,17 @@ def test_speed_quick_transfers_beat_sequential_ekf(quick):
     # Same answers: the speed-up costs nothing in the plan.
     assert all(r["same_path"] is True for r in trials)
     assert max(r["max_covariance_difference"] for r in trials) < 1e-8
-    # Every query is faster with the transfers (paper: "a consistent improvement"); a margin of 2x against
-    # timing noise on a shared machine (measured 11-19x at quick size, 16-58x full size: about 0.77x the EKF
-    # steps per edge).
-    assert all(r["ratio"] > 2.0 for r in trials), [r["ratio"] for r in trials]
+    # The same search (the same expansions), where brm applies one stored transfer per edge and brm-ekf
+    # runs every EKF step of it: the work per expansion differs by the steps per edge. The wall-clock
+    # ratio this buys (paper: "a consistent improvement"; measured 11-19x at quick size) depends on the
+    # machine and its load, so it is reported, not asserted here: benchmarks/bench_test_timings.py and
+    # benchmarks/bench_roadmap.py print it.
+    assert all(r["brm_expansions"] == r["brm_ekf_expansions"] > 0 for r in trials)
+    assert all(r["steps_per_edge"] > 5 for r in trials), [r["steps_per_edge"] for r in trials]
+    assert all(r["brm_search_s"] > 0 and r["brm_ekf_search_s"] > 0 and r["ratio"] > 0 for r in trials)
+    # The wall-clock speed-up (paper: "a consistent improvement") is a benchmark number, not a test: it is
+    # printed here and reported in docs/experiments/README.md from the full-size run.
+    print("speed-up per query (brm-ekf / brm):", [round(r["ratio"], 1) for r in trials])
     # The larger map has more nodes and the search does more work (expansions are deterministic).
     sizes = sorted({r["size_m"] for r in trials})
     work = {size: np.mean([r["brm_expansions"] for r in trials if r["size_m"] == size]) for size in sizes}
@@ -163,21 +181,92 @@ def test_speed_quick_transfers_beat_sequential_ekf(quick):
     assert summary[-1]["nodes"] > summary[0]["nodes"] and all(r["same_path"] is True for r in summary)
 
 
-@pytest.mark.parametrize("name", ["indoor", "campus"])
-def test_examples_quick_brm_is_better_localised(quick, name):
-    out = quick(name)
-    assert_files(out, "trials.csv", "summary.csv", f"{name}.png")
+@pytest.mark.parametrize("name", ["noise", "range"])
+def test_quality_figures_plot_the_summary_numbers(quick, name):
+    """What the figure shows is what summary.csv says: per method, the median error and the predicted σ at
+    each level (right panel), the mean error (left panel), in the method's colour."""
+    summary = rows_of(quick(name))
+    figure = saved_figure(name, f"{name}.png")
+    left, right = figure.axes[:2]
+    checked = 0
+    for method, colour in (("brm", "tab:blue"), ("shortest", "tab:red")):
+        rows = sorted((r for r in summary if r["method"] == method), key=lambda r: r["level"])
+        levels = np.array([r["level"] for r in rows], float)
+        for ax, key in ((right, "median_goal_error_m"), (right, "mean_predicted_std_m"), (left, "mean_goal_error_m")):
+            expected = np.column_stack([levels, [r[key] for r in rows]])
+            drawn = [figures.line_data(line) for line in figures.lines_of_colour(ax, colour)]
+            assert any(d.shape == expected.shape and np.allclose(d, expected, rtol=1e-12) for d in drawn), (method, key)
+            checked += 1
+    assert checked == 6 and len(levels) >= 2
+
+
+def test_speed_figure_plots_every_query(quick):
+    trials = [r for r in rows_of(quick("speed"), "trials.csv") if r["error"] == ""]
+    figure = saved_figure("speed", "speed.png")
+    depth, length, ratio = figure.axes[:3]
+    for ax, key in ((depth, "path_edges"), (length, "path_length_m")):
+        for column, colour in (("brm_ekf_search_s", "tab:red"), ("brm_search_s", "tab:blue")):
+            expected = np.array([[r[key], r[column]] for r in trials], float)
+            drawn = [figures.line_data(line) for line in figures.lines_of_colour(ax, colour)]
+            assert any(d.shape == expected.shape and np.allclose(d, expected, rtol=1e-12) for d in drawn), (key, column)
+    offsets = ratio.collections[0].get_offsets()
+    np.testing.assert_allclose(offsets, [[r["path_length_m"], r["ratio"]] for r in trials], rtol=1e-12)
+
+
+def test_indoor_quick_brm_is_better_localised(quick):
+    out = quick("indoor")
+    assert_files(out, "trials.csv", "summary.csv", "indoor.png", "indoor_sigma.png")
     summary = rows_of(out)
     brm, shortest = pick(summary, method="brm"), pick(summary, method="shortest")
     assert brm["path_length_m"] >= shortest["path_length_m"] - 1e-9
-    # Paper Figs. 7-8: the BRM detours through beacon coverage and arrives better localised; the shortest
-    # path's uncertainty peaks where it dead-reckons. What stays localised *along the way* is the min-max
-    # BRM where it is planned (campus): the plain BRM minimises the goal covariance only and may cross a
-    # beacon-free area on the way (it does on the campus, quick and full size). Predictions: deterministic
-    # for the seed. The quick executions (1-2 per plan) only check that every plan runs to the goal.
+    # Paper Fig. 7: the BRM detours through beacon coverage and arrives better localised; the shortest
+    # path's uncertainty peaks in the dark middle corridor. Predictions: deterministic for the seed. The quick
+    # executions (2 per plan) only check that every plan runs to the goal.
     assert brm["predicted_std_m"] < shortest["predicted_std_m"]
-    along = pick(summary, method="minmax") if any(r["method"] == "minmax" for r in summary) else brm
-    assert along["max_predicted_std_m"] < shortest["max_predicted_std_m"]
+    assert brm["max_predicted_std_m"] < shortest["max_predicted_std_m"]
+    assert all(r["runs"] == brm["runs"] > 0 and r["arrived_fraction"] == 1.0 for r in summary)
+    # The predicted-vs-executed columns are what the trials say (independent recomputation).
+    trials = rows_of(out, "trials.csv")
+    for row in summary:
+        errors = np.array([t["localization_error_m"] for t in trials if t["method"] == row["method"]])
+        assert row["rms_localization_error_m"] == pytest.approx(np.sqrt(np.mean(errors ** 2)), rel=1e-12)
+        assert row["predicted_over_rms"] == pytest.approx(row["predicted_std_m"] / row["rms_localization_error_m"])
+
+
+def test_campus_design_only_the_gateway_lights_the_goal_pocket():
+    """The redesigned campus: no beacon within 100 m of the goal except the gateway, which is out of range."""
+    from brm_ros.experiments import campus
+
+    for quick_size in (True, False):
+        world, start, goal = campus.build(campus.config(quick=quick_size))
+        distance = np.hypot(*(world.beacons - goal).T)
+        gateway = world.beacons[-campus.GATEWAY_BEACONS:]
+        assert np.all(distance[:-campus.GATEWAY_BEACONS] > campus.GOAL_DARK)
+        # The gateway is north of the goal on the west street, beyond the radio range of the goal itself.
+        assert np.all(np.hypot(*(gateway - goal).T) > world.range_model.max_range)
+        assert np.all(gateway[:, 1] > goal[1]) and np.all(np.abs(gateway[:, 0] - goal[0]) < 12.0)
+
+
+def test_campus_quick_route_decides_the_goal_belief(quick):
+    out = quick("campus")
+    assert_files(out, "trials.csv", "summary.csv", "campus.png", "campus_sigma.png")
+    summary = rows_of(out)
+    brm, minmax, shortest = (pick(summary, method=m) for m in ("brm", "minmax", "shortest"))
+    # Paper Fig. 8: the BRM detours through beacon coverage (here: down the west street past the gateway) and
+    # arrives far better localised than the shortest path, which drives its last ~100 m in the dark.
+    # Predictions, deterministic for the seed: 1.124 m (brm), 1.124 m (minmax), 6.90 m (shortest).
+    for plan in (brm, minmax):
+        assert plan["predicted_std_m"] < 0.5 * shortest["predicted_std_m"]
+        assert plan["path_length_m"] > shortest["path_length_m"]
+    # Min-max minimises the largest σ on the way: none of the others does better on that.
+    assert minmax["max_predicted_std_m"] <= min(brm["max_predicted_std_m"], shortest["max_predicted_std_m"]) + 1e-9
+    # Every prediction stays where an EKF linearisation means something: σ below a quarter of the 40 m range
+    # all along every plan (the old design predicted 64 m on the way).
+    assert all(r["max_predicted_std_m"] < 10.0 for r in summary)
+    # (Plain BRM is not guaranteed to beat min-max on its own objective: one label per node, pruned by trace,
+    # is a heuristic under the covariances' partial order; full size, min-max's goal is the better one,
+    # quick size they tie to 4e-5. At full size the plain BRM also crosses the dark goal pocket on the way to
+    # the gateway (σ 6.4 m) and most executions are lost: docs/experiments/README.md.)
     assert all(r["runs"] == brm["runs"] > 0 and r["arrived_fraction"] == 1.0 for r in summary)
 
 

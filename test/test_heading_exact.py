@@ -118,7 +118,7 @@ def test_independent_ekf_along_the_trace_gives_the_plan_covariances(roadmap, met
     covariance = START_COV
     per_leg = {}
     for step in steps:
-        reads = bool(step["visible_beacons"]) or step["kind"] == "drive"
+        reads = step["sweep"]
         covariance = reference_ekf(covariance, step["pose_before"], step["control"], step["pose_after"], reads)
         np.testing.assert_allclose(step["covariance"], covariance, rtol=1e-9, atol=1e-15)
         per_leg[step["leg"]] = covariance
@@ -166,7 +166,7 @@ def test_the_start_heading_is_honoured(roadmap):
 
 def _line_roadmap(nodes):
     """Each node connected to its nearest neighbour only (and start / goal to their nearest node)."""
-    return build_roadmap(open_world(), RoadmapParams(k=1, seed=0), nodes=np.array(nodes, float))
+    return build_roadmap(open_world(), RoadmapParams(sampler="uniform", k=1, seed=0), nodes=np.array(nodes, float))
 
 
 def test_a_straight_through_node_takes_no_extra_reading():
@@ -199,11 +199,10 @@ def test_splitting_a_straight_edge_by_a_node_leaves_the_prediction_unchanged(off
 
 def test_simulator_defaults_take_the_sweeps_the_planner_predicts():
     """One sweep per step_length of driving and per turn_step of turning, in the shipped configs."""
-    from brm_ros.config import load_parameters
-    from brm_ros.sim.settings import config_directory
+    from brm_ros.config import load_node_parameters
 
-    planner = load_parameters(config_directory() / "brm_planner.yaml")
-    sim = load_parameters(config_directory() / "brm_sim.yaml", "brm_sim")
+    planner = load_node_parameters("brm_planner")
+    sim = load_node_parameters("brm_sim")
     assert sim["controller.speed"] / sim["range_rate"] == pytest.approx(planner["roadmap.step_length"])
     assert sim["controller.max_turn_rate"] / sim["range_rate"] == pytest.approx(planner["roadmap.turn_step"])
     assert RoadmapParams().step_length == planner["roadmap.step_length"]

@@ -7,14 +7,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from brm_ros.config import load_parameters
+from brm_ros.config import load_node_parameters
 from brm_ros.nodes import planner_core as pc
 from brm_ros.nodes.planner_core import (GraphKeeper, PlannerCore, PlanRequest, WorldInputs, arrival_times,
                                         beacons_from_flat_list, build_belief_planner, planner_settings_from)
 from brm_ros.planning.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap import RoadmapParams
-from brm_ros.sim.settings import config_directory
 
 RESOLUTION = 0.1
 BEACONS = np.array([[8.0, 12.5], [15.0, 12.5], [22.0, 12.5], [26.5, 11.0]])
@@ -91,8 +90,8 @@ def close(core, builder) -> None:
 
 
 # ----------------------------------------------------------------------------- parameters
-def test_the_shipped_parameters_file_repeats_every_default():
-    params = load_parameters(config_directory() / "brm_planner.yaml")
+def test_the_shipped_parameters_files_repeat_every_default():
+    params = load_node_parameters("brm_planner", validate=False)      # brm_model.yaml + brm_planner.yaml, raw
     expected = {key: value for key, value in pc.PLANNER_DEFAULTS.items() if key != "beacons"}
     assert set(params) == set(expected), set(params) ^ set(expected)
     for key, value in expected.items():
@@ -266,10 +265,10 @@ def built_core():
 
 
 def test_core_plans_equal_the_offline_planner(built_core):
-    params = {**load_parameters(config_directory() / "brm_planner.yaml"), **SMALL}
+    params = {**load_node_parameters("brm_planner"), **SMALL}
     world = world_from_parameters(corridor_map(), BEACONS, params)
     reference = BeliefPlanner.build(world, RoadmapParams.from_parameters(params)).plan(
-        START, np.diag([0.01, 0.01, 0.0025]), GOAL)
+        START, GOAL, np.diag([0.01, 0.01, 0.0025]))
     outcome = built_core.plan(built_core.service_request(GOAL, "map", START, "map"))
     assert outcome.ok and outcome.start_source == "default_start_covariance"
     np.testing.assert_array_equal(outcome.plan.waypoints, reference.waypoints)
@@ -461,8 +460,19 @@ def test_replanning_when_the_belief_leaves_the_plan_or_periodically(built_core):
     core.close()
 
 
-def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build():
+def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build(monkeypatch):
     """The node's persistent graph takes incremental updates; they equal a full rebuild bit for bit."""
+    updates = []                         # what each incremental update recomputed (UpdateStats)
+
+    def recording(update):
+        def wrapper(*args, **kwargs):
+            roadmap, stats = update(*args, **kwargs)
+            updates.append(stats)
+            return roadmap, stats
+        return wrapper
+
+    monkeypatch.setattr(pc, "update_map", recording(pc.update_map))
+    monkeypatch.setattr(pc, "update_beacons", recording(pc.update_beacons))
     core = PlannerCore(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
@@ -478,19 +488,20 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
     assert graph.generation > first.generation
     # From scratch on the final inputs, at the node density of the first build
     # (kept fixed across updates, so a changed free area changes the node count).
-    import time
     from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-    clock = time.perf_counter()
     world = world_from_parameters(graph.inputs.occupancy_map, graph.inputs.beacons, graph.inputs.model,
                                   beacon_ids=graph.inputs.beacon_ids)
     reference = build_roadmap(world, RoadmapParams.from_parameters(graph.inputs.model),
                               density=first.planner.roadmap.density)
-    full_s = time.perf_counter() - clock
     incremental = graph.planner.roadmap
     for name in ("nodes", "edge_source", "edge_target", "edge_length", "transfers"):
         np.testing.assert_array_equal(getattr(incremental, name), getattr(reference, name), err_msg=name)
-    # And it was cheaper than a full build (most transfers were reused).
-    assert graph.planner.build_s < full_s
+    # And it was cheaper than a full build: both changes went through an incremental update, which reused
+    # most transfers (counted, not timed: benchmarks/bench_incremental.py has the times).
+    assert [stats.kind for stats in updates] == ["map", "beacons"], updates
+    for stats in updates:
+        assert not stats.full_rebuild, stats
+        assert 0 < stats.transfers_recomputed < 0.5 * stats.edge_count, stats
     core.close()
 
 

@@ -2,6 +2,8 @@
 import numpy as np
 import pytest
 
+import reference_models as ref
+
 from brm_ros.core import star_product
 from brm_ros.planning import collision
 from brm_ros.planning.edges import discretise_edges, edge_transfers
@@ -53,9 +55,9 @@ def test_beacon_biased_samples_concentrate_where_beacons_are_seen():
 
 def test_same_seed_same_roadmap_other_seed_other_roadmap():
     world = random_world(5)
-    a = build_roadmap(world, RoadmapParams(samples=80, seed=7))
-    b = build_roadmap(world, RoadmapParams(samples=80, seed=7))
-    c = build_roadmap(world, RoadmapParams(samples=80, seed=8))
+    a = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=7))
+    b = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=7))
+    c = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=8))
     np.testing.assert_array_equal(a.nodes, b.nodes)
     np.testing.assert_array_equal(a.edge_source, b.edge_source)
     np.testing.assert_array_equal(a.transfers, b.transfers)
@@ -78,7 +80,7 @@ def test_k_nearest_candidates_contain_each_nodes_neighbours():
 
 
 def test_edges_are_sorted_both_ways_and_csr_consistent():
-    roadmap = build_roadmap(random_world(1), RoadmapParams(samples=60, k=5, seed=3))
+    roadmap = build_roadmap(random_world(1), RoadmapParams(sampler="uniform", samples=60, k=5, seed=3))
     assert np.all(np.diff(roadmap.edge_source) >= 0)
     pairs = set(zip(roadmap.edge_source.tolist(), roadmap.edge_target.tolist()))
     assert all((b, a) in pairs for a, b in pairs)
@@ -88,7 +90,7 @@ def test_edges_are_sorted_both_ways_and_csr_consistent():
 
 
 def test_stored_transfers_equal_sequential_ekf_along_each_edge():
-    roadmap = build_roadmap(random_world(2), RoadmapParams(samples=60, k=5, seed=1))
+    roadmap = build_roadmap(random_world(2), RoadmapParams(sampler="uniform", samples=60, k=5, seed=1))
     rng = np.random.default_rng(0)
     start = np.diag([0.04, 0.03, 0.01])
     for e in rng.choice(roadmap.edge_count, 20, replace=False):
@@ -115,7 +117,7 @@ def test_edge_discretisation_geometry():
 
 
 def test_paired_discretisation_equals_general_one():
-    roadmap = build_roadmap(random_world(4), RoadmapParams(samples=50, k=5, seed=2))
+    roadmap = build_roadmap(random_world(4), RoadmapParams(sampler="uniform", samples=50, k=5, seed=2))
     general = discretise_edges(roadmap.world, roadmap.nodes[roadmap.edge_source],
                                roadmap.nodes[roadmap.edge_target], 0.2)
     np.testing.assert_array_equal(general.lengths, roadmap.steps.lengths)
@@ -142,9 +144,33 @@ def test_sphere_traced_line_of_sight_equals_exact_traversal():
     assert 0.1 < exact.mean() < 0.9
 
 
+def test_line_of_sight_equals_the_reference_on_the_grid():
+    """World.line_of_sight against a per-cell clipping of the segment on the raw grid (test/reference_models.py),
+    beacons in free space and mounted in wall cells; pairs within 1 µm of a corner are left out (counted)."""
+    world = random_world(9, beacons=10)
+    grid = world.occupancy_map
+    obstacles = (grid.data >= 65) | (grid.data < 0)
+    rng = np.random.default_rng(3)
+    points = rng.uniform([0.15, 0.15], [19.85, 11.85], (1500, 2))
+    points = points[world.is_free(points)]
+    walls = np.argwhere(obstacles[1:-1, 1:-1]) + 1                  # wall cells inside the border
+    in_walls = grid.cell_to_world(walls[rng.integers(0, len(walls), len(points))])
+    targets = np.where(rng.random((len(points), 1)) < 0.5, rng.uniform([0.15, 0.15], [19.85, 11.85],
+                                                                        (len(points), 2)), in_walls)
+    library = world.line_of_sight(points, targets)
+    decided = 0
+    for point, target, seen in zip(points, targets, library):
+        expected = ref.grid_line_of_sight(obstacles, grid.resolution, grid.origin[:2], point, target, 1e-6)
+        if expected is not None:
+            assert seen == expected, (point, target)
+            decided += 1
+    assert decided >= 0.99 * len(points) and len(points) > 1000
+    assert 0.1 < library.mean() < 0.9
+
+
 def test_query_attachment_leaves_the_roadmap_untouched():
     world = random_world(6)
-    roadmap = build_roadmap(world, RoadmapParams(samples=80, seed=1))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=80, seed=1))
     before = roadmap.transfers.copy(), roadmap.edge_source.copy()
     free = roadmap.nodes[:2] + 0.05
     query = attach_query(roadmap, [*free[0], 0.0], free[1])
@@ -163,7 +189,7 @@ def test_query_attachment_leaves_the_roadmap_untouched():
     ([np.nan, 3.0, 0.0], [10.0, 3.0], "INVALID_POSE"),
 ])
 def test_bad_queries_name_the_reason(start, goal, code):
-    roadmap = build_roadmap(two_corridor_world(), RoadmapParams(samples=100, seed=1))
+    roadmap = build_roadmap(two_corridor_world(), RoadmapParams(sampler="uniform", samples=100, seed=1))
     with pytest.raises(PlanningError) as error:
         attach_query(roadmap, start, goal)
     assert error.value.code == code

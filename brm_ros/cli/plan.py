@@ -10,6 +10,7 @@ Examples
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -18,27 +19,29 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..config import default_params_file, load_parameters
+from ..config import default_model_file, default_params_file, load_node_parameters
+from ..parameters import node_schema
 from ..planning.beacons import load_beacons_yaml
 from ..planning.occupancy_map import load_map_yaml
 from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance,
                                 plan_steps, world_from_parameters)
 from ..planning.roadmap import RoadmapParams
 from ..planning.collision_risk import sigma_multiplier
-from ..planning.search import METHODS, Plan, plan_query
+from ..planning.search import METHODS, Plan
+from ..resources import config_file
 
-#: The bundled default scenario.
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_MAP = PACKAGE_ROOT / "config" / "maps" / "office.yaml"
-DEFAULT_BEACONS = PACKAGE_ROOT / "config" / "maps" / "office_beacons.yaml"
+#: The bundled default scenario, relative to the config folder of the install.
+DEFAULT_MAP = "maps/office.yaml"
+DEFAULT_BEACONS = "maps/office_beacons.yaml"
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="brm-plan", description="Belief Roadmap planning on an occupancy map with UWB range beacons.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--map", default=str(DEFAULT_MAP), help="Nav2 map_server YAML")
-    parser.add_argument("--beacons", default=str(DEFAULT_BEACONS), help="beacons YAML (list of x, y, optional id)")
+    parser.add_argument("--map", default=str(config_file(DEFAULT_MAP)), help="Nav2 map_server YAML")
+    parser.add_argument("--beacons", default=str(config_file(DEFAULT_BEACONS)),
+                        help="beacons YAML (list of x, y, optional id)")
     parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "THETA"), default=[3.0, 12.0, 0.0],
                         help="start mean pose [m m rad]")
     parser.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), default=[37.0, 12.0],
@@ -67,6 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-edges", type=int, default=None, metavar="N",
                         help="exact: only walks of at most N edges")
     parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
+    parser.add_argument("--model", default=None,
+                        help=f"shared motion/range model file, read before --params (default: {default_model_file()})")
     parser.add_argument("--samples", type=int, help="roadmap nodes (default: roadmap.samples)")
     parser.add_argument("--sampler", choices=("uniform", "medial_axis", "beacon_biased"))
     parser.add_argument("--k", type=int, help="nearest neighbours to connect (default: roadmap.k)")
@@ -114,12 +119,13 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     say = (lambda text: None) if (args.quiet or args.json) else (lambda text: print(text, file=sys.stderr))
     clock = time.perf_counter()
-    params = load_parameters(args.params)
+    params = load_node_parameters("brm_planner", args.params, args.model)   # model file, then --params
     for name, value in (("roadmap.samples", args.samples), ("roadmap.k", args.k), ("roadmap.seed", args.seed),
                         ("roadmap.sampler", args.sampler), ("search.method", args.method),
                         ("search.measure", args.measure), ("search.measure_block", args.block)):
         if value is not None:
             params[name] = value
+    params = node_schema("brm_planner").check(params)      # the flags as the node would check them
     occupancy_map = load_map_yaml(args.map)
     ids, beacons = load_beacons_yaml(args.beacons)
     world = world_from_parameters(occupancy_map, beacons, params, beacon_ids=ids)
@@ -132,22 +138,19 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     def progress(phase: str, fraction: float) -> None:
         say(f"  [{fraction:4.0%}] {phase} done")
 
-    planner = BeliefPlanner.build(world, roadmap_params, search, progress)
+    # The params file's search.* constraints, each overridden by its flag when given.
+    flags = {name: getattr(args, name) for name in ("max_collision_probability", "length_weight", "max_uncertainty",
+                                                    "dominance_tolerance", "label_budget", "max_edges")
+             if getattr(args, name) is not None}
+    search = dataclasses.replace(search, **flags)
+    planner = BeliefPlanner.build(world, roadmap_params, search, progress, start_covariance=start_covariance)
     roadmap = planner.roadmap
     say(f"  {roadmap.node_count} nodes, {roadmap.edge_count} directed edges, "
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
     query = planner.attach(args.start, args.goal)
-    limit = search.max_planning_time or None
-    # The params file's search.* constraints, each overridden by its flag when given.
-    options = search.plan_options()
-    for name in ("max_collision_probability", "length_weight", "max_uncertainty", "dominance_tolerance",
-                 "label_budget"):
-        if getattr(args, name) is not None:
-            options[name] = getattr(args, name)
-    options["max_edges"] = args.max_edges
 
     def plan_with(method: str) -> Plan:
-        return plan_query(query, start_covariance, method, search.measure, search.measure_block, limit, **options)
+        return planner.plan(query=query, method=method)
 
     plan = plan_with(search.method)
     others = [plan_with(m) for m in args.compare if m != plan.method]
@@ -157,7 +160,7 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
         from ..planning.plotting import plot_plans
 
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-        delta = options["max_collision_probability"]
+        delta = search.max_collision_probability
         risk_sigma = sigma_multiplier(delta) if delta < 1 else None
         title = f"{Path(args.map).stem}: {plan.method} vs {', '.join(o.method for o in others) or '-'}"
         if risk_sigma:

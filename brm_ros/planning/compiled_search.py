@@ -1,8 +1,8 @@
-"""The label searches of :mod:`brm_ros.planning.search` (paper Alg. 2 and 3) as one compiled loop.
+"""The label searches of :mod:`brm_ros.planning.label_search` (paper Alg. 2 and 3) as one compiled loop.
 
 Why
 ---
-The reference implementation (:func:`brm_ros.planning.search.label_search`)
+The reference implementation (:func:`brm_ros.planning.label_search.label_search`)
 is a Python queue loop around vectorised numpy calls; on a 2,000-node roadmap
 it spends most of its time in interpreter and numpy call overhead, not in the
 ~300 flops of one relaxation (turn, 3 × 3 scattering apply, measure). Here the
@@ -44,23 +44,41 @@ import numpy as np
 
 from .query import Query
 
-try:  # numba is a dependency, but the planner must not break where it cannot be imported
-    if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
-        raise ImportError("disabled by BRM_ROS_DISABLE_JIT")
-    import numba
-    _IMPORT_ERROR: Optional[str] = None
-except ImportError as error:  # pragma: no cover - exercised by the no-JIT test in a subprocess
-    numba = None
-    _IMPORT_ERROR = str(error)
-
 #: Measure codes of the kernel.
 TRACE, DETERMINANT, MAX_EIGENVALUE = 0, 1, 2
 _MEASURES = {"trace": TRACE, "determinant": DETERMINANT, "max_eigenvalue": MAX_EIGENVALUE}
 
 
+_numba = None               # the numba module once imported (lazily: it takes ~0.5 s to import)
+_unavailable: Optional[str] = None
+_kernel = None
+
+
 def available() -> bool:
-    """Whether the compiled search can be used (numba importable and not disabled)."""
-    return numba is not None
+    """Whether the compiled search can be used: numba importable and ``BRM_ROS_DISABLE_JIT`` unset."""
+    global _numba, _unavailable
+    if _numba is None and _unavailable is None:
+        if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
+            _unavailable = "disabled by BRM_ROS_DISABLE_JIT"
+        else:
+            try:
+                import numba
+                _numba = numba
+            except ImportError as error:    # a dependency, but planning must not break without it
+                _unavailable = str(error)
+    return _numba is not None
+
+
+def _compiled():
+    """The jitted kernel, built on first use; its helpers are jitted first, as the kernel calls them."""
+    global _kernel, _inverse3, _turn, _apply, _measure
+    if _kernel is None:
+        if not available():
+            raise RuntimeError(f"compiled search unavailable: {_unavailable}")
+        jit = _numba.njit(cache=True, nogil=True)
+        _inverse3, _turn, _apply, _measure = jit(_inverse3), jit(_turn), jit(_apply), jit(_measure)
+        _kernel = jit(_label_search)
+    return _kernel
 
 
 def supports(measure: str, block: str) -> bool:
@@ -70,11 +88,6 @@ def supports(measure: str, block: str) -> bool:
     return not (measure == "max_eigenvalue" and block == "full")
 
 
-def _jit(function):
-    return numba.njit(cache=True, nogil=True)(function) if numba is not None else function
-
-
-@_jit
 def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
     """3 × 3 inverse by the adjugate (the matrices are I + PSD·PSD: eigenvalues ≥ 1 in modulus)."""
     co0 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
@@ -92,7 +105,6 @@ def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
 
 
-@_jit
 def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, down2: float, cross2: float,
           turn_floor2: float, per_radian2: float, turn_step: float, work: np.ndarray) -> None:
     """In place: Σ after turning by ``turn`` at a node (:func:`brm_ros.planning.turns.propagate_turns`)."""
@@ -130,7 +142,6 @@ def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, down2:
                     cov[i, j] = 0.5 * (system[i, j] + system[j, i])
 
 
-@_jit
 def _apply(S: np.ndarray, cov: np.ndarray, out: np.ndarray, work: np.ndarray) -> None:
     """Σ after an edge: X + W (I − Σ0 Y)⁻¹ Σ0 Z for S = [[W, X], [Y, Z]] (star_product.apply_scattering)."""
     system, inverse, inner = work[0], work[1], work[2]
@@ -164,7 +175,6 @@ def _apply(S: np.ndarray, cov: np.ndarray, out: np.ndarray, work: np.ndarray) ->
             out[i, j] = 0.5 * (inverse[i, j] + inverse[j, i])
 
 
-@_jit
 def _measure(cov: np.ndarray, kind: int, size: int) -> float:
     if kind == 0:
         total = 0.0
@@ -179,7 +189,6 @@ def _measure(cov: np.ndarray, kind: int, size: int) -> float:
     return 0.5 * (a + c) + np.sqrt(0.25 * (a - c) * (a - c) + b * b)
 
 
-@_jit
 def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start_heading: float,
                   out_start: np.ndarray, targets: np.ndarray, transfers: np.ndarray, headings: np.ndarray,
                   lengths: np.ndarray, extra_start: np.ndarray, extra_order: np.ndarray, extra_targets: np.ndarray,
@@ -301,11 +310,40 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     return path, expansions, cov, arrival, record, record_node, record_parent
 
 
+def warm_up() -> bool:
+    """Compile the kernel (or load it from numba's cache) now, so that no search pays for it.
+
+    A first call after an install compiles for a few seconds (longer on a busy
+    machine); later processes load the cached machine code. The planner calls
+    this when it builds a roadmap and before it starts a search's clock, so
+    that ``max_planning_time`` measures searching, not compiling.
+
+    Returns
+    -------
+    bool
+        Whether the compiled search is available.
+    """
+    global _warm
+    if _warm or not available():
+        return available()
+    kernel = _compiled()
+    # Two nodes, one edge each way: the argument types of every real call.
+    kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),
+           np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64), np.zeros(0, np.int64),
+           np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((2, 3, 3)),
+           np.zeros(4), 0.4, TRACE, 3, False)
+    _warm = True
+    return True
+
+
+_warm = False
+
+
 def label_search(query: Query, start_covariance: np.ndarray, measure: str, block: str, minmax: bool,
                  labels_out: Optional[dict] = None) -> Optional[tuple[tuple[int, ...], int]]:
     """Compiled Alg. 2 / 3 on an attached query: (path, expansions), or None if the goal is never reached.
 
-    Same contract as :func:`brm_ros.planning.search.label_search` (see the module
+    Same contract as :func:`brm_ros.planning.label_search.label_search` (see the module
     docstring for what is supported); ``labels_out`` receives the same
     ``{"path", "covariance", "edge"}`` labels.
     """
@@ -318,7 +356,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     noise = np.array([world.noise.down_floor ** 2, world.noise.cross_floor ** 2, world.noise.turn_floor ** 2,
                       world.noise.turn_per_sqrt_radian ** 2])
     sweep = query.sweep_information(np.arange(count))
-    path, expansions, covariance, arrival, record, record_node, record_parent = _label_search(
+    path, expansions, covariance, arrival, record, record_node, record_parent = _compiled()(
         count, query.start, query.goal, np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
         roadmap.out_start, roadmap.edge_target, roadmap.transfers, roadmap.edge_heading, roadmap.edge_length,
         extra_start, extra_order, np.asarray(query.extra_target, np.int64), query.extra_transfers,
@@ -338,4 +376,4 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     return tuple(int(n) for n in path), int(expansions)
 
 
-__all__ = ["available", "label_search", "supports"]
+__all__ = ["available", "label_search", "supports", "warm_up"]

@@ -71,6 +71,8 @@ import numpy as np
 
 from ..core.range_model import MIN_BEARING_DISTANCE
 from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
+from .geometry2d import (box_box_distance, point_box_distance, point_segment_distance, segments_meet_boxes,
+                         segments_meet_boxes_pairwise, triangles_meet_box)
 from .occupancy_map import OccupancyMap
 from .roadmap import BeliefRoadmap, build_roadmap, candidate_pairs, directed_order, edge_lengths
 from .sampling import TileGrid, TileSampling, candidates, draw_tiles, nominal_counts, tile_grid
@@ -195,17 +197,17 @@ def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tupl
         a, b = roadmap.nodes[roadmap.edge_source[forward]], roadmap.nodes[roadmap.edge_target[forward]]
         max_range = world.range_model.max_range
         reach = max_range * (1 + 1e-9) + 1e-9
-        near = _point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
+        near = point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
         pair, which = np.nonzero(near)
         if len(pair):
-            step, local = _edge_steps(steps, forward[pair])
-            beacon = np.repeat(added[which], steps.lengths[forward[pair]])
+            step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
+            beacon = np.repeat(added[which], steps.lengths[forward[pair]] + 1)
             seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
-            mirror = _mirror_steps(steps, np.repeat(reverse[pair], steps.lengths[forward[pair]]), local)
+            both = mirror >= 0
             visible[step, beacon] = seen
-            visible[mirror, beacon] = seen
+            visible[mirror[both], beacon[both]] = seen[both]
             affected[step[seen]] = True
-            affected[mirror[seen]] = True
+            affected[mirror[both & seen]] = True
             rechecked = len(step)
     if len(kept_old) > 1 and np.any(np.diff(kept_old) < 0):
         # Kept beacons changed order: information sums them in beacon order.
@@ -338,7 +340,7 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     a_uv = old_map.world_to_local(nodes[pairs[:, 0]]) if len(pairs) else np.empty((0, 2))
     b_uv = old_map.world_to_local(nodes[pairs[:, 1]]) if len(pairs) else np.empty((0, 2))
     lo, hi = _change_boxes(changed_inflated, tiles)
-    recheck = was_candidate & _segments_meet_boxes(a_uv, b_uv, lo, hi)
+    recheck = was_candidate & segments_meet_boxes(a_uv, b_uv, lo, hi)
     check = np.flatnonzero(~was_candidate | recheck)
     free = was_free.copy()
     if len(check):
@@ -475,32 +477,33 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     reach = world.range_model.max_range / grid.resolution + MARGIN_CELLS
     found_pair, found_beacon, found_box = [], [], []
     for k in range(len(lo)):
-        beacons = np.flatnonzero(_point_box_distance(beacon_uv, lo[k], hi[k]) <= reach)
+        beacons = np.flatnonzero(point_box_distance(beacon_uv, lo[k], hi[k]) <= reach)
         if len(beacons) == 0:
             continue
-        near = np.flatnonzero(_box_box_distance(np.minimum(a_uv, b_uv), np.maximum(a_uv, b_uv), lo[k], hi[k]) <= reach)
+        near = np.flatnonzero(box_box_distance(np.minimum(a_uv, b_uv), np.maximum(a_uv, b_uv), lo[k], hi[k]) <= reach)
         if len(near) == 0:
             continue
         pair = np.repeat(near, len(beacons))
         beacon = np.tile(beacons, len(near))
-        hit = _triangles_meet_box(a_uv[pair], b_uv[pair], beacon_uv[beacon], lo[k], hi[k])
+        hit = triangles_meet_box(a_uv[pair], b_uv[pair], beacon_uv[beacon], lo[k], hi[k])
         found_pair.append(pair[hit])
         found_beacon.append(beacon[hit])
         found_box.append(np.full(int(hit.sum()), k))
     if not found_pair or sum(len(p) for p in found_pair) == 0:
         return empty
     pair, beacon, box = (np.concatenate(x) for x in (found_pair, found_beacon, found_box))
-    # Each sight line from a step of the pair's forward edge (the reverse edge has the same points).
-    step, local = _edge_steps(steps, forward[pair])
-    repeat = steps.lengths[forward[pair]]
-    beacon, box, pair = np.repeat(beacon, repeat), np.repeat(box, repeat), np.repeat(pair, repeat)
+    # Each sight line from a point of the pair (the step of one direction ending there, and the
+    # step of the other direction ending at the same point, where there is one).
+    step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
+    repeat = steps.lengths[forward[pair]] + 1
+    beacon, box = np.repeat(beacon, repeat), np.repeat(box, repeat)
     point_uv = grid.world_to_local(steps.states_after[step, :2])
-    meets = _segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
-    step, local, beacon, pair = step[meets], local[meets], beacon[meets], pair[meets]
+    meets = segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
+    step, mirror, beacon = step[meets], mirror[meets], beacon[meets]
     if len(step) == 0:
         return empty
     unique = np.unique(step * B + beacon, return_index=True)[1]
-    step, local, beacon, pair = step[unique], local[unique], beacon[unique], pair[unique]
+    step, mirror, beacon = step[unique], mirror[unique], beacon[unique]
     seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
     differs = seen != steps.visible[step, beacon]
     if not differs.any():
@@ -509,12 +512,12 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     visible = steps.visible[rows].copy()
     visible[row_of, beacon[differs]] = seen[differs]
     M = world.information(steps.states_after[rows], visible)
-    # Mirror onto the reverse edges (step k of the forward edge is step n - k of the reverse one).
+    # The same point's step in the other direction gets the same readings.
     first = np.unique(step[differs], return_index=True)[1]
-    row_pair, row_local = pair[differs][first], local[differs][first]
-    mirror = _mirror_steps(steps, reverse[row_pair], row_local)
-    all_rows = np.concatenate([rows, mirror])
-    return all_rows, np.concatenate([visible, visible]), np.concatenate([M, M]), len(step)
+    mirror = mirror[differs][first]
+    both = mirror >= 0
+    all_rows = np.concatenate([rows, mirror[both]])
+    return all_rows, np.concatenate([visible, visible[both]]), np.concatenate([M, M[both]]), len(step)
 
 
 def _assemble_steps(old: EdgeSteps, fresh: EdgeSteps, old_edge: np.ndarray, from_new: np.ndarray):
@@ -575,17 +578,28 @@ def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return base + np.arange(total)
 
 
-def _edge_steps(steps: EdgeSteps, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Step indices of ``edges`` (edge after edge) and each step's index within its edge."""
-    lengths = steps.lengths[edges]
-    index = _ranges(steps.offsets[edges], lengths)
-    local = np.arange(len(index)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-    return index, local
+def _pair_steps(steps: EdgeSteps, forward: np.ndarray, reverse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every point k = 0..n of each pair, a step ending there and the other direction's one (or -1).
 
+    The forward edge's step j ends at point j + 1 (j = 0..n-1), the reverse
+    edge's step j at point n - 1 - j: point 0 is reached only by the reverse
+    edge, point n only by the forward one.
 
-def _mirror_steps(steps: EdgeSteps, reverse: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """Step of the reverse edge ending where step ``local`` of the forward edge ends (n - local)."""
-    return steps.offsets[reverse] + steps.lengths[reverse] - 1 - local
+    Returns
+    -------
+    step, mirror : ndarray of int, shape (sum(n + 1),)
+        Pair after pair, points 0..n.
+    """
+    n = steps.lengths[forward]
+    point = _ranges(np.zeros(len(n), dtype=np.int64), n + 1)              # 0..n per pair
+    n_each = np.repeat(n, n + 1)
+    f_first = np.repeat(steps.offsets[forward], n + 1)
+    r_first = np.repeat(steps.offsets[reverse], n + 1)
+    forward_step = np.where(point >= 1, f_first + point - 1, -1)
+    reverse_step = np.where(point <= n_each - 1, r_first + n_each - 1 - point, -1)
+    step = np.where(forward_step >= 0, forward_step, reverse_step)
+    mirror = np.where(forward_step >= 0, reverse_step, -1)
+    return step, mirror
 
 
 def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> np.ndarray:
@@ -598,16 +612,6 @@ def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> 
         index = np.flatnonzero(seen)
         seen[index] = world.line_of_sight(points[index], beacons[index])
     return seen
-
-
-def _point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(S, P) distance from each point to each segment a[s] → b[s]."""
-    d = b - a
-    squared = np.einsum("ij,ij->i", d, d)
-    rel = points[None, :, :] - a[:, None, :]
-    t = np.clip(np.einsum("spj,sj->sp", rel, d) / np.where(squared > 0, squared, 1.0)[:, None], 0.0, 1.0)
-    closest = a[:, None, :] + t[..., None] * d[:, None, :]
-    return np.linalg.norm(points[None, :, :] - closest, axis=-1)
 
 
 def _change_boxes(changed: np.ndarray, tiles: TileGrid) -> tuple[np.ndarray, np.ndarray]:
@@ -624,60 +628,3 @@ def _change_boxes(changed: np.ndarray, tiles: TileGrid) -> tuple[np.ndarray, np.
     lo = np.column_stack([cmin, rmin]).astype(float) - MARGIN_CELLS
     hi = np.column_stack([cmax + 1, rmax + 1]).astype(float) + MARGIN_CELLS
     return lo, hi
-
-
-def _segments_meet_boxes(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(S,) bool: segment p[s] → q[s] meets any of the boxes."""
-    meets = np.zeros(len(p), dtype=bool)
-    for k in range(len(lo)):
-        rest = np.flatnonzero(~meets)
-        if len(rest) == 0:
-            break
-        meets[rest] = _segments_meet_boxes_pairwise(p[rest], q[rest], lo[k][None], hi[k][None])
-    return meets
-
-
-def _segments_meet_boxes_pairwise(p, q, lo, hi) -> np.ndarray:
-    """(S,) bool: segment p[s] → q[s] meets box [lo[s], hi[s]] (Liang–Barsky; lo, hi broadcast)."""
-    t0 = np.zeros(len(p))
-    t1 = np.ones(len(p))
-    ok = np.ones(len(p), dtype=bool)
-    for axis in range(2):
-        d = q[:, axis] - p[:, axis]
-        low = np.broadcast_to(lo[..., axis], d.shape)
-        high = np.broadcast_to(hi[..., axis], d.shape)
-        flat = d == 0
-        ok &= ~flat | ((p[:, axis] >= low) & (p[:, axis] <= high))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta = (low - p[:, axis]) / d
-            tb = (high - p[:, axis]) / d
-        enter = np.where(flat, -np.inf, np.minimum(ta, tb))
-        leave = np.where(flat, np.inf, np.maximum(ta, tb))
-        t0 = np.maximum(t0, enter)
-        t1 = np.minimum(t1, leave)
-    return ok & (t0 <= t1)
-
-
-def _point_box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
-    return np.hypot(gap[:, 0], gap[:, 1])
-
-
-def _box_box_distance(lo_a: np.ndarray, hi_a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    gap = np.maximum(np.maximum(lo - hi_a, lo_a - hi), 0.0)
-    return np.hypot(gap[:, 0], gap[:, 1])
-
-
-def _triangles_meet_box(a: np.ndarray, b: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(S,) bool: triangle (a, b, c)[s] meets the box (separating axis test; degenerate triangles are fine)."""
-    center, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    meets = ((np.maximum(np.maximum(a, b), c) >= lo) & (np.minimum(np.minimum(a, b), c) <= hi)).all(axis=1)
-    for p, q in ((a, b), (b, c), (c, a)):
-        normal = np.column_stack([q[:, 1] - p[:, 1], p[:, 0] - q[:, 0]])
-        pa, pb, pc = (np.einsum("ij,ij->i", v, normal) for v in (a, b, c))
-        box_center = normal @ center
-        box_radius = np.abs(normal) @ half
-        low = np.minimum(np.minimum(pa, pb), pc)
-        high = np.maximum(np.maximum(pa, pb), pc)
-        meets &= (high >= box_center - box_radius) & (low <= box_center + box_radius)
-    return meets
