@@ -23,24 +23,28 @@ import sys
 import tempfile
 import textwrap
 
-import numpy as np
 
 #: Times attach_query in whichever package is importable; prints JSON. argv[1]: {"cache": bool, "starts": n}.
 WORKER = textwrap.dedent('''
     import json, sys, time
     import numpy as np
     import brm_ros
-    from brm_ros.config import load_parameters
     from brm_ros.planning.beacons import load_beacons_yaml
     from brm_ros.planning.occupancy_map import load_map_yaml
     from brm_ros.planning.planner import world_from_parameters
     from brm_ros.planning.query import attach_query
     from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-    from brm_ros.sim.settings import config_directory
+    try:                                      # model file + planner file (this package)
+        from brm_ros.config import load_node_parameters
+        from brm_ros.resources import config_directory
+        config, params = config_directory(), load_node_parameters("brm_planner")
+    except ImportError:                       # an older checkout: one planner file
+        from brm_ros.config import load_parameters
+        from brm_ros.sim.settings import config_directory
+        config = config_directory()
+        params = load_parameters(config / "brm_planner.yaml")
 
     spec = json.loads(sys.argv[1])
-    config = config_directory()
-    params = load_parameters(config / "brm_planner.yaml")
     ids, beacons = load_beacons_yaml(config / "maps" / "office_beacons.yaml")
     world = world_from_parameters(load_map_yaml(config / "maps" / "office.yaml"), beacons, params, beacon_ids=ids)
     roadmap = build_roadmap(world, RoadmapParams.from_parameters(params))
