@@ -310,6 +310,54 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     return path, expansions, cov, arrival, record, record_node, record_parent
 
 
+def _follow(start_cov: np.ndarray, start_heading: float, transfers: np.ndarray, headings: np.ndarray,
+            sweep_info: np.ndarray, noise: np.ndarray, turn_step: float) -> np.ndarray:
+    """Σ on arrival at every waypoint of a path: the turn at each node, then the edge. Shape (K, 3, 3)."""
+    legs = transfers.shape[0]
+    out = np.empty((legs + 1, 3, 3))
+    out[0] = start_cov
+    work = np.empty((3, 3, 3))
+    turned = np.empty((3, 3))
+    heading = start_heading
+    for leg in range(legs):
+        turn = headings[leg] - heading
+        turn = np.mod(turn + np.pi, 2.0 * np.pi) - np.pi
+        if turn == -np.pi:
+            turn = np.pi
+        turned[:, :] = out[leg]
+        _turn(turned, heading, turn, sweep_info[leg], noise[0], noise[1], noise[2], noise[3], turn_step, work)
+        _apply(transfers[leg], turned, out[leg + 1], work)
+        heading = headings[leg]
+    return out
+
+
+def _noise_vector(world) -> np.ndarray:
+    return np.array([world.noise.down_floor ** 2, world.noise.cross_floor ** 2, world.noise.turn_floor ** 2,
+                     world.noise.turn_per_sqrt_radian ** 2])
+
+
+def follow(query: Query, nodes, edges, start_covariance: np.ndarray) -> np.ndarray:
+    """Σ on arrival at every node of a path (turns and drives) by the compiled kernels. Shape (K, 3, 3).
+
+    The same arithmetic as the search's relaxations, so a plan's covariances
+    are those its search compared (:func:`brm_ros.planning.plan.follow_path`
+    is the reference).
+    """
+    global _follow_kernel
+    if _follow_kernel is None:
+        _compiled()
+        _follow_kernel = _numba.njit(cache=True, nogil=True)(_follow)
+    edges = np.asarray(edges, np.int64)
+    roadmap = query.roadmap
+    return _follow_kernel(np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
+                          np.ascontiguousarray(query.transfers(edges)), query.headings(edges),
+                          query.sweep_information(np.asarray(nodes[:-1], np.int64)), _noise_vector(roadmap.world),
+                          float(roadmap.params.turn_step))
+
+
+_follow_kernel = None
+
+
 def warm_up() -> bool:
     """Compile the kernel (or load it from numba's cache) now, so that no search pays for it.
 
@@ -332,6 +380,12 @@ def warm_up() -> bool:
            np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64), np.zeros(0, np.int64),
            np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((2, 3, 3)),
            np.zeros(4), 0.4, TRACE, 3, False)
+    follow_kernel = None
+    global _follow_kernel
+    if _follow_kernel is None:
+        _follow_kernel = _numba.njit(cache=True, nogil=True)(_follow)
+    follow_kernel = _follow_kernel
+    follow_kernel(np.eye(3), 0.0, np.tile(np.eye(6), (1, 1, 1)), np.zeros(1), np.zeros((1, 3, 3)), np.zeros(4), 0.4)
     _warm = True
     return True
 
@@ -352,9 +406,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     extra_source = np.asarray(query.extra_source, np.int64)
     extra_order = np.argsort(extra_source, kind="stable").astype(np.int64)   # the query's out_edges order
     extra_start = np.searchsorted(extra_source[extra_order], np.arange(count + 1)).astype(np.int64)
-    world = roadmap.world
-    noise = np.array([world.noise.down_floor ** 2, world.noise.cross_floor ** 2, world.noise.turn_floor ** 2,
-                      world.noise.turn_per_sqrt_radian ** 2])
+    noise = _noise_vector(roadmap.world)
     sweep = query.sweep_information(np.arange(count))
     path, expansions, covariance, arrival, record, record_node, record_parent = _compiled()(
         count, query.start, query.goal, np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
@@ -376,4 +428,4 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     return tuple(int(n) for n in path), int(expansions)
 
 
-__all__ = ["available", "label_search", "supports", "warm_up"]
+__all__ = ["available", "follow", "label_search", "supports", "warm_up"]

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import ekf
+from . import compiled_search
 from .measures import Measure
 from .propagation import Drive, drive_by_transfer
 from .query import Query, turn_onto_edges
@@ -139,22 +140,31 @@ def edge_between(query: Query, source: int, target: int) -> int:
 
 
 def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarray, measure: Measure,
-                method: str, expansions: int, search_s: float, drive: Drive = drive_by_transfer) -> Plan:
-    """Propagate the belief along a node path (turn at each node, then the edge) and package it as a :class:`Plan`."""
+                method: str, expansions: int, search_s: float, drive: Drive = drive_by_transfer,
+                compiled: bool = False) -> Plan:
+    """Propagate the belief along a node path (turn at each node, then the edge) and package it as a :class:`Plan`.
+
+    ``compiled`` (transfer drives only): the compiled kernels of
+    :mod:`brm_ros.planning.compiled_search`, the arithmetic of the compiled
+    search; else this numpy reference.
+    """
     edges = [edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
-    covariances = [np.asarray(start_covariance, float)]
-    waypoints = [query.start_pose.copy()]
-    headings = query.headings(np.array(edges, np.int64))
-    for a, b, edge, heading in zip(nodes[:-1], nodes[1:], edges, headings):
-        edge_id = np.array([edge])
-        turned = turn_onto_edges(query, edge_id, np.array([a]), covariances[-1][None],
-                                 np.array([waypoints[-1][2]]))
-        covariances.append(drive(query, edge_id, turned)[0])
-        waypoints.append(np.array([*query.position(b), heading]))
-    covariances = np.array(covariances)
-    length = float(sum(query.edge_length(e) for e in edges))
-    return Plan(method, list(nodes), edges, np.array(waypoints), covariances, measure(covariances),
-                length, expansions, search_s)
+    edge_ids = np.array(edges, np.int64)
+    headings = query.headings(edge_ids)
+    positions = np.array([query.position(n) for n in nodes[1:]]).reshape(-1, 2)
+    waypoints = np.vstack([query.start_pose[None], np.column_stack([positions, headings])])
+    if compiled and drive is drive_by_transfer:
+        covariances = compiled_search.follow(query, nodes, edge_ids, start_covariance)
+    else:
+        covariances = [np.asarray(start_covariance, float)]
+        for a, edge, heading_in in zip(nodes[:-1], edges, waypoints[:-1, 2]):
+            edge_id = np.array([edge])
+            turned = turn_onto_edges(query, edge_id, np.array([a]), covariances[-1][None], np.array([heading_in]))
+            covariances.append(drive(query, edge_id, turned)[0])
+        covariances = np.array(covariances)
+    length = float(query.edge_lengths(edge_ids).sum()) if edges else 0.0
+    return Plan(method, list(nodes), edges, waypoints, covariances, measure(covariances), length, expansions,
+                search_s)
 
 
 __all__ = ["Plan", "edge_between", "follow_path", "plan_steps", "step_covariances"]

@@ -113,7 +113,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     except ValueError as error:
         raise PlanningError("INVALID_PARAMETER", str(error)) from None
     metric = make_measure(measure, block)
-    if compiled is not False and method in ("brm", "minmax", "exact"):
+    if compiled is not False and method != "brm-ekf":
         compiled_search.warm_up()               # compile (once per install) before the clock starts
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
@@ -139,7 +139,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                 raise no_path(risk) from None
             raise
     search_s = time.perf_counter() - clock
-    plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, drive)
+    plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, drive,
+                       compiled=compiled is not False and compiled_search.available())
     for name, value in extra.items():
         setattr(plan, name, value)
     return plan
