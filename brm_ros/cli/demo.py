@@ -44,13 +44,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     plot_demo(figure, results, MAPS / "office.yaml", MAPS / "office_beacons.yaml")
     with open(out / "summary.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["method", "predicted_goal_sigma_m", "true_final_error_m", "distance_to_goal_m",
-                         "sim_time_s", "arrived"])
+        writer.writerow(["method", "plan_length_m", "predicted_goal_sigma_m", "localizer_sigma_m",
+                         "true_final_error_m", "distance_to_goal_m", "sim_time_s", "arrived"])
         for r in results:
-            writer.writerow([r.method, f"{r.predicted_goal_sigma:.4f}", f"{r.final_estimation_error:.4f}",
+            writer.writerow([r.method, f"{r.length_m:.2f}", f"{r.predicted_goal_sigma:.4f}",
+                             f"{r.final_localizer_sigma:.4f}", f"{r.final_estimation_error:.4f}",
                              f"{r.final_goal_error:.4f}", f"{r.sim_time_s:.1f}", r.arrived])
+    # σ(s) of the figure's lower panels, every 0.5 m and at every waypoint.
+    with open(out / "along_path.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["method", "s_m", "predicted_sigma_m", "localizer_sigma_m", "true_error_m"])
+        for r in results:
+            comparison = r.along_path(spacing_m=0.5)
+            for row in zip(comparison.s, comparison.predicted, comparison.localizer_rms, comparison.error_rms):
+                writer.writerow([r.method] + [f"{value:.4f}" for value in row])
     print(summary_table(results))
-    print(f"figure: {figure}; table: {out / 'summary.csv'}"
+    print(f"figure: {figure}; tables: {out / 'summary.csv'}, {out / 'along_path.csv'}"
           + (f"; bag: {results[0].bag}" if results and results[0].bag else "")
           + f"; {time.perf_counter() - clock:.0f} s")
     return 0 if all(r.arrived for r in results) else 1

@@ -24,6 +24,9 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from .prediction import (AlongPath, PredictedProfile, Trace, along_path, position_sigma, predicted_profile,
+                         targets_from_follower_indices, waypoint_profile)
+
 #: Topics recorded into the demo's bag.
 RECORDED_TOPICS = ["/map", "/beacons", "/goal_pose", "/odom", "/uwb/range", "/ground_truth", "/belief",
                    "/brm_planner/plan", "/brm_planner/plan_covariance", "/brm_planner/goal_belief",
@@ -51,6 +54,13 @@ class RunResult:
     wall_time_s : float
     planning_s : float
         Service round trip of the plan request.
+    bag : str, optional
+        The recorded bag of this run.
+    targets : ndarray of int, shape (T,)
+        Waypoint the follower steers to from each state (K once arrived).
+    profile : PredictedProfile, optional
+        The plan's prediction after every EKF step (from the planner node's
+        plan, re-attached on its roadmap); None when it could not be recovered.
     """
 
     method: str
@@ -65,6 +75,36 @@ class RunResult:
     wall_time_s: float
     planning_s: float
     bag: Optional[str] = None
+    targets: Optional[np.ndarray] = None
+    profile: Optional[PredictedProfile] = None
+
+    @property
+    def trace(self) -> Trace:
+        """The run as a :class:`~brm_ros.demo.prediction.Trace`."""
+        targets = self.targets if self.targets is not None else np.zeros(len(self.truth), int)
+        return Trace(self.truth, self.belief, self.belief_covariance, targets)
+
+    @property
+    def prediction(self) -> PredictedProfile:
+        """:attr:`profile`, or the coarse one from the waypoints when it is missing."""
+        return self.profile if self.profile is not None else waypoint_profile(self.plan_poses,
+                                                                              self.plan_covariances)
+
+    @property
+    def final_localizer_sigma(self) -> float:
+        """The localizer's own sqrt(tr Σ_xy) at the end (m)."""
+        return float(position_sigma(self.belief_covariance[-1]))
+
+    @property
+    def length_m(self) -> float:
+        """Length of the plan's polyline (m)."""
+        return float(np.sum(np.linalg.norm(np.diff(self.plan_poses[:, :2], axis=0), axis=1)))
+
+    def along_path(self, spacing_m: float = 0.1) -> AlongPath:
+        """This run against its prediction every ``spacing_m`` metres (and at every waypoint)."""
+        profile = self.prediction
+        s = np.union1d(np.arange(0.0, profile.length, spacing_m), profile.waypoint_s)
+        return along_path(profile, self.plan_poses, [self.trace], s)
 
     @property
     def final_estimation_error(self) -> float:
@@ -223,6 +263,10 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
             spin_until(lambda: "cloud" in latest and latest["cloud"].width == len(path.poses), 10.0)
             plan_poses = path_to_poses(path)
             _, plan_covariances, plan_uncertainty = cloud_to_covariances(latest["cloud"])
+            profile = _planned_profile(planner, plan_poses, goal)
+            if profile is None:
+                say(f"[{method}] the planner's plan could not be matched to /brm_planner/plan: "
+                    "σ(s) only at the waypoints")
             say(f"[{method}] plan of {len(plan_poses)} waypoints from "
                 f"({start_mean[0]:.2f}, {start_mean[1]:.2f}); predicted goal σ = "
                 f"{np.sqrt(np.trace(plan_covariances[-1][:2, :2])):.3f} m")
@@ -233,7 +277,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
             spin_until(lambda: sim.simulation.follower.has_path, 10.0)
             if recorder is not None:   # the first odometry and ranges go into the bag too
                 spin_until(lambda: not recorder.missing_topics, 10.0)
-            truth, belief, belief_cov = [], [], []
+            truth, belief, belief_cov, follower_index = [], [], [], []
             arrived = False
             steps = int(max_sim_time_s / sim.settings.control_period)
             counters = localizer.fusion.counters
@@ -254,6 +298,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
                 truth.append(result.true_pose)
                 belief.append(mean)
                 belief_cov.append(covariance)
+                follower_index.append(sim.simulation.follower.next_index)
                 if index % 200 == 0:
                     say(f"[{method}] t = {stamp:6.1f} s, at ({result.true_pose[0]:5.1f}, "
                         f"{result.true_pose[1]:5.1f}), belief error "
@@ -268,7 +313,8 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
             results.append(RunResult(method, plan_poses, plan_covariances, plan_uncertainty, np.array(truth),
                                      np.array(belief), np.array(belief_cov), arrived, float(result.time),
                                      time.perf_counter() - wall, planning_s,
-                                     str(bag_path) if bag_path else None))
+                                     str(bag_path) if bag_path else None,
+                                     targets_from_follower_indices(follower_index), profile))
             say(f"[{method}] {'arrived' if arrived else 'TIMEOUT'} after {result.time:.1f} s simulated; "
                 f"true final error {results[-1].final_estimation_error:.3f} m; localizer {localizer.fusion.counters}")
             for node in (sim, localizer):
@@ -280,58 +326,83 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
     return results
 
 
+def _planned_profile(planner, plan_poses: np.ndarray, goal) -> Optional[PredictedProfile]:
+    """Every EKF step of the plan the planner node just published, or None if it is not that plan.
+
+    The node keeps its last outcome (plan and start belief); attaching the same
+    start and goal to the same roadmap gives the query the plan was searched on.
+    """
+    outcome = planner.last_outcome
+    graph = planner.core.graph
+    if outcome is None or outcome.plan is None or graph is None or outcome.generation != graph.generation:
+        return None
+    waypoints = outcome.plan.waypoints
+    if waypoints.shape[0] != plan_poses.shape[0] or not np.allclose(waypoints[:, :2], plan_poses[:, :2],
+                                                                     atol=1e-6):
+        return None
+    query = graph.planner.attach(outcome.start_pose, np.asarray(goal, float)[:2])
+    return predicted_profile(query, outcome.plan)
+
+
 def _stamp_s(message) -> float:
     return message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
 
 
 def plot_demo(path: str | Path, results: Sequence[RunResult], map_yaml: str | Path,
-              beacons_yaml: str | Path) -> None:
-    """Map, beacons, each plan with predicted 1σ/3σ ellipses, true and estimated trajectories."""
+              beacons_yaml: str | Path, spacing_m: float = 4.0) -> None:
+    """The demo's figure: per method (one column each) its map panel and its σ(s) panel.
+
+    Map panel: the plan (dashed) with predicted 1σ ellipses every
+    ``spacing_m`` metres along it, the goal, the true and believed paths and
+    the final error (true → believed position). σ(s) panel: predicted σ at
+    every EKF step against the distance travelled along the plan, the
+    localizer's σ and |true − believed| of the run, on a y-axis shared by the
+    methods.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..core.ellipse import ellipse_polygon
     from ..planning.beacons import load_beacons_yaml
     from ..planning.occupancy_map import load_map_yaml
-    from ..planning.plotting import METHOD_COLOURS, draw_world
+    from ..planning.plotting import METHOD_COLOURS
     from ..planning.world import World
+    from .figures import draw_method_map, draw_sigma_profile
 
     occupancy_map = load_map_yaml(map_yaml)
-    _, beacons = load_beacons_yaml(beacons_yaml)
-    world = World(occupancy_map, beacons)
+    world = World(occupancy_map, load_beacons_yaml(beacons_yaml)[1])
     width, height = occupancy_map.size_m
-    figure, ax = plt.subplots(figsize=(11, 11 * height / width + 1.2))
-    draw_world(ax, world)
-    for result in results:
+    columns = max(len(results), 1)
+    panel_width = 8.0
+    figure, axes = plt.subplots(2, columns, squeeze=False, layout="constrained",
+                                figsize=(panel_width * columns, panel_width * height / width + 1.6 + 3.8),
+                                gridspec_kw={"height_ratios": [panel_width * height / width + 1.6, 3.8]})
+    for column, result in enumerate(results):
         colour = METHOD_COLOURS.get(result.method, "k")
-        ax.plot(result.plan_poses[:, 0], result.plan_poses[:, 1], "--", color=colour, linewidth=1.2,
-                label=f"{result.method} plan: predicted goal σ {result.predicted_goal_sigma:.2f} m")
-        for centre, covariance in zip(result.plan_poses, result.plan_covariances):
-            for sigma, alpha in ((1.0, 0.9), (3.0, 0.4)):
-                outline = ellipse_polygon(centre[:2], covariance[:2, :2], sigma)
-                ax.plot(outline[:, 0], outline[:, 1], color=colour, linewidth=0.6, alpha=alpha)
-        ax.plot(result.truth[:, 0], result.truth[:, 1], "-", color=colour, linewidth=2.0,
-                label=f"{result.method} true path: final error {result.final_estimation_error:.2f} m")
-        ax.plot(result.belief[:, 0], result.belief[:, 1], ":", color="k", linewidth=1.0)
-    ax.plot([], [], ":", color="k", label="estimated (EKF) paths")
-    ax.set_xlim(occupancy_map.origin[0], occupancy_map.origin[0] + width)
-    ax.set_ylim(occupancy_map.origin[1], occupancy_map.origin[1] + height)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8, frameon=False)
-    ax.set_title("Closed loop: plan (dashed, predicted ellipses), truth (solid), EKF estimate (dotted)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
+        draw_method_map(axes[0, column], world, result.method, result.prediction, result.plan_poses, colour,
+                        truth=result.truth, belief=result.belief, spacing_m=spacing_m,
+                        title=f"{result.method}: {result.length_m:.1f} m, predicted goal σ "
+                              f"{result.predicted_goal_sigma:.2f} m, final |true − believed| "
+                              f"{result.final_estimation_error:.2f} m ({'arrived' if result.arrived else 'TIMEOUT'})")
+        draw_sigma_profile(axes[1, column], result.method, result.prediction, result.along_path(), colour)
+        if column:
+            axes[1, column].sharey(axes[1, 0])
+    for ax in axes[0]:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4, fontsize=8, frameon=False)
+    figure.suptitle("Closed loop (one run per method, same seed): prediction vs execution", fontsize=12)
+    figure.savefig(path, dpi=110)
     plt.close(figure)
 
 
 def summary_table(results: Sequence[RunResult]) -> str:
-    """The demo's table as text."""
-    lines = [f"{'method':<9} {'plan [m]':>9} {'pred. σ goal [m]':>17} {'true final error [m]':>21} "
-             f"{'dist. to goal [m]':>18} {'sim time [s]':>12} {'arrived':>8}"]
+    """The demo's table as text: the prediction and the executed run side by side."""
+    lines = [f"{'method':<9} {'plan [m]':>9} {'pred. σ goal [m]':>17} {'localizer σ [m]':>16} "
+             f"{'|true − believed| [m]':>22} {'|true − goal| [m]':>18} {'sim time [s]':>12} {'arrived':>8}"]
     for r in results:
-        length = float(np.sum(np.linalg.norm(np.diff(r.plan_poses[:, :2], axis=0), axis=1)))
-        lines.append(f"{r.method:<9} {length:>9.1f} {r.predicted_goal_sigma:>17.3f} "
-                     f"{r.final_estimation_error:>21.3f} {r.final_goal_error:>18.3f} {r.sim_time_s:>12.1f} "
-                     f"{str(r.arrived):>8}")
+        lines.append(f"{r.method:<9} {r.length_m:>9.1f} {r.predicted_goal_sigma:>17.3f} "
+                     f"{r.final_localizer_sigma:>16.3f} {r.final_estimation_error:>22.3f} "
+                     f"{r.final_goal_error:>18.3f} {r.sim_time_s:>12.1f} {str(r.arrived):>8}")
+    lines.append("σ = sqrt(tr Σxy) at the goal; one run is one sample of |true − believed| "
+                 "(the Monte Carlo gives the rms)")
     return "\n".join(lines)

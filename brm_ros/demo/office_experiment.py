@@ -27,27 +27,84 @@ from ..core.motion_model import wrap_angle
 from ..localization.ekf_localizer import EkfLocalizer
 from ..localization.fusion import StreamFusion
 from ..localization.settings import localizer_settings_from
+from ..planning.plotting import METHOD_COLOURS
 from ..sim.settings import config_directory, sim_settings_from
 from ..sim.world import build_simulation, load_world
+from .figures import draw_sigma_profile
+from .prediction import (AlongPath, Trace, along_path, position_sigma, predicted_profile,
+                         targets_from_follower_indices)
 
 START = (3.0, 12.0, 0.0)
 GOAL = (37.0, 12.0)
+#: Methods run by default (minmax is one more plan and as many runs).
+METHODS = ("brm", "shortest", "minmax")
 
 
 @dataclass
 class Execution:
+    """One executed plan.
+
+    Attributes
+    ----------
+    method : str
+    seed : int
+    arrived : bool
+    final_error : float
+        |true − believed| position at the end, m.
+    goal_distance : float
+        |true − goal| position at the end, m.
+    nees : float
+        Final NEES (3 dof) of the localizer's belief.
+    sim_time : float
+        Simulated seconds to arrival (or the limit).
+    trace : Trace
+        Truth, belief and follower target of every control period (the start first).
+    sweeps : int
+        UWB sweeps taken (with or without a beacon in range).
+    readings_applied, readings_rejected : int
+        Readings the localizer fused / its gate rejected.
+    """
+
     method: str
     seed: int
     arrived: bool
-    final_error: float        # |truth - belief| at the end, m
-    goal_distance: float      # |truth - goal| at the end, m
-    nees: float               # final NEES (3 dof)
+    final_error: float
+    goal_distance: float
+    nees: float
     sim_time: float
-    truth: np.ndarray         # (T, 2)
+    trace: Trace
+    sweeps: int = 0
+    readings_applied: int = 0
+    readings_rejected: int = 0
+
+    @property
+    def truth(self) -> np.ndarray:
+        """True positions, shape (T, 2)."""
+        return self.trace.truth[:, :2]
+
+    @property
+    def final_sigma(self) -> float:
+        """The localizer's own sqrt(tr Σ_xy) at the end, m."""
+        return float(self.trace.sigma[-1])
 
 
 def execute(method: str, waypoints: np.ndarray, seed: int, max_time: float = 400.0) -> Execution:
-    """Drive one plan once with the localizer in the loop."""
+    """Drive one plan once with the localizer in the loop.
+
+    Parameters
+    ----------
+    method : str
+        Label of the plan (kept in the result).
+    waypoints : ndarray, shape (K, 2) or (K, 3)
+    seed : int
+        Simulator seed (initial pose draw, motion and range noise).
+    max_time : float
+        Simulated seconds before giving up.
+
+    Returns
+    -------
+    Execution
+    """
     directory = config_directory()
     sim_settings = sim_settings_from({**load_parameters(directory / "brm_sim.yaml", "brm_sim"), "seed": seed})
     loc_settings = localizer_settings_from(load_parameters(directory / "brm_localizer.yaml", "brm_localizer"))
@@ -59,34 +116,76 @@ def execute(method: str, waypoints: np.ndarray, seed: int, max_time: float = 400
     fusion = StreamFusion(localizer)
     fusion.set_beacons(world.beacons)
     fusion.on_odometry(simulation.time, simulation.robot.odometry_pose)
-    truth = [simulation.robot.true_pose[:2]]
-    step = None
+    truth, belief, covariance = [simulation.robot.true_pose], [localizer.mean], [localizer.covariance]
+    follower_index = [simulation.follower.next_index]
+    step = simulation.snapshot()
+    sweeps = 0
     for _ in range(int(max_time / sim_settings.control_period)):
         step = simulation.step()
         if step.odometry_due:
             fusion.on_odometry(step.time, step.odometry_pose)
         if step.ranges is not None:
+            sweeps += 1
             for index, reading in zip(step.ranges.beacon_indices, step.ranges.ranges):
                 fusion.on_range(step.time, int(index), float(reading))
-        truth.append(step.true_pose[:2])
+        truth.append(step.true_pose)
+        belief.append(localizer.mean)
+        covariance.append(localizer.covariance)
+        follower_index.append(simulation.follower.next_index)
         if step.arrived:
             break
+    # The index read after step i + 1 is the target of state i (targets_from_follower_indices).
+    trace = Trace(np.array(truth), np.array(belief), np.array(covariance),
+                  targets_from_follower_indices(follower_index))
     error = step.true_pose - localizer.mean
     error[2] = wrap_angle(error[2])
     nees = float(error @ np.linalg.solve(localizer.covariance, error))
+    counters = fusion.counters
     return Execution(method, seed, bool(step.arrived), float(np.linalg.norm(error[:2])),
-                     float(np.linalg.norm(step.true_pose[:2] - waypoints[-1, :2])), nees, float(step.time),
-                     np.array(truth))
+                     float(np.linalg.norm(step.true_pose[:2] - np.asarray(waypoints)[-1, :2])), nees,
+                     float(step.time), trace, sweeps, counters.ranges_applied, counters.ranges_rejected)
 
 
 def _execute(args):
     return execute(*args)
 
 
-def run(runs: int = 20, workers: int = 2, say=print):
-    """Plan once per method, execute each ``runs`` times; returns (plans, executions).
+@dataclass
+class MonteCarlo:
+    """Plans of one query and their executions.
 
-    The results do not depend on ``workers``: run i of a method always uses seed i.
+    Attributes
+    ----------
+    plans : dict of str to Plan
+        One plan per method, in the order run.
+    profiles : dict of str to PredictedProfile
+        Each plan's prediction after every EKF step.
+    executions : list of Execution
+    """
+
+    plans: dict
+    profiles: dict
+    executions: list
+
+    def of(self, method: str) -> list[Execution]:
+        """The executions of one method, in seed order."""
+        return sorted((e for e in self.executions if e.method == method), key=lambda e: e.seed)
+
+    def along_path(self, method: str, s=None) -> AlongPath:
+        """Prediction vs execution of one method at ``s`` (default: every 0.2 m and every waypoint)."""
+        profile = self.profiles[method]
+        if s is None:
+            s = np.union1d(np.arange(0.0, profile.length, 0.2), profile.waypoint_s)
+        return along_path(profile, self.plans[method].waypoints, [e.trace for e in self.of(method)], s)
+
+
+def plan_methods(methods: Sequence[str] = METHODS):
+    """Build the office roadmap once and plan START → GOAL with each method.
+
+    Returns
+    -------
+    query : Query
+    plans : dict of str to Plan
     """
     from ..planning.beacons import load_beacons_yaml
     from ..planning.occupancy_map import load_map_yaml
@@ -101,78 +200,140 @@ def run(runs: int = 20, workers: int = 2, say=print):
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params), SearchParams.from_parameters(params))
     query = planner.attach(START, GOAL)
     covariance = default_start_covariance(params)
-    plans = {m: planner.plan(START, covariance, GOAL, method=m, query=query) for m in ("brm", "shortest")}
+    return query, {m: planner.plan(START, covariance, GOAL, method=m, query=query) for m in methods}
+
+
+def run(runs: int = 20, workers: int = 2, methods: Sequence[str] = METHODS, say=print) -> MonteCarlo:
+    """Plan once per method, execute each plan ``runs`` times (seeds 0 … runs − 1).
+
+    The results do not depend on ``workers``: run i of a method always uses seed i.
+    """
+    query, plans = plan_methods(methods)
+    profiles = {m: predicted_profile(query, plan) for m, plan in plans.items()}
     jobs = [(m, plans[m].waypoints, seed) for seed in range(runs) for m in plans]
     executions = []
-    if workers <= 1:
+    if workers <= 1 or len(jobs) <= 1:
         results = map(_execute, jobs)
         pool = None
     else:
         from ..experiments.runner import safe_process_context
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=safe_process_context())
-        results = pool.map(_execute, jobs)
+        # Chunks keep the per-task pickling overhead small next to a ~1 s run.
+        results = pool.map(_execute, jobs, chunksize=max(1, len(jobs) // (4 * workers)))
     try:
         for done, result in enumerate(results, start=1):
             executions.append(result)
-            if done % 10 == 0 or done == len(jobs):
+            if done % 20 == 0 or done == len(jobs):
                 say(f"  {done}/{len(jobs)} runs")
     finally:
         if pool is not None:
             pool.shutdown()
-    return plans, executions
+    return MonteCarlo(plans, profiles, executions)
 
 
-def summarise(plans, executions) -> list[dict]:
+def rms(values) -> float:
+    """Root mean square of ``values``."""
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def summarise(experiment: MonteCarlo) -> list[dict]:
+    """One row per method: the prediction and what the executions gave.
+
+    ``ratio`` is predicted σ / rms |true − believed| at arrival (1 for a
+    prediction that describes the executed belief error; the acceptance band
+    is [0.8, 1.25]); ``localizer_sigma_m`` is sqrt(mean tr Σ_xy) of the
+    localizer's own final covariance (what the executed filter believes).
+    """
     rows = []
-    for method, plan in plans.items():
-        mine = [e for e in executions if e.method == method]
+    for method, plan in experiment.plans.items():
+        mine = experiment.of(method)
         errors = np.array([e.final_error for e in mine])
+        profile = experiment.profiles[method]
+        predicted = float(position_sigma(plan.goal_covariance))
         rows.append({
             "method": method,
             "length_m": plan.length_m,
-            "predicted_sigma_m": float(np.sqrt(np.trace(plan.goal_covariance[:2, :2]))),
+            "predicted_sigma_m": predicted,
+            "localizer_sigma_m": rms([e.final_sigma for e in mine]),
+            "rms_error_m": rms(errors),
+            "ratio": predicted / rms(errors),
             "mean_error_m": float(errors.mean()),
             "median_error_m": float(np.median(errors)),
             "p90_error_m": float(np.percentile(errors, 90)),
-            "rms_error_m": float(np.sqrt(np.mean(errors ** 2))),
+            "mean_goal_distance_m": float(np.mean([e.goal_distance for e in mine])),
             "mean_nees": float(np.mean([e.nees for e in mine])),
+            "planned_readings": int(profile.readings.sum()),
+            "mean_readings": float(np.mean([e.readings_applied + e.readings_rejected for e in mine])),
+            "mean_rejected": float(np.mean([e.readings_rejected for e in mine])),
             "arrived": sum(e.arrived for e in mine),
             "runs": len(mine),
         })
     return rows
 
 
-def plot(path: Path, plans, executions) -> None:
+def plot(path: Path, experiment: MonteCarlo) -> None:
+    """The Monte Carlo figure: executed paths, final errors vs prediction, σ(s) of every method.
+
+    Top: the truth of every run on the map, and the final |true − believed|
+    per method (box) with the predicted goal σ (bar) and the rms error (dot).
+    Bottom, one panel per method: predicted σ(s), the localizer's σ(s) and the
+    rms |true − believed|(s) over the runs with its 10–90 % band.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..planning.plotting import METHOD_COLOURS, draw_world
-
-    figure, (ax_map, ax_err) = plt.subplots(1, 2, figsize=(15, 5.2), gridspec_kw={"width_ratios": [2.2, 1]})
-    draw_world(ax_map, _world())
-    for method, plan in plans.items():
-        colour = METHOD_COLOURS[method]
-        for e in executions:
-            if e.method == method:
-                ax_map.plot(e.truth[:, 0], e.truth[:, 1], color=colour, alpha=0.25, linewidth=0.8)
-        ax_map.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "--", color=colour, linewidth=1.5,
-                    label=f"{method} plan ({plan.length_m:.0f} m)")
-    ax_map.legend(loc="lower center", fontsize=8)
-    ax_map.set_title("Executed paths (truth) of every run")
-    data = [[e.final_error for e in executions if e.method == m] for m in plans]
-    ax_err.boxplot(data, tick_labels=list(plans))
-    for i, method in enumerate(plans, start=1):
-        sigma = float(np.sqrt(np.trace(plans[method].goal_covariance[:2, :2])))
-        ax_err.plot([i - 0.3, i + 0.3], [sigma, sigma], color=METHOD_COLOURS[method], linewidth=2,
-                    label=f"{method}: predicted σ {sigma:.2f} m")
-    ax_err.set_ylabel("true final position error |truth − belief| [m]")
-    ax_err.set_title(f"{len(data[0])} seeded runs per method")
-    ax_err.legend(fontsize=8)
+    figure = plt.figure(figsize=(17, 10.5))
+    methods = list(experiment.plans)
+    # 12 columns: the map takes 8 and the box 4; the σ(s) panels share the bottom row.
+    grid = figure.add_gridspec(2, 12, height_ratios=[1.15, 1])
+    draw_runs_map(figure.add_subplot(grid[0, :8]), experiment)
+    draw_final_errors(figure.add_subplot(grid[0, 8:]), experiment)
+    width = 12 // len(methods)
+    profile_axes = [figure.add_subplot(grid[1, width * i:width * (i + 1)]) for i in range(len(methods))]
+    for ax in profile_axes[1:]:
+        ax.sharey(profile_axes[0])
+    for ax, method in zip(profile_axes, methods):
+        draw_sigma_profile(ax, method, experiment.profiles[method], experiment.along_path(method),
+                           METHOD_COLOURS.get(method, "k"))
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=100)
     plt.close(figure)
+
+
+def draw_runs_map(ax, experiment: MonteCarlo) -> None:
+    """Every run's true path on the office map, with each plan dashed."""
+    from ..planning.plotting import draw_world
+
+    draw_world(ax, _world())
+    for method, plan in experiment.plans.items():
+        colour = METHOD_COLOURS.get(method, "k")
+        for e in experiment.of(method):
+            ax.plot(e.truth[:, 0], e.truth[:, 1], color=colour, alpha=0.15, linewidth=0.7)
+        ax.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "--", color=colour, linewidth=1.6,
+                gid=f"{method}:plan", label=f"{method} plan ({plan.length_m:.0f} m)")
+    ax.plot(*GOAL, marker="*", markersize=15, color="gold", markeredgecolor="k", linestyle="none", label="goal")
+    ax.legend(loc="lower center", fontsize=8, ncol=len(experiment.plans) + 2)
+    ax.set_title("True paths of every run (thin), plans (dashed)")
+
+
+def draw_final_errors(ax, experiment: MonteCarlo) -> None:
+    """Box of the final |true − believed| per method, predicted goal σ as a bar, rms error as a dot."""
+    methods = list(experiment.plans)
+    ax.boxplot([[e.final_error for e in experiment.of(m)] for m in methods], tick_labels=methods)
+    for i, method in enumerate(methods, start=1):
+        colour = METHOD_COLOURS.get(method, "k")
+        predicted = float(position_sigma(experiment.plans[method].goal_covariance))
+        error = rms([e.final_error for e in experiment.of(method)])
+        ax.plot([i - 0.35, i + 0.35], [predicted, predicted], color=colour, linewidth=3, gid=f"{method}:predicted_goal",
+                label=f"{method}: predicted σ {predicted:.2f} m")
+        ax.plot(i, error, "D", color=colour, markeredgecolor="k", markersize=7, gid=f"{method}:rms_goal",
+                label=f"{method}: rms error {error:.2f} m (×{predicted / error:.2f})")
+    ax.set_ylabel("final |true − believed| [m]")
+    ax.set_title(f"At the goal, {len(experiment.of(methods[0]))} seeded runs per method", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(alpha=0.3, axis="y")
 
 
 def _world():
@@ -184,31 +345,77 @@ def _world():
     return World(load_map_yaml(maps / "office.yaml"), load_beacons_yaml(maps / "office_beacons.yaml")[1])
 
 
+def along_path_rows(experiment: MonteCarlo, spacing_m: float = 1.0) -> list[dict]:
+    """Prediction vs execution every ``spacing_m`` metres and at every waypoint, per method."""
+    rows = []
+    for method, profile in experiment.profiles.items():
+        s = np.union1d(np.arange(0.0, profile.length, spacing_m), profile.waypoint_s)
+        comparison = experiment.along_path(method, s)
+        waypoint = {round(float(w), 9): k for k, w in enumerate(profile.waypoint_s)}
+        for j, where in enumerate(s):
+            rows.append({"method": method, "s_m": float(where), "waypoint": waypoint.get(round(float(where), 9), ""),
+                         "predicted_sigma_m": float(comparison.predicted[j]),
+                         "localizer_sigma_m": float(comparison.localizer_rms[j]),
+                         "rms_error_m": float(comparison.error_rms[j]),
+                         "p10_error_m": float(comparison.error_low[j]), "p90_error_m": float(comparison.error_high[j]),
+                         "ratio": float(comparison.ratio[j])})
+    return rows
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """Rows of dicts (same keys) as CSV, floats with 4 decimals."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: f"{v:.4f}" if isinstance(v, float) else v for k, v in row.items()})
+
+
+def run_rows(experiment: MonteCarlo) -> list[dict]:
+    """One row per execution."""
+    return [{"method": e.method, "seed": e.seed, "arrived": e.arrived, "final_error_m": e.final_error,
+             "localizer_sigma_m": e.final_sigma, "goal_distance_m": e.goal_distance, "nees": e.nees,
+             "sim_time_s": e.sim_time, "sweeps": e.sweeps, "readings_applied": e.readings_applied,
+             "readings_rejected": e.readings_rejected} for e in experiment.executions]
+
+
+def format_table(rows: list[dict]) -> str:
+    """The summary as a text table."""
+    lines = [f"{'method':<9} {'plan [m]':>8} {'pred. σ':>8} {'loc. σ':>7} {'rms err':>8} {'ratio':>6} "
+             f"{'mean err':>9} {'p90':>6} {'|true−goal|':>11} {'NEES':>5} {'readings':>13} {'arrived':>8}"]
+    for r in rows:
+        lines.append(f"{r['method']:<9} {r['length_m']:>8.1f} {r['predicted_sigma_m']:>8.3f} "
+                     f"{r['localizer_sigma_m']:>7.3f} {r['rms_error_m']:>8.3f} {r['ratio']:>6.2f} "
+                     f"{r['mean_error_m']:>9.3f} {r['p90_error_m']:>6.3f} {r['mean_goal_distance_m']:>11.3f} "
+                     f"{r['mean_nees']:>5.2f} {r['mean_readings']:>6.0f} / {r['planned_readings']:<4} "
+                     f"{r['arrived']:>4}/{r['runs']}")
+    lines.append("σ = sqrt(tr Σxy) [m]; ratio = predicted σ / rms |true − believed| at arrival; "
+                 "readings: executed (mean) / planned")
+    return "\n".join(lines)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--methods", nargs="+", default=list(METHODS))
     parser.add_argument("--out", default="out/office_experiment")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     clock = time.perf_counter()
-    plans, executions = run(args.runs, args.workers, say=lambda t: print(t, file=sys.stderr))
-    rows = summarise(plans, executions)
-    with open(out / "runs.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["method", "seed", "arrived", "final_error_m", "goal_distance_m", "nees", "sim_time_s"])
-        for e in executions:
-            writer.writerow([e.method, e.seed, e.arrived, f"{e.final_error:.4f}", f"{e.goal_distance:.4f}",
-                             f"{e.nees:.3f}", f"{e.sim_time:.1f}"])
-    plot(out / "office_experiment.png", plans, executions)
-    print(f"{'method':<9} {'plan [m]':>8} {'pred. σ [m]':>11} {'mean err [m]':>12} {'median':>7} {'p90':>6} "
-          f"{'rms':>6} {'mean NEES':>9} {'arrived':>8}")
-    for r in rows:
-        print(f"{r['method']:<9} {r['length_m']:>8.1f} {r['predicted_sigma_m']:>11.3f} {r['mean_error_m']:>12.3f} "
-              f"{r['median_error_m']:>7.3f} {r['p90_error_m']:>6.3f} {r['rms_error_m']:>6.3f} "
-              f"{r['mean_nees']:>9.2f} {r['arrived']:>4}/{r['runs']}")
-    print(f"({time.perf_counter() - clock:.0f} s; {out / 'runs.csv'}, {out / 'office_experiment.png'})")
+    experiment = run(args.runs, args.workers, args.methods, say=lambda t: print(t, file=sys.stderr))
+    rows = summarise(experiment)
+    write_csv(out / "runs.csv", run_rows(experiment))
+    write_csv(out / "summary.csv", rows)
+    write_csv(out / "along_path.csv", along_path_rows(experiment))
+    plot(out / "office_experiment.png", experiment)
+    print(format_table(rows))
+    for method in experiment.plans:
+        ratio = experiment.along_path(method).ratio
+        print(f"{method}: predicted σ / rms error along the path: min {ratio.min():.2f}, "
+              f"median {np.median(ratio):.2f}, max {ratio.max():.2f}")
+    print(f"({time.perf_counter() - clock:.0f} s; {out}/runs.csv, summary.csv, along_path.csv, office_experiment.png)")
     return 0
 
 
