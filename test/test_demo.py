@@ -1,10 +1,20 @@
-"""The closed-loop demo: planner, simulator and localizer nodes in one process reach the goal."""
+"""The closed-loop demo: planner, simulator and localizer nodes in one process reach the goal.
+
+The figure is checked for what a reader sees: the plan, ellipses, goal and
+final error at their map coordinates (through the axes transform, down to the
+rendered pixels), and σ(s) curves equal to the numbers the run produced.
+"""
 import numpy as np
 import pytest
+from matplotlib.colors import to_rgb
 from PIL import Image
 
 from brm_ros.cli.demo import MAPS
-from brm_ros.demo.closed_loop import plot_demo, run_demo, summary_table
+from brm_ros.demo.closed_loop import demo_figure, plot_demo, run_demo, summary_table
+from brm_ros.demo.figures import ellipse_indices, find_artist
+from brm_ros.planning.plotting import METHOD_COLOURS
+
+SPACING_M = 4.0
 
 
 @pytest.fixture(scope="module")
@@ -20,6 +30,19 @@ def short_run(tmp_path_factory):
     return out, results
 
 
+@pytest.fixture(scope="module")
+def rendered(short_run):
+    """The demo figure, drawn, and its pixels (RGB, row 0 at the top)."""
+    import matplotlib.pyplot as plt
+
+    _, results = short_run
+    figure = demo_figure(results, MAPS / "office.yaml", MAPS / "office_beacons.yaml", spacing_m=SPACING_M)
+    figure.canvas.draw()
+    pixels = np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float) / 255.0
+    yield figure, pixels
+    plt.close(figure)
+
+
 def test_loop_reaches_the_goal_and_the_belief_tracks_the_truth(short_run):
     _, (result,) = short_run
     assert result.arrived
@@ -28,7 +51,91 @@ def test_loop_reaches_the_goal_and_the_belief_tracks_the_truth(short_run):
     # The localizer's own covariance accounts for its error (3σ, per axis, at the end).
     sigma = np.sqrt(np.diag(result.belief_covariance[-1])[:2])
     assert np.all(np.abs(result.truth[-1, :2] - result.belief[-1, :2]) < 3 * sigma + 1e-3)
-    assert len(result.truth) == len(result.belief) > 50
+    assert len(result.truth) == len(result.belief) == len(result.targets) > 50
+    # The follower's target only moves forward and ends past the last waypoint.
+    assert np.all(np.diff(result.targets) >= 0) and result.targets[-1] == len(result.plan_poses)
+
+
+def test_step_profile_is_the_published_plan(short_run):
+    _, (result,) = short_run
+    profile = result.profile
+    assert profile is not None, "the node's plan steps were not recovered"
+    # On arrival at each waypoint it holds the covariance the node published on ~/plan_covariance.
+    np.testing.assert_allclose(profile.covariances[profile.index_at(profile.waypoint_s)], result.plan_covariances,
+                               rtol=1e-4, atol=1e-9)
+    np.testing.assert_allclose(profile.waypoint_s[-1], result.length_m)
+
+
+def pixel_coordinates(ax, points):
+    """Rows and columns of data points in the rendered image."""
+    display = ax.transData.transform(np.asarray(points, float).reshape(-1, 2))
+    height = ax.figure.canvas.get_width_height()[1]
+    return np.rint(height - display[:, 1]).astype(int), np.rint(display[:, 0]).astype(int)
+
+
+def colour_near(pixels, row, column, colour, radius=3, tolerance=0.12) -> bool:
+    patch = pixels[row - radius:row + radius + 1, column - radius:column + radius + 1]
+    return bool(np.any(np.max(np.abs(patch - np.asarray(to_rgb(colour))), axis=-1) < tolerance))
+
+
+def test_map_panel_draws_plan_goal_final_error_at_their_coordinates(short_run, rendered):
+    _, (result,) = short_run
+    figure, pixels = rendered
+    plan = find_artist(figure, "brm:plan")
+    ax = plan.axes
+    np.testing.assert_allclose(plan.get_xydata(), result.plan_poses[:, :2])
+    assert plan.get_transform() == ax.transData
+    # The final true position: a crimson dot in the rendered image, joined to the final belief.
+    final_true, final_belief = result.truth[-1, :2], result.belief[-1, :2]
+    row, column = pixel_coordinates(ax, final_true)
+    assert colour_near(pixels, row[0], column[0], "crimson", radius=3)
+    np.testing.assert_allclose(find_artist(figure, "brm:final_error").get_xydata(), [final_true, final_belief])
+    # The goal star (gold) is drawn at the goal.
+    row, column = pixel_coordinates(ax, [9.0, 22.4])
+    assert colour_near(pixels, row[0], column[0], "gold", radius=6)
+    # The plan: the method's colour at (or next to) the middle of most legs.
+    middles = 0.5 * (result.plan_poses[1:, :2] + result.plan_poses[:-1, :2])
+    rows, columns = pixel_coordinates(ax, middles)
+    hits = [colour_near(pixels, r, c, METHOD_COLOURS["brm"], radius=3, tolerance=0.3) for r, c in zip(rows, columns)]
+    assert np.mean(hits) >= 0.8, hits
+
+
+def test_ellipses_are_the_predicted_one_sigma_every_few_metres(short_run, rendered):
+    _, (result,) = short_run
+    figure, _ = rendered
+    profile = result.profile
+    indices = ellipse_indices(profile, SPACING_M)
+    # Marks every SPACING_M metres along the plan: one ellipse per mark, first at the start, last at the goal.
+    assert profile.s[indices[0]] == 0.0 and profile.s[indices[-1]] == pytest.approx(profile.length)
+    assert np.all(np.diff(profile.s[indices]) <= SPACING_M + 0.2 + 1e-9)
+    assert len(indices) >= int(profile.length // SPACING_M)
+    ax = find_artist(figure, "brm:plan").axes
+    for index in indices:
+        outline = find_artist(figure, f"brm:ellipse:{index}")
+        assert outline is not None and outline.axes is ax and outline.get_transform() == ax.transData
+        points = outline.get_xydata()
+        offset = points - profile.positions[index]
+        # Every point of the outline is at Mahalanobis distance 1 from the predicted mean position.
+        distance = np.einsum("ni,ij,nj->n", offset, np.linalg.inv(profile.covariances[index][:2, :2]), offset)
+        np.testing.assert_allclose(distance, 1.0, rtol=1e-6)
+
+
+def test_sigma_panel_shows_the_run(short_run, rendered):
+    _, (result,) = short_run
+    figure, _ = rendered
+    predicted = find_artist(figure, "brm:predicted")
+    np.testing.assert_allclose(predicted.get_xdata(), result.profile.s)
+    np.testing.assert_allclose(predicted.get_ydata(), result.profile.sigma)
+    # It ends at the predicted goal σ the node published.
+    assert predicted.get_ydata()[-1] == pytest.approx(result.predicted_goal_sigma, rel=1e-4)
+    error, localizer = find_artist(figure, "brm:error"), find_artist(figure, "brm:localizer")
+    assert error.get_xdata()[0] == 0.0 and error.get_xdata()[-1] == pytest.approx(result.length_m)
+    # Its last values are the run's final |true − believed| and the localizer's final σ.
+    assert error.get_ydata()[-1] == pytest.approx(np.linalg.norm(result.truth[-1, :2] - result.belief[-1, :2]))
+    assert localizer.get_ydata()[-1] == pytest.approx(np.sqrt(np.trace(result.belief_covariance[-1][:2, :2])))
+    # Every plotted error is |true − believed| of one of the run's states.
+    errors = np.linalg.norm(result.truth[:, :2] - result.belief[:, :2], axis=1)
+    assert np.all(np.min(np.abs(error.get_ydata()[:, None] - errors[None, :]), axis=1) < 1e-12)
 
 
 def test_figure_table_and_bag_are_written(short_run):
@@ -37,7 +144,9 @@ def test_figure_table_and_bag_are_written(short_run):
     plot_demo(figure, results, MAPS / "office.yaml", MAPS / "office_beacons.yaml")
     image = np.asarray(Image.open(figure).convert("RGB"))
     assert image.shape[0] > 400 and len(np.unique(image.reshape(-1, 3), axis=0)) > 20
-    assert "brm" in summary_table(results)
+    table = summary_table(results)
+    assert "brm" in table and f"{results[0].predicted_goal_sigma:.3f}" in table
+    assert f"{results[0].final_localizer_sigma:.3f}" in table
     from brm_ros.bag import BagReader
     reader = BagReader(results[0].bag)
     counts = {topic.name: topic.message_count for topic in reader.topics}

@@ -350,6 +350,20 @@ def _stamp_s(message) -> float:
 
 def plot_demo(path: str | Path, results: Sequence[RunResult], map_yaml: str | Path,
               beacons_yaml: str | Path, spacing_m: float = 4.0) -> None:
+    """Write :func:`demo_figure` to ``path`` (PNG)."""
+    import matplotlib.pyplot as plt
+
+    figure = demo_figure(results, map_yaml, beacons_yaml, spacing_m)
+    figure.savefig(path, dpi=DEMO_DPI)
+    plt.close(figure)
+
+
+#: Resolution of the demo's PNG.
+DEMO_DPI = 110
+
+
+def demo_figure(results: Sequence[RunResult], map_yaml: str | Path, beacons_yaml: str | Path,
+                spacing_m: float = 4.0):
     """The demo's figure: per method (one column each) its map panel and its σ(s) panel.
 
     Map panel: the plan (dashed) with predicted 1σ ellipses every
@@ -390,9 +404,9 @@ def plot_demo(path: str | Path, results: Sequence[RunResult], map_yaml: str | Pa
             axes[1, column].sharey(axes[1, 0])
     for ax in axes[0]:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4, fontsize=8, frameon=False)
+    figure.get_layout_engine().set(h_pad=0.12)
     figure.suptitle("Closed loop (one run per method, same seed): prediction vs execution", fontsize=12)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    return figure
 
 
 def summary_table(results: Sequence[RunResult]) -> str:

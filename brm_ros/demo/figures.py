@@ -119,7 +119,7 @@ def draw_method_map(ax, world, method: str, profile: PredictedProfile, waypoints
                 linewidth=2.2, zorder=8, gid=f"{method}:final_error")
         ax.plot(*final_true, "o", color="crimson", markersize=6, zorder=8, gid=f"{method}:final_true",
                 label=f"final true position (error {error:.2f} m)")
-        ax.plot(*final_belief, "x", color="k", markersize=7, markeredgewidth=2, zorder=8,
+        ax.plot(*final_belief, "x", color="k", markersize=7, markeredgewidth=2, zorder=9,
                 gid=f"{method}:final_belief", label="final belief")
     x0, y0 = world.occupancy_map.origin[:2]
     width, height = world.occupancy_map.size_m

@@ -272,6 +272,15 @@ def summarise(experiment: MonteCarlo) -> list[dict]:
 
 
 def plot(path: Path, experiment: MonteCarlo) -> None:
+    """Write :func:`make_figure` to ``path`` (PNG)."""
+    import matplotlib.pyplot as plt
+
+    figure = make_figure(experiment)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def make_figure(experiment: MonteCarlo):
     """The Monte Carlo figure: executed paths, final errors vs prediction, σ(s) of every method.
 
     Top: the truth of every run on the map, and the final |true − believed|
@@ -298,8 +307,7 @@ def plot(path: Path, experiment: MonteCarlo) -> None:
         draw_sigma_profile(ax, method, experiment.profiles[method], experiment.along_path(method),
                            METHOD_COLOURS.get(method, "k"))
     figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
+    return figure
 
 
 def draw_runs_map(ax, experiment: MonteCarlo) -> None:

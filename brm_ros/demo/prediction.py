@@ -270,7 +270,9 @@ def along_path(profile: PredictedProfile, waypoints, traces: Sequence[Trace], s)
     traces : sequence of Trace
         Executions of that plan.
     s : array_like, shape (P,)
-        Where to compare, m (each run contributes its first state at or past ``s``).
+        Where to compare, m (each run contributes its first state at or past
+        ``s``; at the plan's end, its last state: the arrival, since the
+        follower stops up to its tolerance short of the goal).
 
     Returns
     -------
@@ -278,8 +280,10 @@ def along_path(profile: PredictedProfile, waypoints, traces: Sequence[Trace], s)
     """
     s = np.asarray(s, float).reshape(-1)
     errors, variances = [], []
+    at_end = s >= profile.length - S_TOLERANCE
     for trace in traces:
         index = states_at(path_progress(waypoints, trace.truth, trace.target), s)
+        index[at_end] = len(trace.target) - 1
         errors.append(trace.error[index])
         variances.append(trace.sigma[index] ** 2)
     errors, variances = np.array(errors), np.array(variances)
