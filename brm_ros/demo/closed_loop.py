@@ -404,7 +404,7 @@ def demo_figure(results: Sequence[RunResult], map_yaml: str | Path, beacons_yaml
             axes[1, column].sharey(axes[1, 0])
     for ax in axes[0]:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4, fontsize=8, frameon=False)
-    figure.get_layout_engine().set(h_pad=0.12)
+    figure.get_layout_engine().set(h_pad=0.2)
     figure.suptitle("Closed loop (one run per method, same seed): prediction vs execution", fontsize=12)
     return figure
 

@@ -20,8 +20,8 @@ from .prediction import AlongPath, PredictedProfile
 
 #: Line styles of the three σ(s) curves (the colour is the method's).
 PREDICTED_STYLE = {"linestyle": "-", "linewidth": 2.0}
-LOCALIZER_STYLE = {"linestyle": "--", "linewidth": 1.4}
-ERROR_STYLE = {"linestyle": ":", "linewidth": 1.8}
+LOCALIZER_STYLE = {"linestyle": "--", "linewidth": 1.2}
+ERROR_STYLE = {"linestyle": ":", "linewidth": 2.2}
 
 
 def draw_sigma_profile(ax, method: str, profile: PredictedProfile, comparison: AlongPath,
@@ -45,16 +45,17 @@ def draw_sigma_profile(ax, method: str, profile: PredictedProfile, comparison: A
     many = comparison.runs > 1
     ax.plot(comparison.s, comparison.localizer_rms, color="k", gid=f"{method}:localizer",
             label="localizer σ" + (" (rms over runs)" if many else ""), **LOCALIZER_STYLE)
-    ax.plot(comparison.s, comparison.error_rms, color=colour, alpha=0.85, gid=f"{method}:error",
+    ax.plot(comparison.s, comparison.error_rms, color=colour, alpha=0.9, zorder=3, gid=f"{method}:error",
             label="|true − believed|" + (f" (rms of {comparison.runs} runs)" if many else ""), **ERROR_STYLE)
     if many:
         ax.fill_between(comparison.s, comparison.error_low, comparison.error_high, color=colour, alpha=0.15,
                         linewidth=0, gid=f"{method}:error_band", label="|true − believed| 10–90 %")
     for s in profile.waypoint_s[1:-1]:
-        ax.axvline(s, color="0.85", linewidth=0.6, zorder=0)
+        ax.axvline(s, color="0.9", linewidth=0.6, zorder=0)
     final_predicted, final_error = float(profile.sigma[-1]), float(comparison.error_rms[-1])
-    ax.set_title(f"{method}: predicted goal σ {final_predicted:.2f} m, "
-                 f"{'rms ' if many else ''}|true − believed| {final_error:.2f} m", fontsize=10)
+    ratio = f" (ratio {final_predicted / final_error:.2f})" if many and final_error > 0 else ""
+    ax.set_title(f"{method} at the goal: predicted σ {final_predicted:.2f} m,\n"
+                 f"{'rms ' if many else ''}|true − believed| {final_error:.2f} m{ratio}", fontsize=10)
     ax.set_xlabel("distance travelled along the plan s [m] (grey: waypoints)")
     ax.set_ylabel("position σ = sqrt(tr Σxy) / error [m]")
     ax.set_xlim(0.0, max(profile.length, 1e-3))

@@ -1,13 +1,22 @@
-"""Monte Carlo on the bundled office map: true final error of BRM vs shortest-path plans.
+"""Monte Carlo on the bundled office map: the planner's predicted σ against executed runs.
 
-Both plans are made once on one persistent roadmap (the planner's point);
-each is then executed ``runs`` times by the simulated robot (seeded: run i of
-both methods uses seed i, so both face the same noise streams) with the EKF
-localizer in the loop. This is the ROS-free core of the demo's three nodes
-(`Simulation`, `StreamFusion` + `EkfLocalizer`), so hundreds of runs take
-minutes instead of hours.
+The plans (BRM, PRM shortest path, min-max) are made once on one persistent
+roadmap (the planner's point); each is then executed ``runs`` times by the
+simulated robot (seeded: run i of every method uses seed i, so all face the
+same noise streams) with the EKF localizer in the loop. This is the ROS-free
+core of the demo's three nodes (`Simulation`, `StreamFusion` + `EkfLocalizer`),
+so hundreds of runs take minutes instead of hours.
 
-    python -m brm_ros.demo.office_experiment [--runs 20] [--out docs/office_experiment]
+Every control period is recorded (truth, belief, covariance, follower target),
+so the prediction is compared with the execution at the goal and along the
+path (:mod:`brm_ros.demo.prediction`): predicted σ = sqrt(tr Σ_xy) of the plan
+against the rms over runs of |true − believed| (the error the covariance
+describes) and the localizer's own σ.
+
+    python -m brm_ros.demo.office_experiment [--runs 20] [--methods brm shortest] [--out out/office_experiment]
+
+writes ``runs.csv`` (one row per run), ``summary.csv`` (one per method),
+``along_path.csv`` (every metre and every waypoint) and ``office_experiment.png``.
 """
 from __future__ import annotations
 
@@ -315,12 +324,14 @@ def draw_runs_map(ax, experiment: MonteCarlo) -> None:
     from ..planning.plotting import draw_world
 
     draw_world(ax, _world())
-    for method, plan in experiment.plans.items():
-        colour = METHOD_COLOURS.get(method, "k")
+    for method in experiment.plans:
         for e in experiment.of(method):
-            ax.plot(e.truth[:, 0], e.truth[:, 1], color=colour, alpha=0.15, linewidth=0.7)
-        ax.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "--", color=colour, linewidth=1.6,
-                gid=f"{method}:plan", label=f"{method} plan ({plan.length_m:.0f} m)")
+            ax.plot(e.truth[:, 0], e.truth[:, 1], color=METHOD_COLOURS.get(method, "k"), alpha=0.12, linewidth=0.7)
+    # Plans over all runs, the first method (brm) on top.
+    for order, (method, plan) in enumerate(experiment.plans.items()):
+        ax.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "--", color=METHOD_COLOURS.get(method, "k"),
+                linewidth=1.8, zorder=6 - 0.1 * order, gid=f"{method}:plan",
+                label=f"{method} plan ({plan.length_m:.0f} m)")
     ax.plot(*GOAL, marker="*", markersize=15, color="gold", markeredgecolor="k", linestyle="none", label="goal")
     ax.legend(loc="lower center", fontsize=8, ncol=len(experiment.plans) + 2)
     ax.set_title("True paths of every run (thin), plans (dashed)")
@@ -420,8 +431,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     plot(out / "office_experiment.png", experiment)
     print(format_table(rows))
     for method in experiment.plans:
-        ratio = experiment.along_path(method).ratio
-        print(f"{method}: predicted σ / rms error along the path: min {ratio.min():.2f}, "
+        # From 1 m on: before that, runs whose true start is drawn > 0.1 m from the start
+        # waypoint first drive back to it, reading beacons the plan does not count.
+        comparison = experiment.along_path(method)
+        ratio = comparison.ratio[comparison.s >= 1.0]
+        print(f"{method}: predicted σ / rms error along the path (s ≥ 1 m): min {ratio.min():.2f}, "
               f"median {np.median(ratio):.2f}, max {ratio.max():.2f}")
     print(f"({time.perf_counter() - clock:.0f} s; {out}/runs.csv, summary.csv, along_path.csv, office_experiment.png)")
     return 0
