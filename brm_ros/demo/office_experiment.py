@@ -433,10 +433,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for method in experiment.plans:
         # From 1 m on: before that, runs whose true start is drawn > 0.1 m from the start
         # waypoint first drive back to it, reading beacons the plan does not count.
+        # Percentiles, not extremes: where a beacon comes into range σ drops by a factor
+        # within one sweep, and runs cross that point up to a sweep (0.2 m) apart.
         comparison = experiment.along_path(method)
         ratio = comparison.ratio[comparison.s >= 1.0]
-        print(f"{method}: predicted σ / rms error along the path (s ≥ 1 m): min {ratio.min():.2f}, "
-              f"median {np.median(ratio):.2f}, max {ratio.max():.2f}")
+        inside = np.mean((ratio >= 0.8) & (ratio <= 1.25))
+        print(f"{method}: predicted σ / rms error along the path (s ≥ 1 m, every 0.2 m): "
+              f"5 % {np.percentile(ratio, 5):.2f}, median {np.median(ratio):.2f}, "
+              f"95 % {np.percentile(ratio, 95):.2f}; {100 * inside:.0f} % of points in [0.8, 1.25]")
     print(f"({time.perf_counter() - clock:.0f} s; {out}/runs.csv, summary.csv, along_path.csv, office_experiment.png)")
     return 0
 
