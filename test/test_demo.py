@@ -6,12 +6,13 @@ rendered pixels), and σ(s) curves equal to the numbers the run produced.
 """
 import numpy as np
 import pytest
-from matplotlib.colors import to_rgb
 from PIL import Image
 
+import figure_checks as figures
 from brm_ros.cli.demo import MAPS
 from brm_ros.demo.closed_loop import demo_figure, plot_demo, run_demo, summary_table
 from brm_ros.demo.figures import ellipse_indices, find_artist
+from brm_ros.planning.beacons import load_beacons_yaml
 from brm_ros.planning.plotting import METHOD_COLOURS
 
 SPACING_M = 4.0
@@ -38,7 +39,7 @@ def rendered(short_run):
     _, results = short_run
     figure = demo_figure(results, MAPS / "office.yaml", MAPS / "office_beacons.yaml", spacing_m=SPACING_M)
     figure.canvas.draw()
-    pixels = np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float) / 255.0
+    pixels = np.asarray(figure.canvas.buffer_rgba())[..., :3]
     yield figure, pixels
     plt.close(figure)
 
@@ -66,16 +67,9 @@ def test_step_profile_is_the_published_plan(short_run):
     np.testing.assert_allclose(profile.waypoint_s[-1], result.length_m)
 
 
-def pixel_coordinates(ax, points):
-    """Rows and columns of data points in the rendered image."""
-    display = ax.transData.transform(np.asarray(points, float).reshape(-1, 2))
-    height = ax.figure.canvas.get_width_height()[1]
-    return np.rint(height - display[:, 1]).astype(int), np.rint(display[:, 0]).astype(int)
-
-
-def colour_near(pixels, row, column, colour, radius=3, tolerance=0.12) -> bool:
-    patch = pixels[row - radius:row + radius + 1, column - radius:column + radius + 1]
-    return bool(np.any(np.max(np.abs(patch - np.asarray(to_rgb(colour))), axis=-1) < tolerance))
+def pixels_of(ax, points, image):
+    """(row, col) of data points in the figure as rendered on its canvas (at the figure's dpi)."""
+    return figures.to_pixels(ax, points, ax.figure.dpi, image.shape[0])
 
 
 def test_map_panel_draws_plan_goal_final_error_at_their_coordinates(short_run, rendered):
@@ -87,16 +81,13 @@ def test_map_panel_draws_plan_goal_final_error_at_their_coordinates(short_run, r
     assert plan.get_transform() == ax.transData
     # The final true position: a crimson dot in the rendered image, joined to the final belief.
     final_true, final_belief = result.truth[-1, :2], result.belief[-1, :2]
-    row, column = pixel_coordinates(ax, final_true)
-    assert colour_near(pixels, row[0], column[0], "crimson", radius=3)
+    assert figures.colour_near(pixels, pixels_of(ax, final_true, pixels)[0], "crimson", radius=3)
     np.testing.assert_allclose(find_artist(figure, "brm:final_error").get_xydata(), [final_true, final_belief])
     # The goal star (gold) is drawn at the goal.
-    row, column = pixel_coordinates(ax, [9.0, 22.4])
-    assert colour_near(pixels, row[0], column[0], "gold", radius=6)
-    # The plan: the method's colour at (or next to) the middle of most legs.
+    assert figures.colour_near(pixels, pixels_of(ax, [9.0, 22.4], pixels)[0], "gold", radius=6)
+    # The route: the method's colour at (or next to) the middle of most legs.
     middles = 0.5 * (result.plan_poses[1:, :2] + result.plan_poses[:-1, :2])
-    rows, columns = pixel_coordinates(ax, middles)
-    hits = [colour_near(pixels, r, c, METHOD_COLOURS["brm"], radius=3, tolerance=0.3) for r, c in zip(rows, columns)]
+    hits = [figures.colour_near(pixels, pixel, METHOD_COLOURS["brm"], radius=3) for pixel in pixels_of(ax, middles, pixels)]
     assert np.mean(hits) >= 0.8, hits
 
 
@@ -138,15 +129,41 @@ def test_sigma_panel_shows_the_run(short_run, rendered):
     assert np.all(np.min(np.abs(error.get_ydata()[:, None] - errors[None, :]), axis=1) < 1e-12)
 
 
-def test_figure_table_and_bag_are_written(short_run):
+def test_figure_table_and_bag_are_written(short_run, monkeypatch):
     out, results = short_run
-    figure = out / "figure.png"
-    plot_demo(figure, results, MAPS / "office.yaml", MAPS / "office_beacons.yaml")
-    image = np.asarray(Image.open(figure).convert("RGB"))
-    assert image.shape[0] > 400 and len(np.unique(image.reshape(-1, 3), axis=0)) > 20
+    (result,) = results
+    figure_path = out / "figure.png"
+    saved = figures.saved_figures(monkeypatch)
+    plot_demo(figure_path, results, MAPS / "office.yaml", MAPS / "office_beacons.yaml", spacing_m=SPACING_M)
+    # In the saved PNG, the map panel: the true path drawn where the robot went (solid, the method's
+    # colour), the plan through its waypoints, the EKF estimate, and only 1σ ellipses of the predicted
+    # covariance, one at each mark every SPACING_M metres along the plan.
+    (figure, path, dpi), = saved
+    image = np.asarray(Image.open(figure_path).convert("RGB"))
+    ax = figure.axes[0]
+    colour = METHOD_COLOURS["brm"]
+    lines = figures.lines_of_colour(ax, colour)
+    data = [figures.line_data(line) for line in lines]
+    assert any(d.shape == result.truth[:, :2].shape and np.array_equal(d, result.truth[:, :2]) for d in data)
+    assert any(d.shape == result.plan_poses[:, :2].shape and np.array_equal(d, result.plan_poses[:, :2])
+               for d in data)
+    belief = [figures.line_data(line) for line in figures.lines_of_colour(ax, "k")]
+    assert any(d.shape == result.belief[:, :2].shape and np.array_equal(d, result.belief[:, :2]) for d in belief)
+    _, beacons = load_beacons_yaml(MAPS / "office_beacons.yaml")
+    truth = result.truth[::5, :2]
+    far = np.min(np.linalg.norm(truth[:, None] - np.vstack([beacons, result.plan_poses[[0, -1], :2]]), axis=-1),
+                 axis=1) > 0.6
+    pixels = figures.to_pixels(ax, truth[far], dpi, image.shape[0])
+    seen = np.array([figures.colour_near(image, pixel, colour) for pixel in pixels])
+    assert len(seen) > 10 and seen.mean() > 0.95, np.flatnonzero(~seen)    # the dotted estimate may cross it
+    profile = result.profile
+    matches = [figures.ellipse_match(outline, profile.positions, profile.covariances)
+               for outline in figures.closed_outlines(lines)]
+    assert matches and all(m is not None for m in matches)
+    assert sorted(matches) == [(int(k), 1.0) for k in ellipse_indices(profile, SPACING_M)]
     table = summary_table(results)
-    assert "brm" in table and f"{results[0].predicted_goal_sigma:.3f}" in table
-    assert f"{results[0].final_localizer_sigma:.3f}" in table
+    assert "brm" in table and f"{result.predicted_goal_sigma:.3f}" in table
+    assert f"{result.final_localizer_sigma:.3f}" in table
     from brm_ros.bag import BagReader
     reader = BagReader(results[0].bag)
     counts = {topic.name: topic.message_count for topic in reader.topics}

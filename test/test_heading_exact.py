@@ -118,7 +118,7 @@ def test_independent_ekf_along_the_trace_gives_the_plan_covariances(roadmap, met
     covariance = START_COV
     per_leg = {}
     for step in steps:
-        reads = bool(step["visible_beacons"]) or step["kind"] == "drive"
+        reads = step["sweep"]
         covariance = reference_ekf(covariance, step["pose_before"], step["control"], step["pose_after"], reads)
         np.testing.assert_allclose(step["covariance"], covariance, rtol=1e-9, atol=1e-15)
         per_leg[step["leg"]] = covariance
@@ -166,7 +166,7 @@ def test_the_start_heading_is_honoured(roadmap):
 
 def _line_roadmap(nodes):
     """Each node connected to its nearest neighbour only (and start / goal to their nearest node)."""
-    return build_roadmap(open_world(), RoadmapParams(k=1, seed=0), nodes=np.array(nodes, float))
+    return build_roadmap(open_world(), RoadmapParams(sampler="uniform", k=1, seed=0), nodes=np.array(nodes, float))
 
 
 def test_a_straight_through_node_takes_no_extra_reading():

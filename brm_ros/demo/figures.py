@@ -97,15 +97,17 @@ def draw_method_map(ax, world, method: str, profile: PredictedProfile, waypoints
 
     draw_world(ax, world)
     waypoints = np.asarray(waypoints, float)
-    ax.plot(waypoints[:, 0], waypoints[:, 1], "--", color=colour, linewidth=1.3, zorder=4,
-            gid=f"{method}:plan", label=f"{method} plan ({profile.length:.1f} m)")
+    # The plan as a wide light band under the (opaque) true path: visible where the robot left it.
+    ax.plot(waypoints[:, 0], waypoints[:, 1], "-", color=colour, linewidth=6.0, alpha=0.3, zorder=4,
+            solid_capstyle="round", solid_joinstyle="round", gid=f"{method}:plan",
+            label=f"{method} plan ({profile.length:.1f} m)")
     for number, index in enumerate(ellipse_indices(profile, spacing_m)):
         outline = ellipse_polygon(profile.positions[index], profile.covariances[index][:2, :2], 1.0)
         ax.plot(outline[:, 0], outline[:, 1], color=colour, linewidth=1.0, alpha=0.9, zorder=3,
                 gid=f"{method}:ellipse:{index}",
                 label=f"predicted 1σ every {spacing_m:g} m" if number == 0 else None)
     if truth is not None and len(truth):
-        ax.plot(truth[:, 0], truth[:, 1], "-", color=colour, linewidth=1.8, alpha=0.8, zorder=5,
+        ax.plot(truth[:, 0], truth[:, 1], "-", color=colour, linewidth=1.6, zorder=5,
                 gid=f"{method}:truth", label="true path")
     if belief is not None and len(belief):
         ax.plot(belief[:, 0], belief[:, 1], ":", color="k", linewidth=1.0, zorder=5, gid=f"{method}:belief",

@@ -37,7 +37,8 @@ from ..localization.ekf_localizer import EkfLocalizer
 from ..localization.fusion import StreamFusion
 from ..localization.settings import localizer_settings_from
 from ..planning.plotting import METHOD_COLOURS
-from ..sim.settings import config_directory, sim_settings_from
+from ..resources import config_file
+from ..sim.settings import sim_settings_from
 from ..sim.world import build_simulation, load_world
 from .figures import draw_sigma_profile
 from .prediction import (AlongPath, Trace, along_path, position_sigma, predicted_profile,
@@ -114,9 +115,8 @@ def execute(method: str, waypoints: np.ndarray, seed: int, max_time: float = 400
     -------
     Execution
     """
-    directory = config_directory()
-    sim_settings = sim_settings_from({**load_parameters(directory / "brm_sim.yaml", "brm_sim"), "seed": seed})
-    loc_settings = localizer_settings_from(load_parameters(directory / "brm_localizer.yaml", "brm_localizer"))
+    sim_settings = sim_settings_from({**load_parameters(config_file("brm_sim.yaml"), "brm_sim"), "seed": seed})
+    loc_settings = localizer_settings_from(load_parameters(config_file("brm_localizer.yaml"), "brm_localizer"))
     world = load_world(sim_settings)
     simulation = build_simulation(sim_settings, world)
     simulation.set_path(waypoints)
@@ -203,13 +203,12 @@ def plan_methods(methods: Sequence[str] = METHODS):
     from ..planning.roadmap import RoadmapParams
 
     params = load_parameters()
-    maps = config_directory() / "maps"
-    ids, beacons = load_beacons_yaml(maps / "office_beacons.yaml")
-    world = world_from_parameters(load_map_yaml(maps / "office.yaml"), beacons, params, beacon_ids=ids)
+    ids, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
+    world = world_from_parameters(load_map_yaml(config_file("maps/office.yaml")), beacons, params, beacon_ids=ids)
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params), SearchParams.from_parameters(params))
     query = planner.attach(START, GOAL)
     covariance = default_start_covariance(params)
-    return query, {m: planner.plan(START, covariance, GOAL, method=m, query=query) for m in methods}
+    return query, {m: planner.plan(START, GOAL, covariance, method=m, query=query) for m in methods}
 
 
 def run(runs: int = 20, workers: int = 2, methods: Sequence[str] = METHODS, say=print) -> MonteCarlo:
@@ -360,8 +359,8 @@ def _world():
     from ..planning.occupancy_map import load_map_yaml
     from ..planning.world import World
 
-    maps = config_directory() / "maps"
-    return World(load_map_yaml(maps / "office.yaml"), load_beacons_yaml(maps / "office_beacons.yaml")[1])
+    return World(load_map_yaml(config_file("maps/office.yaml")),
+                 load_beacons_yaml(config_file("maps/office_beacons.yaml"))[1])
 
 
 def along_path_rows(experiment: MonteCarlo, spacing_m: float = 1.0) -> list[dict]:
