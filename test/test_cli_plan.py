@@ -33,7 +33,7 @@ def scenario(tmp_path):
         {"id": 10, "x": 8.0, "y": 12.5}, {"id": 11, "x": 15.0, "y": 12.5}, {"id": 12, "x": 22.0, "y": 12.5},
         {"id": 13, "x": 26.5, "y": 11.0}]}))
     params = yaml.safe_load(open("config/brm_planner.yaml"))
-    params["brm_planner"]["ros__parameters"]["range"]["max_range"] = 6.0
+    params["brm_planner"]["ros__parameters"]["range"] = {"max_range": 6.0}    # over config/brm_model.yaml's
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     return ["--map", str(tmp_path / "map.yaml"), "--beacons", str(tmp_path / "beacons.yaml"),
             "--params", str(tmp_path / "params.yaml"), "--start", "2", "3.5", "0", "--goal", "28", "3.5"]
@@ -80,8 +80,12 @@ def test_trace_re_propagated_by_a_plain_ekf(world, scenario, capsys):
     Joseph update per reading. Nothing but the poses, controls and visible ids is read from the trace."""
     argv = scenario + SMALL if world == "corridors" else OFFICE
     out = _run_json(capsys, argv + ["--json", "--trace"])
+    # The model file (shared by every node), then the planner's file over it, as the CLI reads them.
+    shared = yaml.safe_load(open(CONFIG / "brm_model.yaml"))["/**"]["ros__parameters"]
     params = yaml.safe_load(open(_argument(argv, "--params")))["brm_planner"]["ros__parameters"]
-    noise, model, roadmap = params["motion"], params["range"], params["roadmap"]
+    noise = {**shared["motion"], **params.get("motion", {})}
+    model = {**shared["range"], **params.get("range", {})}
+    roadmap = params["roadmap"]
     assert out["model"]["range.max_range"] == model["max_range"]          # the CLI used the file we read
     document = yaml.safe_load(open(_argument(argv, "--beacons")))
     beacons = {entry.get("id", index): (float(entry["x"]), float(entry["y"]))

@@ -144,8 +144,7 @@ def test_range_quick_brm_wins_at_short_range_and_the_gap_closes_at_long_range(qu
     # its plan misses the readings; the full-size run shows it, docs/experiments/README.md.)
     assert brm_short["mean_goal_error_m"] < sp_short["mean_goal_error_m"]
     # ... with a long range (20 m) both converge: the executed gap is less than half the short-range one, and
-    # the predicted relative gap less than a quarter. (The executed shortest path does much better than its
-    # prediction: the planner charges a turn of π at each of its ~15 nodes, which a straight drive never makes.)
+    # the predicted relative gap less than a quarter.
     assert abs(brm_long["paired_gap_m"]) < 0.5 * brm_short["paired_gap_m"]
 
     def relative_gap(brm, shortest):
@@ -171,6 +170,9 @@ def test_speed_quick_transfers_do_the_same_search_with_less_work(quick):
     assert all(r["brm_expansions"] == r["brm_ekf_expansions"] > 0 for r in trials)
     assert all(r["steps_per_edge"] > 5 for r in trials), [r["steps_per_edge"] for r in trials]
     assert all(r["brm_search_s"] > 0 and r["brm_ekf_search_s"] > 0 and r["ratio"] > 0 for r in trials)
+    # The wall-clock speed-up (paper: "a consistent improvement") is a benchmark number, not a test: it is
+    # printed here and reported in docs/experiments/README.md from the full-size run.
+    print("speed-up per query (brm-ekf / brm):", [round(r["ratio"], 1) for r in trials])
     # The larger map has more nodes and the search does more work (expansions are deterministic).
     sizes = sorted({r["size_m"] for r in trials})
     work = {size: np.mean([r["brm_expansions"] for r in trials if r["size_m"] == size]) for size in sizes}
@@ -211,21 +213,60 @@ def test_speed_figure_plots_every_query(quick):
     np.testing.assert_allclose(offsets, [[r["path_length_m"], r["ratio"]] for r in trials], rtol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["indoor", "campus"])
-def test_examples_quick_brm_is_better_localised(quick, name):
-    out = quick(name)
-    assert_files(out, "trials.csv", "summary.csv", f"{name}.png")
+def test_indoor_quick_brm_is_better_localised(quick):
+    out = quick("indoor")
+    assert_files(out, "trials.csv", "summary.csv", "indoor.png", "indoor_sigma.png")
     summary = rows_of(out)
     brm, shortest = pick(summary, method="brm"), pick(summary, method="shortest")
     assert brm["path_length_m"] >= shortest["path_length_m"] - 1e-9
-    # Paper Figs. 7-8: the BRM detours through beacon coverage and arrives better localised; the shortest
-    # path's uncertainty peaks where it dead-reckons. What stays localised *along the way* is the min-max
-    # BRM where it is planned (campus): the plain BRM minimises the goal covariance only and may cross a
-    # beacon-free area on the way (it does on the campus, quick and full size). Predictions: deterministic
-    # for the seed. The quick executions (1-2 per plan) only check that every plan runs to the goal.
+    # Paper Fig. 7: the BRM detours through beacon coverage and arrives better localised; the shortest
+    # path's uncertainty peaks in the dark middle corridor. Predictions: deterministic for the seed. The quick
+    # executions (2 per plan) only check that every plan runs to the goal.
     assert brm["predicted_std_m"] < shortest["predicted_std_m"]
-    along = pick(summary, method="minmax") if any(r["method"] == "minmax" for r in summary) else brm
-    assert along["max_predicted_std_m"] < shortest["max_predicted_std_m"]
+    assert brm["max_predicted_std_m"] < shortest["max_predicted_std_m"]
+    assert all(r["runs"] == brm["runs"] > 0 and r["arrived_fraction"] == 1.0 for r in summary)
+    # The predicted-vs-executed columns are what the trials say (independent recomputation).
+    trials = rows_of(out, "trials.csv")
+    for row in summary:
+        errors = np.array([t["localization_error_m"] for t in trials if t["method"] == row["method"]])
+        assert row["rms_localization_error_m"] == pytest.approx(np.sqrt(np.mean(errors ** 2)), rel=1e-12)
+        assert row["predicted_over_rms"] == pytest.approx(row["predicted_std_m"] / row["rms_localization_error_m"])
+
+
+def test_campus_design_only_the_gateway_lights_the_goal_pocket():
+    """The redesigned campus: no beacon within 100 m of the goal except the gateway, which is out of range."""
+    from brm_ros.experiments import campus
+
+    for quick_size in (True, False):
+        world, start, goal = campus.build(campus.config(quick=quick_size))
+        distance = np.hypot(*(world.beacons - goal).T)
+        gateway = world.beacons[-campus.GATEWAY_BEACONS:]
+        assert np.all(distance[:-campus.GATEWAY_BEACONS] > campus.GOAL_DARK)
+        # The gateway is north of the goal on the west street, beyond the radio range of the goal itself.
+        assert np.all(np.hypot(*(gateway - goal).T) > world.range_model.max_range)
+        assert np.all(gateway[:, 1] > goal[1]) and np.all(np.abs(gateway[:, 0] - goal[0]) < 12.0)
+
+
+def test_campus_quick_route_decides_the_goal_belief(quick):
+    out = quick("campus")
+    assert_files(out, "trials.csv", "summary.csv", "campus.png", "campus_sigma.png")
+    summary = rows_of(out)
+    brm, minmax, shortest = (pick(summary, method=m) for m in ("brm", "minmax", "shortest"))
+    # Paper Fig. 8: the BRM detours through beacon coverage (here: down the west street past the gateway) and
+    # arrives far better localised than the shortest path, which drives its last ~100 m in the dark.
+    # Predictions, deterministic for the seed: 1.124 m (brm), 1.124 m (minmax), 6.90 m (shortest).
+    for plan in (brm, minmax):
+        assert plan["predicted_std_m"] < 0.5 * shortest["predicted_std_m"]
+        assert plan["path_length_m"] > shortest["path_length_m"]
+    # Min-max minimises the largest σ on the way: none of the others does better on that.
+    assert minmax["max_predicted_std_m"] <= min(brm["max_predicted_std_m"], shortest["max_predicted_std_m"]) + 1e-9
+    # Every prediction stays where an EKF linearisation means something: σ below a quarter of the 40 m range
+    # all along every plan (the old design predicted 64 m on the way).
+    assert all(r["max_predicted_std_m"] < 10.0 for r in summary)
+    # (Plain BRM is not guaranteed to beat min-max on its own objective: one label per node, pruned by trace,
+    # is a heuristic under the covariances' partial order; full size, min-max's goal is the better one,
+    # quick size they tie to 4e-5. At full size the plain BRM also crosses the dark goal pocket on the way to
+    # the gateway (σ 6.4 m) and most executions are lost: docs/experiments/README.md.)
     assert all(r["runs"] == brm["runs"] > 0 and r["arrived_fraction"] == 1.0 for r in summary)
 
 

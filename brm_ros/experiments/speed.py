@@ -120,8 +120,11 @@ def speed_trial(task: tuple) -> list[dict]:
         heading = float(np.arctan2(*(goal - start)[::-1]))
         try:
             query = attach_query(roadmap, [*start, heading], goal)
-            brm_s, brm = _best_time(lambda: plan_query(query, START_COVARIANCE, "brm"), cfg.repeats)
+            # The paper's comparison: the same (reference) search loop, transfers vs sequential EKF steps.
+            brm_s, brm = _best_time(lambda: plan_query(query, START_COVARIANCE, "brm", compiled=False),
+                                    cfg.repeats)
             ekf_s, ekf = _best_time(lambda: plan_query(query, START_COVARIANCE, "brm-ekf"), cfg.repeats)
+            fast_s, fast = _best_time(lambda: plan_query(query, START_COVARIANCE, "brm"), cfg.repeats)
         except PlanningError as error:
             rows.append({"size_m": size, "layout": layout, "query": query_index, "error": str(error)})
             continue
@@ -131,6 +134,8 @@ def speed_trial(task: tuple) -> list[dict]:
             "steps_per_edge": roadmap.mean_steps_per_edge(),
             "build_s": build_s, "transfers_build_s": float(roadmap.timing["transfers"]),
             "brm_search_s": brm_s, "brm_ekf_search_s": ekf_s, "ratio": ekf_s / brm_s,
+            "brm_compiled_search_s": fast_s, "compiled_ratio": ekf_s / fast_s,
+            "compiled_same_path": fast.nodes == brm.nodes,
             "brm_expansions": brm.expansions, "brm_ekf_expansions": ekf.expansions,
             "path_edges": len(brm.edges), "bfs_depth": hop_distance(query, query.start, query.goal),
             "path_length_m": brm.length_m, "straight_m": float(np.hypot(*(goal - start))),
@@ -161,12 +166,14 @@ def summarise(cfg: SpeedConfig, rows: list[dict]) -> list[dict]:
             "path_length_m": float(np.mean([r["path_length_m"] for r in subset])),
             "brm_search_s": float(np.mean([r["brm_search_s"] for r in subset])),
             "brm_ekf_search_s": float(np.mean([r["brm_ekf_search_s"] for r in subset])),
+            "brm_compiled_search_s": float(np.mean([r["brm_compiled_search_s"] for r in subset])),
+            "compiled_ratio_median": float(np.median([r["compiled_ratio"] for r in subset])),
             "ratio_median": float(np.median(ratio)), "ratio_min": float(ratio.min()),
             "ratio_max": float(ratio.max()),
             "transfers_build_s": float(np.mean([r["transfers_build_s"] for r in subset])),
             "build_over_ekf_search": float(np.mean([r["transfers_build_s"] / r["brm_ekf_search_s"]
                                                     for r in subset])),
-            "same_path": all(bool(r["same_path"]) for r in subset),
+            "same_path": all(bool(r["same_path"]) and bool(r["compiled_same_path"]) for r in subset),
         })
     return out
 
@@ -212,6 +219,7 @@ COLUMNS = [
     ("steps_per_edge", "steps/edge", ".1f"), ("path_edges", "depth", ".1f"), ("path_length_m", "path [m]", ".1f"),
     ("brm_search_s", "brm [s]", ".4f"), ("brm_ekf_search_s", "brm-ekf [s]", ".4f"),
     ("ratio_median", "ratio (median)", ".1f"), ("ratio_min", "min", ".1f"), ("ratio_max", "max", ".1f"),
+    ("brm_compiled_search_s", "brm compiled [s]", ".4f"), ("compiled_ratio_median", "brm-ekf / compiled", ".0f"),
     ("transfers_build_s", "transfer build [s]", ".3f"), ("build_over_ekf_search", "build / brm-ekf search", ".2f"),
     ("same_path", "same path", ""),
 ]
@@ -233,6 +241,7 @@ def run(cfg: SpeedConfig, executor, out_dir: str):
     ratio = np.array([r["ratio"] for r in good])
     notes = (f"{len(good)} queries over {len(cfg.sizes)} map sizes × {cfg.layouts} maps, {cfg.beacons} beacons, "
              f"{cfg.node_density:g} nodes/m², best of {cfg.repeats} timings. Speed-up brm-ekf/brm: median "
-             f"{np.median(ratio):.1f}×, range {ratio.min():.1f}-{ratio.max():.1f}×."
+             f"{np.median(ratio):.1f}×, range {ratio.min():.1f}-{ratio.max():.1f}× (the same Python search loop); "
+             f"brm-ekf / compiled brm: median {np.median([r['compiled_ratio'] for r in good]):.0f}×."
              + (f" {len(rows) - len(good)} queries failed to plan." if len(rows) > len(good) else ""))
     return finish(NAME, out_dir, [trials_csv, summary_csv, figure], table, summary, started, notes)

@@ -61,7 +61,7 @@ weighs length) length_a ≤ length_b, and (if a hop limit is set) hops_a ≤ hop
 Then for every continuation W from that node: every node constraint holds for
 a·W if it holds for b·W (the measure at each later node is no larger), every
 edge of W admissible from b's beliefs is admissible from a's (admissibility is
-monotone in λ_max, see collision_risk), the hop limit holds, and J(a·W) ≤ J(b·W).
+monotone in the PSD order, see collision_risk), the hop limit holds, and J(a·W) ≤ J(b·W).
 So dropping b loses nothing: by induction along an optimal walk, some kept
 (or expanded) label at each of its nodes dominates the optimal walk's label
 there, and at the goal the search finds an objective no larger than the
@@ -133,6 +133,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ..core.star_product import apply_scattering
 from .measures import Measure
+from .propagation import admissible
 from .query import Query, turn_onto_edges
 
 #: Relative round-off allowance τ of the "exact" dominance tests.
@@ -510,7 +511,8 @@ class ExactSearch:
             return
         turned = turn_onto_edges(query, edge_ids, labels.node[parent], labels.cov[parent], labels.heading[parent])
         if self.risk_active:
-            keep = self.risk.admissible(edge_ids, turned)
+            keep = admissible(query, self.risk, edge_ids, labels.node[parent], labels.cov[parent],
+                              labels.heading[parent], turned)
             edge_ids, targets, parent, hops, turned = (edge_ids[keep], targets[keep], parent[keep], hops[keep],
                                                        turned[keep])
             if edge_ids.size == 0:
@@ -612,7 +614,8 @@ def _seed(query, labels, walk, start_cov, measure, edge_length, upper, risk, max
     for source, edge, node in zip(walk[:-1], edges, walk[1:]):
         edge_id = np.array([edge])
         turned = turn_onto_edges(query, edge_id, np.array([source]), covariance[None], np.array([heading]))
-        if risk is not None and risk.active and not risk.admissible(edge_id, turned)[0]:
+        if risk is not None and risk.active and not admissible(query, risk, edge_id, np.array([source]),
+                                                                covariance[None], np.array([heading]), turned)[0]:
             return
         covariance = apply_scattering(query.transfers(edge_id), turned, validate=False)[0]
         heading = float(query.headings(edge_id)[0])
