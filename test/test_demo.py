@@ -154,8 +154,9 @@ def test_figure_table_and_bag_are_written(short_run, monkeypatch):
     far = np.min(np.linalg.norm(truth[:, None] - np.vstack([beacons, result.plan_poses[[0, -1], :2]]), axis=-1),
                  axis=1) > 0.6
     pixels = figures.to_pixels(ax, truth[far], dpi, image.shape[0])
-    seen = np.array([figures.colour_near(image, pixel, colour) for pixel in pixels])
-    assert len(seen) > 10 and seen.mean() > 0.95, np.flatnonzero(~seen)    # the dotted estimate may cross it
+    # The true path is ~3 px wide; the dotted estimate drawn over it may cover the middle pixel.
+    seen = np.array([figures.colour_near(image, pixel, colour, radius=2) for pixel in pixels])
+    assert len(seen) > 10 and seen.mean() > 0.95, np.flatnonzero(~seen)
     profile = result.profile
     matches = [figures.ellipse_match(outline, profile.positions, profile.covariances)
                for outline in figures.closed_outlines(lines)]

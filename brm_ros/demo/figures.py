@@ -107,7 +107,7 @@ def draw_method_map(ax, world, method: str, profile: PredictedProfile, waypoints
                 gid=f"{method}:ellipse:{index}",
                 label=f"predicted 1σ every {spacing_m:g} m" if number == 0 else None)
     if truth is not None and len(truth):
-        ax.plot(truth[:, 0], truth[:, 1], "-", color=colour, linewidth=1.6, zorder=5,
+        ax.plot(truth[:, 0], truth[:, 1], "-", color=colour, linewidth=2.0, zorder=5,
                 gid=f"{method}:truth", label="true path")
     if belief is not None and len(belief):
         ax.plot(belief[:, 0], belief[:, 1], ":", color="k", linewidth=1.0, zorder=5, gid=f"{method}:belief",

@@ -31,7 +31,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..config import load_parameters
+from ..config import load_node_parameters
 from ..core.motion_model import wrap_angle
 from ..localization.ekf_localizer import EkfLocalizer
 from ..localization.fusion import StreamFusion
@@ -115,8 +115,9 @@ def execute(method: str, waypoints: np.ndarray, seed: int, max_time: float = 400
     -------
     Execution
     """
-    sim_settings = sim_settings_from({**load_parameters(config_file("brm_sim.yaml"), "brm_sim"), "seed": seed})
-    loc_settings = localizer_settings_from(load_parameters(config_file("brm_localizer.yaml"), "brm_localizer"))
+    # What the nodes start with: config/brm_model.yaml, then each node's own file.
+    sim_settings = sim_settings_from({**load_node_parameters("brm_sim"), "seed": seed})
+    loc_settings = localizer_settings_from(load_node_parameters("brm_localizer"))
     world = load_world(sim_settings)
     simulation = build_simulation(sim_settings, world)
     simulation.set_path(waypoints)
@@ -202,7 +203,7 @@ def plan_methods(methods: Sequence[str] = METHODS):
                                     world_from_parameters)
     from ..planning.roadmap import RoadmapParams
 
-    params = load_parameters()
+    params = load_node_parameters("brm_planner")
     ids, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
     world = world_from_parameters(load_map_yaml(config_file("maps/office.yaml")), beacons, params, beacon_ids=ids)
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params), SearchParams.from_parameters(params))
