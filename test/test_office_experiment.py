@@ -6,7 +6,7 @@ and 1/sqrt(2) (1-D); bootstrapping 100 office runs gives c ≈ 0.59 (brm) and
 0.70 (shortest). With N = 60 that is 7.6 % / 9 %: a prediction off by the
 band's 20–25 % is ≥ 2.2 sd away from 1, the pre-heading-exact predictions
 (×1.5 brm, ×2.65 shortest) are ≥ 5 sd outside it. 60 runs of each method take
-~75 CPU-seconds (two worker processes).
+~65 CPU-seconds (two worker processes: ~35 s on two idle cores, 44 s in a loaded full-suite run).
 
 Measured on seeds 0–59 with the heading-exact planner: predicted σ / rms error
 0.88 (brm) and 0.84 (shortest); over 100 runs 0.94 / 0.92. The planner is
