@@ -3,13 +3,13 @@
 Statistics: the rms of N final errors |true − believed| has a relative
 standard deviation of about c/sqrt(N), c between 1/2 (isotropic 2-D error)
 and 1/sqrt(2) (1-D); bootstrapping 100 office runs gives c ≈ 0.59 (brm) and
-0.70 (shortest). With N = 60 that is 7.6 % / 9 %: a prediction off by the
-band's 20–25 % is ≥ 2.2 sd away from 1, the pre-heading-exact predictions
-(×1.5 brm, ×2.65 shortest) are ≥ 5 sd outside it. 60 runs of each method take
-~65 CPU-seconds (two worker processes: ~35 s on two idle cores, 44 s in a loaded full-suite run).
+0.70 (shortest). With N = 100 that is 5.9 % / 7 %: a prediction off by the
+band's 20–25 % is ≥ 2.9 sd away from 1, the pre-heading-exact predictions
+(×1.5 brm, ×2.65 shortest) are ≥ 6 sd outside it. 100 runs of each method take
+~110 CPU-seconds (two worker processes).
 
-Measured on seeds 0–59 with the heading-exact planner: predicted σ / rms error
-0.88 (brm) and 0.84 (shortest); over 100 runs 0.94 / 0.92. The planner is
+Measured with the heading-exact planner: predicted σ / rms error 0.94 (brm)
+and 0.92 (shortest) over seeds 0–99 (0.88 / 0.84 over seeds 0–59). The planner is
 ~2 % (brm) to ~9 % (shortest) below the localizer's own σ, because the
 follower's heading corrections while driving (about 0.085 rad per metre,
 never in the plan) are charged turn noise by the control-noise law; the
@@ -24,7 +24,7 @@ from brm_ros.demo.figures import find_artist
 from brm_ros.demo.prediction import (PredictedProfile, Trace, arrival_states, path_progress, position_sigma,
                                      states_at, targets_from_follower_indices)
 
-RUNS = 60
+RUNS = 100
 METHODS = ("brm", "shortest")
 #: Acceptance band of predicted σ / rms |true − believed| (issue #11).
 BAND = (0.8, 1.25)

@@ -373,9 +373,6 @@ def demo_figure(results: Sequence[RunResult], map_yaml: str | Path, beacons_yaml
     localizer's σ and |true − believed| of the run, on a y-axis shared by the
     methods.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from ..planning.beacons import load_beacons_yaml

@@ -297,9 +297,6 @@ def make_figure(experiment: MonteCarlo):
     Bottom, one panel per method: predicted σ(s), the localizer's σ(s) and the
     rms |true − believed|(s) over the runs with its 10–90 % band.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure = plt.figure(figsize=(17, 10.5))

@@ -45,7 +45,6 @@ import dataclasses
 
 import numpy as np
 
-from ..scenarios.synthetic import random_free_beacons
 from . import maps
 from .examples import WORLD_BUILDERS, ExampleConfig, make_world, run_example
 

@@ -187,9 +187,6 @@ def plot_sigma_profile(path: str, query, plans: list, summary: list[dict], rows:
         The execution trials (``method``, ``localization_error_m``).
     title : str
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from ..planning.planner import step_covariances

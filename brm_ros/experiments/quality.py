@@ -268,9 +268,6 @@ def summarise(config: QualityConfig, rows: list[dict]) -> list[dict]:
 
 def plot(config: QualityConfig, summary: list[dict], path: str, xlabel: str, title: str) -> None:
     """Left: mean ± SEM (the paper's statistic). Right: median and quartiles of the runs (robust)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from ..planning.plotting import METHOD_COLOURS
@@ -308,9 +305,6 @@ def plot(config: QualityConfig, summary: list[dict], path: str, xlabel: str, tit
 
 def plot_layout(config: QualityConfig, level: float, path: str, index: int = 0) -> None:
     """The paper's Fig. 4: one layout, its beacon trajectories and both plans with ellipses."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from ..planning.planner import step_covariances
