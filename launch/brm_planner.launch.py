@@ -14,11 +14,14 @@ Relative file names are relative to the package's config folder
 """
 from __future__ import annotations
 
+import tempfile
+
+import yaml
+
 from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 
 from brm_ros.resources import config_file
 
@@ -28,13 +31,18 @@ WORLD_FILE_ARGUMENTS = ("map_yaml", "beacons_yaml")
 
 
 def _planner_node(context: LaunchContext) -> list[Node]:
-    overrides: dict = {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)}
+    # The overrides go into a params file of the node's own section, passed last. (rcl gives a
+    # node-name section of a params file precedence over "-p" and launch-dict values, which it files
+    # under "/**", once any params file has a "/**" section, as the shared model file does.)
+    overrides = {"use_sim_time": LaunchConfiguration("use_sim_time").perform(context) == "true"}
     for name in WORLD_FILE_ARGUMENTS:
         value = LaunchConfiguration(name).perform(context)
         if value:
             overrides[name] = value
+    with tempfile.NamedTemporaryFile("w", prefix="brm_planner_launch_", suffix=".yaml", delete=False) as file:
+        yaml.safe_dump({"brm_planner": {"ros__parameters": overrides}}, file)
     return [Node(package="brm_ros", executable="brm_planner", name="brm_planner", output="screen",
-                 parameters=[LaunchConfiguration("model_file"), LaunchConfiguration("params_file"), overrides])]
+                 parameters=[LaunchConfiguration("model_file"), LaunchConfiguration("params_file"), file.name])]
 
 
 def generate_launch_description() -> LaunchDescription:
