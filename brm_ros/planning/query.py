@@ -91,21 +91,21 @@ class Query:
         if edge_ids.size and edge_ids[0] >= 0 and edge_ids[-1] < base and \
                 edge_ids[-1] - edge_ids[0] + 1 == edge_ids.size and np.all(np.diff(edge_ids) == 1):
             return self.roadmap.transfers[edge_ids[0]:edge_ids[-1] + 1]
-        out = np.empty((edge_ids.size, 6, 6))
+        return self._per_edge(self.roadmap.transfers, self.extra_transfers, edge_ids)
+
+    def _per_edge(self, roadmap_values: np.ndarray, extra_values: np.ndarray, edge_ids) -> np.ndarray:
+        """Values of the given edges from the roadmap's array (ids below its edge count) or the query's."""
+        edge_ids = np.asarray(edge_ids, np.int64)
+        base = self.roadmap.edge_count
         is_base = edge_ids < base
-        out[is_base] = self.roadmap.transfers[edge_ids[is_base]]
-        out[~is_base] = self.extra_transfers[edge_ids[~is_base] - base]
+        out = np.empty(edge_ids.shape + roadmap_values.shape[1:])
+        out[is_base] = roadmap_values[edge_ids[is_base]]
+        out[~is_base] = extra_values[edge_ids[~is_base] - base]
         return out
 
     def edge_lengths(self, edge_ids: np.ndarray) -> np.ndarray:
         """(d,) length (m) of the given edges."""
-        edge_ids = np.asarray(edge_ids, np.int64)
-        base = self.roadmap.edge_count
-        is_base = edge_ids < base
-        out = np.empty(edge_ids.shape)
-        out[is_base] = self.roadmap.edge_length[edge_ids[is_base]]
-        out[~is_base] = self.extra_length[edge_ids[~is_base] - base]
-        return out
+        return self._per_edge(self.roadmap.edge_length, self.extra_length, edge_ids)
 
     def edge_length(self, edge_id: int) -> float:
         base = self.roadmap.edge_count
@@ -120,13 +120,7 @@ class Query:
 
     def headings(self, edge_ids: np.ndarray) -> np.ndarray:
         """(d,) heading (rad) of the given edges."""
-        edge_ids = np.asarray(edge_ids, np.int64)
-        base = self.roadmap.edge_count
-        is_base = edge_ids < base
-        out = np.empty(edge_ids.shape)
-        out[is_base] = self.roadmap.edge_heading[edge_ids[is_base]]
-        out[~is_base] = self.extra_heading[edge_ids[~is_base] - base]
-        return out
+        return self._per_edge(self.roadmap.edge_heading, self.extra_heading, edge_ids)
 
     def sweep_information(self, nodes: np.ndarray) -> np.ndarray:
         """(d, 3, 3) M of one UWB sweep at each query node (the sweeps of a turn there)."""
