@@ -31,8 +31,10 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import numpy as np
+import yaml
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -128,12 +130,16 @@ def summary(name: str, values_ms: np.ndarray, goal_ms: float | None = None) -> s
 
 def run(args) -> int:
     starts = free_starts(args.calls + args.replans + 5, args.seed)
+    # The overrides in a node-section params file passed last: with the model file's "/**" section, rcl
+    # lets the planner file's own values win over "-p" (see README, launch files).
+    overrides = {"map_yaml": "maps/office.yaml", "beacons_yaml": "maps/office_beacons.yaml",
+                 "replan_on_belief": True, "replan_min_interval": 0.0, "publish_markers": not args.no_markers}
+    with tempfile.NamedTemporaryFile("w", prefix="bench_planner_", suffix=".yaml", delete=False) as file:
+        yaml.safe_dump({"brm_planner": {"ros__parameters": overrides}}, file)
     command = [sys.executable, "-m", "brm_ros.nodes.planner_node", "--ros-args",
                "--params-file", str(config_file("brm_model.yaml")),
                "--params-file", str(config_file("brm_planner.yaml")),
-               "-p", "map_yaml:=maps/office.yaml", "-p", "beacons_yaml:=maps/office_beacons.yaml",
-               "-p", "replan_on_belief:=true", "-p", "replan_min_interval:=0.0",
-               "-p", f"publish_markers:={'false' if args.no_markers else 'true'}",
+               "--params-file", file.name,
                "--log-level", "brm_planner:=error"]
     print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {os.cpu_count()} cores")
     node_process = subprocess.Popen(command, env=os.environ.copy())
