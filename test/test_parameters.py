@@ -132,12 +132,8 @@ def _roadmap_fields():
 
 
 @pytest.mark.parametrize("name", _roadmap_fields())
-def test_roadmap_params_defaults_are_the_schema_defaults(name, request):
+def test_roadmap_params_defaults_are_the_schema_defaults(name):
     from brm_ros.planning.roadmap import RoadmapParams
-    if name == "sampler" and RoadmapParams().sampler != PLANNER["roadmap.sampler"].default:
-        request.applymarker(pytest.mark.xfail(
-            reason="RoadmapParams.sampler defaults to 'uniform' (planning/roadmap.py, the lead's file); the node "
-                   "and brm-plan use 'medial_axis': set the dataclass default to 'medial_axis'", strict=True))
     assert getattr(RoadmapParams(), name) == PLANNER[f"roadmap.{name}"].default
 
 
