@@ -11,6 +11,7 @@ from brm_ros.planning.query import attach_query
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.label_search import label_search
 from brm_ros.planning.propagation import drive_by_transfer, make_propagate
+from brm_ros.planning.plan import edge_between
 from brm_ros.planning.search import plan_query
 from brm_ros.planning.measures import make_measure
 from planning_fixtures import random_world, two_corridor_world
@@ -96,3 +97,65 @@ def test_without_numba_the_reference_answers():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+def test_unequal_noise_floors_take_the_rotated_floors_like_the_reference():
+    """With down_floor != cross_floor the turn's x-y noise depends on the heading (the kernel's trig branch)."""
+    from dataclasses import replace
+    compared = 0
+    for seed in range(4):
+        world = random_world(seed, beacons=6)
+        world = replace(world, noise=replace(world.noise, down_floor=0.05, cross_floor=0.002))
+        roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=50, k=6, seed=seed))
+        rng = np.random.default_rng(seed)
+        start, goal = rng.choice(roadmap.node_count, 2, replace=False)
+        query = attach_query(roadmap, [*roadmap.nodes[start] + 0.01, rng.uniform(-np.pi, np.pi)],
+                             roadmap.nodes[goal] - 0.01)
+        try:
+            reference = plan_query(query, START_COV, "brm", compiled=False)
+        except PlanningError:
+            continue
+        fast = plan_query(query, START_COV, "brm", compiled=True)
+        assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
+        np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)
+        compared += 1
+    assert compared >= 2
+
+
+def test_a_plans_covariances_are_the_labels_its_search_compared():
+    """The follow kernel redoes the search's arithmetic: bit for bit the goal label, every node on the path."""
+    for query in _queries(3):
+        labels = {}
+        found = compiled_search.label_search(query, START_COV, "trace", "position", False, labels_out=labels)
+        if found is None:
+            continue
+        path, _ = found
+        edges = [edge_between(query, a, b) for a, b in zip(path[:-1], path[1:])]
+        followed = compiled_search.follow(query, path, edges, START_COV)
+        np.testing.assert_array_equal(followed[-1], labels["covariance"][path[-1]])
+        for position, node in enumerate(path):
+            if labels["path"][node] == path[:position + 1]:          # the node's label is still this prefix
+                np.testing.assert_array_equal(followed[position], labels["covariance"][node])
+
+
+@pytest.mark.parametrize("information", [
+    np.zeros((3, 3)),                                                    # nothing in range
+    np.array([[40.0, 12.0, 0.0], [12.0, 9.0, 0.0], [0.0, 0.0, 0.0]]),   # ranges: x-y only
+    np.array([[40.0, 12.0, 3.0], [12.0, 9.0, -2.0], [3.0, -2.0, 5.0]]),  # any M (heading observed)
+])
+def test_the_sweep_update_is_the_ekf_update(information):
+    """Σ⁺ = Σ − Σ Hᵀ (H Σ Hᵀ + Q)⁻¹ H Σ with M = Hᵀ Q⁻¹ H, written here from the formula."""
+    compiled_search._compiled()
+    rng = np.random.default_rng(3)
+    root = rng.normal(size=(3, 3))
+    sigma = root @ root.T * 0.1 + 0.01 * np.eye(3)
+    values, vectors = np.linalg.eigh(information)
+    keep = values > 1e-12
+    H = (vectors[:, keep] * np.sqrt(values[keep])).T                    # M = Hᵀ H, Q = I
+    expected = sigma - sigma @ H.T @ np.linalg.solve(H @ sigma @ H.T + np.eye(H.shape[0]), H @ sigma)
+    kinds = compiled_search.information_kinds(information[None])
+    assert kinds[0] == (0 if not information.any() else 1 if not information[2].any() else 2)
+    updated = sigma.copy()
+    compiled_search._sweep_update(updated, information, int(kinds[0]), np.empty((2, 3, 3)))
+    np.testing.assert_allclose(updated, expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(updated, updated.T)

@@ -5,17 +5,34 @@ Why
 The reference implementation (:func:`brm_ros.planning.label_search.label_search`)
 is a Python queue loop around vectorised numpy calls; on a 2,000-node roadmap
 it spends most of its time in interpreter and numpy call overhead, not in the
-~300 flops of one relaxation (turn, 3 × 3 scattering apply, measure). Here the
-whole queue loop — pop, turn onto every out-edge, apply the edge's transfer,
-compare the measure, push — runs in machine code over the roadmap's CSR
-arrays and the contiguous (E, 6, 6) transfer array.
+few hundred flops of one relaxation (turn, 3 × 3 scattering apply, measure).
+Here the whole queue loop — pop, turn onto every out-edge, apply the edge's
+transfer, compare the measure, push — runs in machine code over the roadmap's
+CSR arrays and the contiguous (E, 6, 6) transfer array.
+
+How it is fast
+--------------
+One expansion works on all of the node's candidates at once, in passes
+without data-dependent branches, so that the CPU overlaps independent
+candidates instead of waiting on one serial chain:
+
+1. gather the out-edges whose target is not on the label's path, with their
+   turns, sorted by turn steps (the candidates still turning are a prefix);
+2. turn them all, step by step (:func:`_turn_batch`; a UWB sweep is a rank-2
+   update: ranges do not observe heading, so (I + Σ M)⁻¹ Σ needs a 2 × 2
+   inverse; a node with no beacon in range takes none);
+3. drive each edge only as far as the measure needs (the x-y block for a
+   position measure; :func:`_drive`, all in registers);
+4. compare in out-edge order, as the reference; a winner's full Σ is computed
+   again by the same expressions, so its label is bit-identical to what
+   :func:`_follow` (the plan's covariances) computes.
 
 Tool: numba (PyPI wheels, no compiler needed on a user's machine), with
-``cache=True``: the first call after an install compiles the kernel once (a
-few seconds) and caches it next to this module (or in ``NUMBA_CACHE_DIR``);
-later processes load it in milliseconds. Without numba (or with
-``BRM_ROS_DISABLE_JIT=1``) :func:`available` is False and the searches use the
-Python reference, with the same answers.
+``cache=True``: the first call after an install compiles the kernels once
+(a few seconds) and caches them next to this module (or in
+``NUMBA_CACHE_DIR``); later processes load them in milliseconds. Without
+numba (or with ``BRM_ROS_DISABLE_JIT=1``) :func:`available` is False and the
+searches use the Python reference, with the same answers.
 
 Same answers as the reference
 -----------------------------
@@ -27,9 +44,10 @@ path maximum, exact ties to the shorter path), no node twice on a path, the
 goal not expanded. Paths are snapshots, as the reference's tuples: every label
 is an append-only record (node, parent record), so a node's path does not
 change when an earlier node on it later takes a better label. The arithmetic
-is the reference's formulas in a different evaluation order, so covariances
-agree to round-off (tested to 1e-12 relative), and plans are identical unless
-two candidates tie to the last bits.
+is the reference's formulas in a different evaluation order (covariances are
+kept exactly symmetric, by their upper triangle), so covariances agree to
+round-off (tested to 1e-12 relative), and plans are identical unless two
+candidates tie to the last bits.
 
 Scope: ``brm`` and ``minmax`` with the trace or determinant (any block) or
 the largest eigenvalue of the position block, without a collision bound (its
@@ -69,15 +87,21 @@ def available() -> bool:
     return _numba is not None
 
 
+_HELPERS = ("_inverse3", "_sweep_update", "_turn", "_pack", "_turn_batch", "_drive", "_measure6")
+
+
 def _compiled():
-    """The jitted kernel, built on first use; its helpers are jitted first, as the kernel calls them."""
-    global _kernel, _inverse3, _turn, _apply, _measure
+    """The jitted kernels (search, follow), built on first use; the helpers first, as the kernels call them."""
+    global _kernel, _follow_kernel
     if _kernel is None:
         if not available():
             raise RuntimeError(f"compiled search unavailable: {_unavailable}")
         jit = _numba.njit(cache=True, nogil=True)
-        _inverse3, _turn, _apply, _measure = jit(_inverse3), jit(_turn), jit(_apply), jit(_measure)
+        module = globals()
+        for name in _HELPERS:
+            module[name] = jit(module[name])
         _kernel = jit(_label_search)
+        _follow_kernel = jit(_follow)
     return _kernel
 
 
@@ -105,8 +129,62 @@ def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
 
 
-def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, down2: float, cross2: float,
-          turn_floor2: float, per_radian2: float, turn_step: float, work: np.ndarray) -> None:
+def _sweep_update(cov: np.ndarray, info: np.ndarray, info_kind: int, work: np.ndarray) -> None:
+    """In place: Σ ← (I + Σ M)⁻¹ Σ, the EKF update by one UWB sweep of information M.
+
+    ``info_kind`` (:func:`information_kinds`): 0, M = 0 (nothing in range: Σ
+    unchanged, exactly as the reference's (I + Σ·0)⁻¹ Σ); 1, M = Pᵀ m P with P
+    the x-y rows (ranges do not observe heading), updated by the push-through
+    identity Σ − Σ Pᵀ m (I₂ + Σ_xy m)⁻¹ P Σ (a 2 × 2 inverse); 2, any M.
+    The result is exactly symmetric (upper triangle mirrored).
+    """
+    if info_kind == 0:
+        return
+    if info_kind == 1:
+        m00, m01, m11 = info[0, 0], info[0, 1], info[1, 1]
+        u00 = cov[0, 0] * m00 + cov[0, 1] * m01           # U = Σ Pᵀ m, (3, 2)
+        u01 = cov[0, 0] * m01 + cov[0, 1] * m11
+        u10 = cov[1, 0] * m00 + cov[1, 1] * m01
+        u11 = cov[1, 0] * m01 + cov[1, 1] * m11
+        u20 = cov[2, 0] * m00 + cov[2, 1] * m01
+        u21 = cov[2, 0] * m01 + cov[2, 1] * m11
+        b00, b01, b10, b11 = 1.0 + u00, u01, u10, 1.0 + u11   # I₂ + Σ_xy m = I₂ + P U
+        det = b00 * b11 - b01 * b10
+        i00, i01, i10, i11 = b11 / det, -b01 / det, -b10 / det, b00 / det
+        k00, k01 = u00 * i00 + u01 * i10, u00 * i01 + u01 * i11   # K = U (I₂ + P U)⁻¹
+        k10, k11 = u10 * i00 + u11 * i10, u10 * i01 + u11 * i11
+        k20, k21 = u20 * i00 + u21 * i10, u20 * i01 + u21 * i11
+        s00, s01, s02, s11, s12, s22 = cov[0, 0], cov[0, 1], cov[0, 2], cov[1, 1], cov[1, 2], cov[2, 2]
+        cov[0, 0] = s00 - (k00 * s00 + k01 * s01)
+        cov[0, 1] = s01 - (k00 * s01 + k01 * s11)
+        cov[0, 2] = s02 - (k00 * s02 + k01 * s12)
+        cov[1, 1] = s11 - (k10 * s01 + k11 * s11)
+        cov[1, 2] = s12 - (k10 * s02 + k11 * s12)
+        cov[2, 2] = s22 - (k20 * s02 + k21 * s12)
+        cov[1, 0], cov[2, 0], cov[2, 1] = cov[0, 1], cov[0, 2], cov[1, 2]
+        return
+    system, inverse = work[0], work[1]
+    for i in range(3):
+        for j in range(3):
+            total = 1.0 if i == j else 0.0
+            for m in range(3):
+                total += cov[i, m] * info[m, j]
+            system[i, j] = total
+    _inverse3(system, inverse)
+    for i in range(3):
+        for j in range(i, 3):
+            total = 0.0
+            for m in range(3):
+                total += inverse[i, m] * cov[m, j]
+            system[i, j] = total
+    for i in range(3):
+        for j in range(i, 3):
+            cov[i, j] = system[i, j]
+            cov[j, i] = system[i, j]
+
+
+def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, info_kind: int, down2: float,
+          cross2: float, turn_floor2: float, per_radian2: float, turn_step: float, work: np.ndarray) -> None:
     """In place: Σ after turning by ``turn`` at a node (:func:`brm_ros.planning.turns.propagate_turns`)."""
     if turn == 0.0:
         return
@@ -114,90 +192,190 @@ def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, down2:
     count = max(int(sweeps), 1)
     delta = turn / count
     heading_noise = turn_floor2 + per_radian2 * abs(delta)
-    system, inverse = work[0], work[1]
     for k in range(count):
-        phi = heading + (k + 0.5) * delta
-        c, s = np.cos(phi), np.sin(phi)
-        cov[0, 0] += down2 * c * c + cross2 * s * s
-        cov[1, 1] += down2 * s * s + cross2 * c * c
-        cov[0, 1] += (down2 - cross2) * c * s
-        cov[1, 0] += (down2 - cross2) * c * s
+        if down2 == cross2:                              # the floors rotated to any heading: the same
+            cov[0, 0] += down2
+            cov[1, 1] += down2
+        else:
+            phi = heading + (k + 0.5) * delta
+            c, s = np.cos(phi), np.sin(phi)
+            cov[0, 0] += down2 * c * c + cross2 * s * s
+            cov[1, 1] += down2 * s * s + cross2 * c * c
+            cov[0, 1] += (down2 - cross2) * c * s
+            cov[1, 0] += (down2 - cross2) * c * s
         cov[2, 2] += heading_noise
         if sweeps >= 1:
-            for i in range(3):
-                for j in range(3):
-                    total = 1.0 if i == j else 0.0
-                    for m in range(3):
-                        total += cov[i, m] * info[m, j]
-                    system[i, j] = total
-            _inverse3(system, inverse)
-            for i in range(3):
-                for j in range(3):
-                    total = 0.0
-                    for m in range(3):
-                        total += inverse[i, m] * cov[m, j]
-                    system[i, j] = total
-            for i in range(3):
-                for j in range(3):
-                    cov[i, j] = 0.5 * (system[i, j] + system[j, i])
+            _sweep_update(cov, info, info_kind, work)
 
 
-def _apply(S: np.ndarray, cov: np.ndarray, out: np.ndarray, work: np.ndarray) -> None:
-    """Σ after an edge: X + W (I − Σ0 Y)⁻¹ Σ0 Z for S = [[W, X], [Y, Z]] (star_product.apply_scattering)."""
-    system, inverse, inner = work[0], work[1], work[2]
-    for i in range(3):
-        for j in range(3):
-            total = 1.0 if i == j else 0.0
-            for m in range(3):
-                total -= cov[i, m] * S[3 + m, j]
-            system[i, j] = total
-    _inverse3(system, inverse)
-    for i in range(3):                                  # inner = (I − Σ0 Y)⁻¹ Σ0
-        for j in range(3):
-            total = 0.0
-            for m in range(3):
-                total += inverse[i, m] * cov[m, j]
-            inner[i, j] = total
-    for i in range(3):                                  # system = W inner
-        for j in range(3):
-            total = 0.0
-            for m in range(3):
-                total += S[i, m] * inner[m, j]
-            system[i, j] = total
-    for i in range(3):                                  # inverse = W inner Z + X
-        for j in range(3):
-            total = S[i, 3 + j]
-            for m in range(3):
-                total += system[i, m] * S[3 + m, 3 + j]
-            inverse[i, j] = total
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = 0.5 * (inverse[i, j] + inverse[j, i])
+def _drive(S: np.ndarray, a00: float, a01: float, a02: float, a11: float, a12: float, a22: float, full: bool):
+    """Σ after an edge: X + W (I − Σ0 Y)⁻¹ Σ0 Z for S = [[W, X], [Y, Z]] (star_product.apply_scattering).
+
+    Σ0 and the result as their upper triangles (a00, a01, a02, a11, a12, a22);
+    with ``full`` False only the x-y block (the heading entries are returned as
+    0): enough for a position measure, and most candidates are rejected on it.
+    All in registers, no scratch arrays: one candidate is a short chain of
+    independent products, which the CPU overlaps with its neighbours'.
+    """
+    y00, y01, y02 = S[3, 0], S[3, 1], S[3, 2]
+    y10, y11, y12 = S[4, 0], S[4, 1], S[4, 2]
+    y20, y21, y22 = S[5, 0], S[5, 1], S[5, 2]
+    # A = I − Σ0 Y
+    q00 = 1.0 - (a00 * y00 + a01 * y10 + a02 * y20)
+    q01 = -(a00 * y01 + a01 * y11 + a02 * y21)
+    q02 = -(a00 * y02 + a01 * y12 + a02 * y22)
+    q10 = -(a01 * y00 + a11 * y10 + a12 * y20)
+    q11 = 1.0 - (a01 * y01 + a11 * y11 + a12 * y21)
+    q12 = -(a01 * y02 + a11 * y12 + a12 * y22)
+    q20 = -(a02 * y00 + a12 * y10 + a22 * y20)
+    q21 = -(a02 * y01 + a12 * y11 + a22 * y21)
+    q22 = 1.0 - (a02 * y02 + a12 * y12 + a22 * y22)
+    # A⁻¹ by the adjugate (A = I + PSD·PSD: eigenvalues ≥ 1 in modulus)
+    co00 = q11 * q22 - q12 * q21
+    co10 = q12 * q20 - q10 * q22
+    co20 = q10 * q21 - q11 * q20
+    r = 1.0 / (q00 * co00 + q01 * co10 + q02 * co20)
+    v00, v10, v20 = co00 * r, co10 * r, co20 * r
+    v01 = (q02 * q21 - q01 * q22) * r
+    v11 = (q00 * q22 - q02 * q20) * r
+    v21 = (q01 * q20 - q00 * q21) * r
+    v02 = (q01 * q12 - q02 * q11) * r
+    v12 = (q02 * q10 - q00 * q12) * r
+    v22 = (q00 * q11 - q01 * q10) * r
+    # inner = A⁻¹ Σ0 (symmetric)
+    n00 = v00 * a00 + v01 * a01 + v02 * a02
+    n01 = v00 * a01 + v01 * a11 + v02 * a12
+    n02 = v00 * a02 + v01 * a12 + v02 * a22
+    n11 = v10 * a01 + v11 * a11 + v12 * a12
+    n12 = v10 * a02 + v11 * a12 + v12 * a22
+    n22 = v20 * a02 + v21 * a12 + v22 * a22
+    # rows 0 and 1 of W inner
+    w00, w01, w02, w10, w11, w12 = S[0, 0], S[0, 1], S[0, 2], S[1, 0], S[1, 1], S[1, 2]
+    l00 = w00 * n00 + w01 * n01 + w02 * n02
+    l01 = w00 * n01 + w01 * n11 + w02 * n12
+    l02 = w00 * n02 + w01 * n12 + w02 * n22
+    l10 = w10 * n00 + w11 * n01 + w12 * n02
+    l11 = w10 * n01 + w11 * n11 + w12 * n12
+    l12 = w10 * n02 + w11 * n12 + w12 * n22
+    z00, z01, z10, z11, z20, z21 = S[3, 3], S[3, 4], S[4, 3], S[4, 4], S[5, 3], S[5, 4]
+    o00 = S[0, 3] + (l00 * z00 + l01 * z10 + l02 * z20)
+    o01 = S[0, 4] + (l00 * z01 + l01 * z11 + l02 * z21)
+    o11 = S[1, 4] + (l10 * z01 + l11 * z11 + l12 * z21)
+    if not full:
+        return o00, o01, 0.0, o11, 0.0, 0.0
+    w20, w21, w22 = S[2, 0], S[2, 1], S[2, 2]
+    l20 = w20 * n00 + w21 * n01 + w22 * n02
+    l21 = w20 * n01 + w21 * n11 + w22 * n12
+    l22 = w20 * n02 + w21 * n12 + w22 * n22
+    z02, z12, z22 = S[3, 5], S[4, 5], S[5, 5]
+    o02 = S[0, 5] + (l00 * z02 + l01 * z12 + l02 * z22)
+    o12 = S[1, 5] + (l10 * z02 + l11 * z12 + l12 * z22)
+    o22 = S[2, 5] + (l20 * z02 + l21 * z12 + l22 * z22)
+    return o00, o01, o02, o11, o12, o22
 
 
-def _measure(cov: np.ndarray, kind: int, size: int) -> float:
+def _measure6(c00: float, c01: float, c02: float, c11: float, c12: float, c22: float, kind: int,
+              size: int) -> float:
+    """The measure of a symmetric Σ given by its upper triangle (:mod:`brm_ros.planning.measures`)."""
     if kind == 0:
-        total = 0.0
-        for i in range(size):
-            total += cov[i, i]
-        return total
+        return c00 + c11 + c22 if size == 3 else c00 + c11
     if kind == 1:
         if size == 2:
-            return cov[0, 0] * cov[1, 1] - cov[0, 1] * cov[1, 0]
-        return np.linalg.det(cov)
-    a, b, c = cov[0, 0], cov[0, 1], cov[1, 1]            # largest eigenvalue of the 2 × 2 block
-    return 0.5 * (a + c) + np.sqrt(0.25 * (a - c) * (a - c) + b * b)
+            return c00 * c11 - c01 * c01
+        return c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) + c02 * (c01 * c12 - c11 * c02)
+    return 0.5 * (c00 + c11) + np.sqrt(0.25 * (c00 - c11) * (c00 - c11) + c01 * c01)
+
+
+def _turn_batch(c00, c01, c02, c11, c12, c22, steps, reads, delta, heading: float, info: np.ndarray,
+                info_kind: int, down2: float, cross2: float, turn_floor2: float, per_radian2: float,
+                candidates: int, work: np.ndarray, scratch: np.ndarray) -> None:
+    """:func:`_turn` for the candidates of one expansion at once, in place on their Σ entries.
+
+    The candidates are sorted by (steps, reads) in decreasing order, so the
+    ones still turning at step k, and those taking a sweep, are prefixes: the
+    inner loops run over independent candidates without data-dependent
+    branches (the CPU overlaps them; one candidate's sweeps are a serial
+    chain). The arithmetic is :func:`_turn`'s and :func:`_sweep_update`'s,
+    expression for expression, so every candidate's Σ is bit-identical to the
+    sequential kernels' (:func:`_follow` reproduces it).
+    """
+    if candidates == 0 or steps[0] == 0:
+        return
+    active = candidates
+    for k in range(steps[0]):
+        while active > 0 and steps[active - 1] <= k:
+            active -= 1
+        sweeping = active
+        if k == 0:
+            while sweeping > 0 and not reads[sweeping - 1]:
+                sweeping -= 1
+        if down2 == cross2:
+            for e in range(active):
+                c00[e] += down2
+                c11[e] += down2
+                c22[e] += turn_floor2 + per_radian2 * abs(delta[e])
+        else:
+            for e in range(active):
+                phi = heading + (k + 0.5) * delta[e]
+                c, s = np.cos(phi), np.sin(phi)
+                c00[e] += down2 * c * c + cross2 * s * s
+                c11[e] += down2 * s * s + cross2 * c * c
+                c01[e] += (down2 - cross2) * c * s
+                c22[e] += turn_floor2 + per_radian2 * abs(delta[e])
+        if info_kind == 1:
+            m00, m01, m11 = info[0, 0], info[0, 1], info[1, 1]
+            for e in range(sweeping):
+                s00, s01, s02, s11, s12, s22 = c00[e], c01[e], c02[e], c11[e], c12[e], c22[e]
+                u00 = s00 * m00 + s01 * m01
+                u01 = s00 * m01 + s01 * m11
+                u10 = s01 * m00 + s11 * m01
+                u11 = s01 * m01 + s11 * m11
+                u20 = s02 * m00 + s12 * m01
+                u21 = s02 * m01 + s12 * m11
+                b00, b01, b10, b11 = 1.0 + u00, u01, u10, 1.0 + u11
+                det = b00 * b11 - b01 * b10
+                i00, i01, i10, i11 = b11 / det, -b01 / det, -b10 / det, b00 / det
+                k00, k01 = u00 * i00 + u01 * i10, u00 * i01 + u01 * i11
+                k10, k11 = u10 * i00 + u11 * i10, u10 * i01 + u11 * i11
+                k20, k21 = u20 * i00 + u21 * i10, u20 * i01 + u21 * i11
+                c00[e] = s00 - (k00 * s00 + k01 * s01)
+                c01[e] = s01 - (k00 * s01 + k01 * s11)
+                c02[e] = s02 - (k00 * s02 + k01 * s12)
+                c11[e] = s11 - (k10 * s01 + k11 * s11)
+                c12[e] = s12 - (k10 * s02 + k11 * s12)
+                c22[e] = s22 - (k20 * s02 + k21 * s12)
+        elif info_kind == 2:
+            for e in range(sweeping):
+                _pack(c00, c01, c02, c11, c12, c22, e, scratch)
+                _sweep_update(scratch, info, info_kind, work)
+                c00[e], c01[e], c02[e] = scratch[0, 0], scratch[0, 1], scratch[0, 2]
+                c11[e], c12[e], c22[e] = scratch[1, 1], scratch[1, 2], scratch[2, 2]
+
+
+def _pack(c00, c01, c02, c11, c12, c22, e: int, out: np.ndarray) -> None:
+    """out = the symmetric Σ of candidate ``e``."""
+    out[0, 0], out[0, 1], out[0, 2] = c00[e], c01[e], c02[e]
+    out[1, 0], out[1, 1], out[1, 2] = c01[e], c11[e], c12[e]
+    out[2, 0], out[2, 1], out[2, 2] = c02[e], c12[e], c22[e]
 
 
 def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start_heading: float,
                   out_start: np.ndarray, targets: np.ndarray, transfers: np.ndarray, headings: np.ndarray,
                   lengths: np.ndarray, extra_start: np.ndarray, extra_order: np.ndarray, extra_targets: np.ndarray,
                   extra_transfers: np.ndarray, extra_headings: np.ndarray, extra_lengths: np.ndarray,
-                  sweep_info: np.ndarray, noise: np.ndarray, turn_step: float, kind: int, size: int,
-                  minmax: bool):
-    """Sequential FIFO Alg. 2 / 3 with heading-exact turns. See the module docstring."""
+                  sweep_info: np.ndarray, info_kinds: np.ndarray, noise: np.ndarray, turn_step: float, kind: int,
+                  size: int, minmax: bool):
+    """Sequential FIFO Alg. 2 / 3 with heading-exact turns. See the module docstring.
+
+    One expansion in three passes over the node's out-edges: gather the
+    candidates (not on the label's path) with their turns, sorted by turn
+    steps; turn them all (:func:`_turn_batch`) and drive each edge far enough
+    for the measure; then, in out-edge order as the reference, compare and
+    give each winner its full Σ and its label.
+    """
     roadmap_nodes = out_start.shape[0] - 1
     base = targets.shape[0]
+    down2, cross2, turn_floor2, per_radian2 = noise[0], noise[1], noise[2], noise[3]
     value = np.full(count, np.inf)
     worst = np.full(count, np.inf)
     distance = np.full(count, np.inf)
@@ -213,14 +391,35 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     queue = np.empty(count, np.int64)                 # ring buffer: a node is queued at most once
     queued = np.zeros(count, np.bool_)
     head, size_q = 0, 0
-    work = np.empty((3, 3, 3))
+    work = np.empty((2, 3, 3))
     turned = np.empty((3, 3))
-    after = np.empty((3, 3))
 
-    cov[start] = start_cov
+    widest = 1                                         # the largest out-degree: candidate buffers
+    for node in range(count):
+        degree = extra_start[node + 1] - extra_start[node]
+        if node < roadmap_nodes:
+            degree += out_start[node + 1] - out_start[node]
+        widest = max(widest, degree)
+    most_steps = int(np.rint(np.pi / turn_step)) + 1
+    c00, c01, c02 = np.empty(widest), np.empty(widest), np.empty(widest)
+    c11, c12, c22 = np.empty(widest), np.empty(widest), np.empty(widest)
+    delta_s, value_s = np.empty(widest), np.empty(widest)
+    steps_s = np.empty(widest, np.int64)
+    reads_s = np.empty(widest, np.bool_)
+    S_edge = np.empty(widest, np.int64)               # per candidate (out-edge order): roadmap edge or -1 - local
+    c_target, c_edge = np.empty(widest, np.int64), np.empty(widest, np.int64)
+    c_heading, c_turn = np.empty(widest), np.empty(widest)
+    c_steps, c_key, slot = np.empty(widest, np.int64), np.empty(widest, np.int64), np.empty(widest, np.int64)
+    buckets = np.zeros(2 * most_steps + 3, np.int64)
+
+    for i in range(3):
+        for j in range(i, 3):
+            cov[start, i, j] = start_cov[i, j]         # the kernels read the upper triangle
+            cov[start, j, i] = start_cov[i, j]
     heading[start] = start_heading
     distance[start] = 0.0
-    value[start] = _measure(start_cov, kind, size)
+    value[start] = _measure6(cov[start, 0, 0], cov[start, 0, 1], cov[start, 0, 2], cov[start, 1, 1],
+                             cov[start, 1, 2], cov[start, 2, 2], kind, size)
     worst[start] = value[start]
     record_node[0], record_parent[0] = start, -1
     record[start] = 0
@@ -240,33 +439,70 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
         while r >= 0:                                 # the nodes on this label's path
             mark[record_node[r]] = stamp
             r = record_parent[r]
-        own_cov = cov[node].copy()
         own_heading, own_worst, own_distance = heading[node], worst[node], distance[node]
+        node_info, node_kind = sweep_info[node], info_kinds[node]
         first = out_start[node] if node < roadmap_nodes else 0
         last = out_start[node + 1] if node < roadmap_nodes else 0
         degree = (last - first) + (extra_start[node + 1] - extra_start[node])
+        # 1. Candidates in out-edge order, with their turns.
+        candidates = 0
         for position in range(degree):
             if position < last - first:
                 edge = first + position
-                target, S, edge_heading = targets[edge], transfers[edge], headings[edge]
-                edge_length = lengths[edge]
-                edge_id = edge
+                target, edge_heading = targets[edge], headings[edge]
+                S_edge[candidates], c_edge[candidates] = edge, edge
             else:
                 local = extra_order[extra_start[node] + position - (last - first)]
-                target, S, edge_heading = extra_targets[local], extra_transfers[local], extra_headings[local]
-                edge_length = extra_lengths[local]
-                edge_id = base + local
+                target, edge_heading = extra_targets[local], extra_headings[local]
+                S_edge[candidates], c_edge[candidates] = -1 - local, base + local
             if mark[target] == stamp:                 # no node twice on a path
                 continue
             turn = edge_heading - own_heading         # wrap to (-π, π] as motion_model.wrap_angle
             turn = np.mod(turn + np.pi, 2.0 * np.pi) - np.pi
             if turn == -np.pi:
                 turn = np.pi
-            turned[:, :] = own_cov
-            _turn(turned, own_heading, turn, sweep_info[node], noise[0], noise[1], noise[2], noise[3],
-                  turn_step, work)
-            _apply(S, turned, after, work)
-            new_value = _measure(after, kind, size)
+            sweeps = int(np.rint(abs(turn) / turn_step))
+            steps = 0 if turn == 0.0 else max(sweeps, 1)
+            c_target[candidates], c_heading[candidates], c_turn[candidates] = target, edge_heading, turn
+            c_steps[candidates] = steps
+            c_key[candidates] = 2 * steps + (1 if sweeps >= 1 else 0)
+            candidates += 1
+        # 2. Sort by (steps, reads), decreasing (counting sort, stable), and turn.
+        top = 0
+        for e in range(candidates):
+            buckets[c_key[e]] += 1
+            top = max(top, c_key[e])
+        offset = 0
+        for key in range(top, -1, -1):
+            here = buckets[key]
+            buckets[key] = offset
+            offset += here
+        for e in range(candidates):
+            p = buckets[c_key[e]]
+            buckets[c_key[e]] += 1
+            slot[e] = p
+            steps_s[p] = c_steps[e]
+            reads_s[p] = (c_key[e] & 1) == 1
+            delta_s[p] = c_turn[e] / c_steps[e] if c_steps[e] > 0 else 0.0
+        for key in range(top + 1):
+            buckets[key] = 0
+        a00, a01, a02 = cov[node, 0, 0], cov[node, 0, 1], cov[node, 0, 2]
+        a11, a12, a22 = cov[node, 1, 1], cov[node, 1, 2], cov[node, 2, 2]
+        for e in range(candidates):
+            c00[e], c01[e], c02[e], c11[e], c12[e], c22[e] = a00, a01, a02, a11, a12, a22
+        _turn_batch(c00, c01, c02, c11, c12, c22, steps_s, reads_s, delta_s, own_heading, node_info, node_kind,
+                    down2, cross2, turn_floor2, per_radian2, candidates, work, turned)
+        # 3. Drive far enough for the measure (the measure's block; most candidates lose).
+        for e in range(candidates):
+            p = slot[e]
+            S = transfers[S_edge[e]] if S_edge[e] >= 0 else extra_transfers[-1 - S_edge[e]]
+            o00, o01, o02, o11, o12, o22 = _drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], size == 3)
+            value_s[e] = _measure6(o00, o01, o02, o11, o12, o22, kind, size)
+        # 4. Compare in out-edge order; winners get their full Σ and a label.
+        for e in range(candidates):
+            target = c_target[e]
+            new_value = value_s[e]
+            edge_length = lengths[S_edge[e]] if S_edge[e] >= 0 else extra_lengths[-1 - S_edge[e]]
             new_length = own_distance + edge_length
             if minmax:
                 new_worst = max(new_value, own_worst)
@@ -277,10 +513,15 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
                 better = new_value < value[target] or (new_value == value[target] and new_length < distance[target])
             if not better:
                 continue
+            p = slot[e]
+            S = transfers[S_edge[e]] if S_edge[e] >= 0 else extra_transfers[-1 - S_edge[e]]
+            o00, o01, o02, o11, o12, o22 = _drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], True)
             value[target], worst[target], distance[target] = new_value, new_worst, new_length
-            cov[target] = after
-            heading[target] = edge_heading
-            arrival[target] = edge_id
+            cov[target, 0, 0], cov[target, 0, 1], cov[target, 0, 2] = o00, o01, o02
+            cov[target, 1, 0], cov[target, 1, 1], cov[target, 1, 2] = o01, o11, o12
+            cov[target, 2, 0], cov[target, 2, 1], cov[target, 2, 2] = o02, o12, o22
+            heading[target] = c_heading[e]
+            arrival[target] = c_edge[e]
             if records == capacity:
                 capacity *= 2
                 grown_node = np.empty(capacity, np.int64)
@@ -311,12 +552,12 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
 
 
 def _follow(start_cov: np.ndarray, start_heading: float, transfers: np.ndarray, headings: np.ndarray,
-            sweep_info: np.ndarray, noise: np.ndarray, turn_step: float) -> np.ndarray:
+            sweep_info: np.ndarray, info_kinds: np.ndarray, noise: np.ndarray, turn_step: float) -> np.ndarray:
     """Σ on arrival at every waypoint of a path: the turn at each node, then the edge. Shape (K, 3, 3)."""
     legs = transfers.shape[0]
     out = np.empty((legs + 1, 3, 3))
     out[0] = start_cov
-    work = np.empty((3, 3, 3))
+    work = np.empty((2, 3, 3))
     turned = np.empty((3, 3))
     heading = start_heading
     for leg in range(legs):
@@ -324,11 +565,32 @@ def _follow(start_cov: np.ndarray, start_heading: float, transfers: np.ndarray, 
         turn = np.mod(turn + np.pi, 2.0 * np.pi) - np.pi
         if turn == -np.pi:
             turn = np.pi
-        turned[:, :] = out[leg]
-        _turn(turned, heading, turn, sweep_info[leg], noise[0], noise[1], noise[2], noise[3], turn_step, work)
-        _apply(transfers[leg], turned, out[leg + 1], work)
+        for i in range(3):
+            for j in range(i, 3):
+                turned[i, j] = out[leg, i, j]         # the kernels read the upper triangle
+                turned[j, i] = out[leg, i, j]
+        _turn(turned, heading, turn, sweep_info[leg], info_kinds[leg], noise[0], noise[1], noise[2], noise[3],
+              turn_step, work)
+        o00, o01, o02, o11, o12, o22 = _drive(transfers[leg], turned[0, 0], turned[0, 1], turned[0, 2],
+                                              turned[1, 1], turned[1, 2], turned[2, 2], True)
+        out[leg + 1, 0, 0], out[leg + 1, 0, 1], out[leg + 1, 0, 2] = o00, o01, o02
+        out[leg + 1, 1, 0], out[leg + 1, 1, 1], out[leg + 1, 1, 2] = o01, o11, o12
+        out[leg + 1, 2, 0], out[leg + 1, 2, 1], out[leg + 1, 2, 2] = o02, o12, o22
         heading = headings[leg]
     return out
+
+
+def information_kinds(information: np.ndarray) -> np.ndarray:
+    """How the kernels update by each M (:func:`_sweep_update`): 0 zero, 1 x-y only, 2 general. Shape (N,).
+
+    Parameters
+    ----------
+    information : ndarray, shape (N, 3, 3)
+    """
+    information = np.asarray(information, float)
+    zero = ~np.any(information != 0.0, axis=(1, 2))
+    planar = ~np.any(information[:, 2, :] != 0.0, axis=1) & ~np.any(information[:, :, 2] != 0.0, axis=1)
+    return np.where(zero, 0, np.where(planar, 1, 2)).astype(np.int64)
 
 
 def _noise_vector(world) -> np.ndarray:
@@ -343,15 +605,13 @@ def follow(query: Query, nodes, edges, start_covariance: np.ndarray) -> np.ndarr
     are those its search compared (:func:`brm_ros.planning.plan.follow_path`
     is the reference).
     """
-    global _follow_kernel
-    if _follow_kernel is None:
-        _compiled()
-        _follow_kernel = _numba.njit(cache=True, nogil=True)(_follow)
+    _compiled()
     edges = np.asarray(edges, np.int64)
     roadmap = query.roadmap
+    information = query.sweep_information(np.asarray(nodes[:-1], np.int64))
     return _follow_kernel(np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
-                          np.ascontiguousarray(query.transfers(edges)), query.headings(edges),
-                          query.sweep_information(np.asarray(nodes[:-1], np.int64)), _noise_vector(roadmap.world),
+                          np.ascontiguousarray(query.transfers(edges)), query.headings(edges), information,
+                          information_kinds(information), _noise_vector(roadmap.world),
                           float(roadmap.params.turn_step))
 
 
@@ -379,13 +639,9 @@ def warm_up() -> bool:
     kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),
            np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64), np.zeros(0, np.int64),
            np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((2, 3, 3)),
-           np.zeros(4), 0.4, TRACE, 3, False)
-    follow_kernel = None
-    global _follow_kernel
-    if _follow_kernel is None:
-        _follow_kernel = _numba.njit(cache=True, nogil=True)(_follow)
-    follow_kernel = _follow_kernel
-    follow_kernel(np.eye(3), 0.0, np.tile(np.eye(6), (1, 1, 1)), np.zeros(1), np.zeros((1, 3, 3)), np.zeros(4), 0.4)
+           np.zeros(2, np.int64), np.zeros(4), 0.4, TRACE, 3, False)
+    _follow_kernel(np.eye(3), 0.0, np.tile(np.eye(6), (1, 1, 1)), np.zeros(1), np.zeros((1, 3, 3)),
+                   np.zeros(1, np.int64), np.zeros(4), 0.4)
     _warm = True
     return True
 
@@ -412,7 +668,8 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
         count, query.start, query.goal, np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
         roadmap.out_start, roadmap.edge_target, roadmap.transfers, roadmap.edge_heading, roadmap.edge_length,
         extra_start, extra_order, np.asarray(query.extra_target, np.int64), query.extra_transfers,
-        query.extra_heading, query.extra_length, sweep, noise, float(roadmap.params.turn_step),
+        query.extra_heading, query.extra_length, sweep, information_kinds(sweep), noise,
+        float(roadmap.params.turn_step),
         _MEASURES[measure], 3 if block == "full" else 2, bool(minmax))
     if labels_out is not None:
         paths = {}
@@ -428,4 +685,4 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     return tuple(int(n) for n in path), int(expansions)
 
 
-__all__ = ["available", "follow", "label_search", "supports", "warm_up"]
+__all__ = ["available", "follow", "information_kinds", "label_search", "supports", "warm_up"]
