@@ -55,7 +55,8 @@ GOAL_RATIO = 20.0
 GOAL_MS = 20.0
 
 def make_world(spec: dict):
-    """The bundled office map, or the generated 100 m map with 30 beacons, with the shipped parameters.
+    """A map with beacons and the shipped parameters: the bundled office map, the generated 100 m map with
+    30 beacons, or the indoor / campus experiments' maps (``--maps indoor campus``).
 
     Its source also runs in the subprocesses (``spec`` = {"map": ..., "seed": ...}), so an older
     checkout builds the same world with its own parameters.
@@ -76,6 +77,16 @@ def make_world(spec: dict):
     if spec["map"] == "office":
         ids, beacons = load_beacons_yaml(config / "maps" / "office_beacons.yaml")
         occupancy_map = load_map_yaml(config / "maps" / "office.yaml")
+    elif spec["map"] == "indoor":             # the indoor experiment's map (paper Fig. 7)
+        from brm_ros.experiments import maps
+        occupancy_map, beacons, ids = maps.indoor_map(), maps.INDOOR_BEACONS, None
+    elif spec["map"] == "campus":             # the campus experiment's quick 400 m map and street lights
+        from brm_ros.experiments import campus, maps
+        occupancy_map = maps.campus_map(size=400.0, resolution=1.0)
+        lights = campus.street_light_positions(campus.street_lines(400.0))
+        beacons = maps.clustered_beacons(occupancy_map, lights, per_cluster=1, spread=campus.STREET_LIGHT_SPREAD,
+                                         seed=spec["seed"])
+        ids = None
     else:
         occupancy_map = rectangles_map(100.0, 0.1, obstacles=40, seed=spec["seed"])
         beacons, ids = random_free_beacons(occupancy_map, 30, seed=spec["seed"] + 1), None
@@ -176,9 +187,16 @@ def best_of(query, method: str, repeats: int, **options):
     return best_search, best_total, plan
 
 
+def covariance_gap(a, b) -> float:
+    """Largest difference of two plans' covariances, relative to each waypoint's largest entry."""
+    scale = np.abs(b.covariances).max(axis=(1, 2))
+    return float((np.abs(a.covariances - b.covariances).max(axis=(1, 2)) / scale).max())
+
+
 def same_plan(a, b, rtol: float) -> bool:
-    return (a.nodes == b.nodes and a.edges == b.edges
-            and np.allclose(a.covariances, b.covariances, rtol=rtol, atol=0.0))
+    """Same nodes and edges, covariances within ``rtol`` of each waypoint's scale (an entry near 0 is
+    compared to its matrix, not to itself)."""
+    return a.nodes == b.nodes and a.edges == b.edges and covariance_gap(a, b) <= rtol
 
 
 def load() -> str:
@@ -293,7 +311,7 @@ def heading_exact_cost(args, pairs_of: dict) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[500, 2000, 8000], help="roadmap samples")
-    parser.add_argument("--maps", nargs="+", default=["office", "synthetic"], choices=["office", "synthetic"])
+    parser.add_argument("--maps", nargs="+", default=["office", "synthetic"], choices=["office", "synthetic", "indoor", "campus"])
     parser.add_argument("--pairs", type=int, default=3, help="start/goal pairs per roadmap")
     parser.add_argument("--repeats", type=int, default=3, help="runs per pair (best kept)")
     parser.add_argument("--seed", type=int, default=0)

@@ -14,7 +14,10 @@ from brm_ros.planning.propagation import drive_by_transfer, make_propagate
 from brm_ros.planning.plan import edge_between
 from brm_ros.planning.search import plan_query
 from brm_ros.planning.measures import make_measure
-from planning_fixtures import random_world, two_corridor_world
+from brm_ros.core.range_model import RangeModel
+from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world import World
+from planning_fixtures import empty_grid, random_world, two_corridor_world
 
 pytestmark = pytest.mark.skipif(not compiled_search.available(),
                                 reason="numba is not importable here; the reference search is used instead")
@@ -159,3 +162,59 @@ def test_the_sweep_update_is_the_ekf_update(information):
     compiled_search._sweep_update(updated, information, int(kinds[0]), np.empty((2, 3, 3)))
     np.testing.assert_allclose(updated, expected, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(updated, updated.T)
+
+
+def _long_double_follow(query, nodes, start_covariance):
+    """The plan's covariances in 80-bit arithmetic, from the formulas (turn steps, then X + W (I − Σ Y)⁻¹ Σ Z)."""
+    L = np.longdouble
+    noise, turn_step = query.roadmap.world.noise, query.roadmap.params.turn_step
+    edges = np.array([edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])])
+    S, headings = query.transfers(edges).astype(L), query.headings(edges)
+    cov, heading, out = np.asarray(start_covariance, L), float(query.start_pose[2]), []
+    out.append(cov)
+
+    def inverse(a):                       # 3 × 3 by cofactors: in 80 bits the cancellation is harmless here
+        cof = np.array([[a[(i + 1) % 3, (j + 1) % 3] * a[(i + 2) % 3, (j + 2) % 3]
+                         - a[(i + 1) % 3, (j + 2) % 3] * a[(i + 2) % 3, (j + 1) % 3] for j in range(3)]
+                        for i in range(3)], L)
+        return cof.T / (a[0] @ cof[0])
+    for leg, node in enumerate(nodes[:-1]):
+        turn = (headings[leg] - heading + np.pi) % (2 * np.pi) - np.pi
+        turn = np.pi if turn == -np.pi else turn
+        if turn != 0.0:
+            sweeps = int(np.rint(abs(turn) / turn_step))
+            steps = max(sweeps, 1)
+            M = query.sweep_information(np.array([node]))[0].astype(L)
+            for k in range(steps):
+                phi = heading + (k + 0.5) * turn / steps
+                V = np.array([[np.cos(phi), -np.sin(phi), 0.0], [np.sin(phi), np.cos(phi), 0.0], [0, 0, 1]], L)
+                W = np.diag([noise.down_floor ** 2, noise.cross_floor ** 2,
+                             noise.turn_floor ** 2 + noise.turn_per_sqrt_radian ** 2 * abs(turn / steps)]).astype(L)
+                cov = cov + V @ W @ V.T
+                if sweeps:
+                    cov = inverse(np.eye(3, dtype=L) + cov @ M) @ cov
+        W, X, Y, Z = S[leg, :3, :3], S[leg, :3, 3:], S[leg, 3:, :3], S[leg, 3:, 3:]
+        cov = X + W @ inverse(np.eye(3, dtype=L) - cov @ Y) @ cov @ Z
+        cov = 0.5 * (cov + cov.T)
+        out.append(cov)
+        heading = headings[leg]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("length,start_sigma,bound", [(100.0, 0.14, 1e-13), (50.0, 10.0, 5e-13)])
+def test_after_a_dark_stretch_the_compiled_covariances_are_exact_to_round_off(length, start_sigma, bound):
+    """A corridor without beacons, then beacons at its end: Σ spans 5 orders of magnitude and the drive's
+    I − Σ Y is badly conditioned; the plan's covariances stay at round-off of an 80-bit evaluation of the same
+    formulas (the adjugate inverse the kernel first had was 4e-13 and 1.7e-12 off here)."""
+    data = empty_grid(length, 4.0, 0.1)
+    beacons = np.array([[length - 4.0, 1.0], [length - 2.0, 3.0], [length - 6.0, 3.0]])
+    world = World(OccupancyMap(data, 0.1, (0.0, 0.0, 0.0)), beacons, range_model=RangeModel(max_range=8.0))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=int(2.4 * length), k=8, seed=4))
+    query = attach_query(roadmap, [1.0, 2.0, 0.0], [length - 3.0, 2.0])
+    start_covariance = np.diag([start_sigma ** 2, start_sigma ** 2, 0.05])
+    plan = plan_query(query, start_covariance, "brm", compiled=True)
+    truth = _long_double_follow(query, plan.nodes, start_covariance)
+    scale = np.abs(truth).max(axis=(1, 2))
+    assert scale.max() / scale.min() > 1e4                              # the belief spans orders of magnitude
+    error = np.abs(plan.covariances - truth.astype(float)).max(axis=(1, 2)) / scale
+    assert error.max() < bound, error.max()

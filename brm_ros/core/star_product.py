@@ -34,7 +34,10 @@ def _inverse(matrix: np.ndarray) -> np.ndarray:
     """Batched inverse; 3 × 3 by the adjugate (several times faster than LAPACK on tiny batches).
 
     Only used on matrices of the form I + (PSD)(PSD), whose eigenvalues are
-    ≥ 1 in modulus, where the adjugate formula is as accurate as LU.
+    ≥ 1 in modulus: never singular. Its error grows with the condition
+    number, as LU's, but faster: a large Σ meeting strong information (a
+    sweep after a long dark stretch) makes it ~1e-13 of the result's scale
+    where LU stays near 1e-15 (the compiled search uses pivoted elimination).
     """
     if matrix.shape[-1] != 3 or matrix.size < 9 * 16:  # LAPACK is quicker for a few matrices
         return np.linalg.inv(matrix)

@@ -87,7 +87,7 @@ def available() -> bool:
     return _numba is not None
 
 
-_HELPERS = ("_inverse3", "_sweep_update", "_turn", "_pack", "_turn_batch", "_drive", "_measure6")
+_HELPERS = ("_inverse3", "_planar_update", "_sweep_update", "_turn", "_pack", "_turn_batch", "_drive", "_measure6")
 
 
 def _compiled():
@@ -129,39 +129,45 @@ def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
 
 
+def _planar_update(s00: float, s01: float, s02: float, s11: float, s12: float, s22: float, m00: float,
+                   m01: float, m11: float):
+    """(I + Σ M)⁻¹ Σ for M = Pᵀ m P (information on x, y only), by its block-triangular form.
+
+    With Σ = [[A, b], [bᵀ, s]] and B = I₂ + A m, I + Σ M = [[B, 0], [bᵀ m, 1]], so
+    A⁺ = B⁻¹ A, b⁺ = B⁻¹ b, s⁺ = s − bᵀ m b⁺: a 2 × 2 inverse and no
+    subtraction of nearly equal terms in the x-y block (a sweep after a long
+    dark stretch shrinks Σ by orders of magnitude). Upper triangles in and out.
+    """
+    b00 = 1.0 + (s00 * m00 + s01 * m01)              # B = I₂ + A m
+    b01 = s00 * m01 + s01 * m11
+    b10 = s01 * m00 + s11 * m01
+    b11 = 1.0 + (s01 * m01 + s11 * m11)
+    r = 1.0 / (b00 * b11 - b01 * b10)
+    i00, i01, i10, i11 = b11 * r, -b01 * r, -b10 * r, b00 * r
+    a00 = i00 * s00 + i01 * s01                       # A⁺ = B⁻¹ A (symmetric)
+    a01 = i00 * s01 + i01 * s11
+    a11 = i10 * s01 + i11 * s11
+    a02 = i00 * s02 + i01 * s12                       # b⁺ = B⁻¹ b
+    a12 = i10 * s02 + i11 * s12
+    a22 = s22 - ((s02 * m00 + s12 * m01) * a02 + (s02 * m01 + s12 * m11) * a12)
+    return a00, a01, a02, a11, a12, a22
+
+
 def _sweep_update(cov: np.ndarray, info: np.ndarray, info_kind: int, work: np.ndarray) -> None:
     """In place: Σ ← (I + Σ M)⁻¹ Σ, the EKF update by one UWB sweep of information M.
 
     ``info_kind`` (:func:`information_kinds`): 0, M = 0 (nothing in range: Σ
     unchanged, exactly as the reference's (I + Σ·0)⁻¹ Σ); 1, M = Pᵀ m P with P
-    the x-y rows (ranges do not observe heading), updated by the push-through
-    identity Σ − Σ Pᵀ m (I₂ + Σ_xy m)⁻¹ P Σ (a 2 × 2 inverse); 2, any M.
+    the x-y rows (ranges do not observe heading): :func:`_planar_update`; 2, any M.
     The result is exactly symmetric (upper triangle mirrored).
     """
     if info_kind == 0:
         return
     if info_kind == 1:
-        m00, m01, m11 = info[0, 0], info[0, 1], info[1, 1]
-        u00 = cov[0, 0] * m00 + cov[0, 1] * m01           # U = Σ Pᵀ m, (3, 2)
-        u01 = cov[0, 0] * m01 + cov[0, 1] * m11
-        u10 = cov[1, 0] * m00 + cov[1, 1] * m01
-        u11 = cov[1, 0] * m01 + cov[1, 1] * m11
-        u20 = cov[2, 0] * m00 + cov[2, 1] * m01
-        u21 = cov[2, 0] * m01 + cov[2, 1] * m11
-        b00, b01, b10, b11 = 1.0 + u00, u01, u10, 1.0 + u11   # I₂ + Σ_xy m = I₂ + P U
-        det = b00 * b11 - b01 * b10
-        i00, i01, i10, i11 = b11 / det, -b01 / det, -b10 / det, b00 / det
-        k00, k01 = u00 * i00 + u01 * i10, u00 * i01 + u01 * i11   # K = U (I₂ + P U)⁻¹
-        k10, k11 = u10 * i00 + u11 * i10, u10 * i01 + u11 * i11
-        k20, k21 = u20 * i00 + u21 * i10, u20 * i01 + u21 * i11
-        s00, s01, s02, s11, s12, s22 = cov[0, 0], cov[0, 1], cov[0, 2], cov[1, 1], cov[1, 2], cov[2, 2]
-        cov[0, 0] = s00 - (k00 * s00 + k01 * s01)
-        cov[0, 1] = s01 - (k00 * s01 + k01 * s11)
-        cov[0, 2] = s02 - (k00 * s02 + k01 * s12)
-        cov[1, 1] = s11 - (k10 * s01 + k11 * s11)
-        cov[1, 2] = s12 - (k10 * s02 + k11 * s12)
-        cov[2, 2] = s22 - (k20 * s02 + k21 * s12)
-        cov[1, 0], cov[2, 0], cov[2, 1] = cov[0, 1], cov[0, 2], cov[1, 2]
+        a00, a01, a02, a11, a12, a22 = _planar_update(cov[0, 0], cov[0, 1], cov[0, 2], cov[1, 1], cov[1, 2],
+                                                      cov[2, 2], info[0, 0], info[0, 1], info[1, 1])
+        cov[0, 0], cov[0, 1], cov[0, 2], cov[1, 1], cov[1, 2], cov[2, 2] = a00, a01, a02, a11, a12, a22
+        cov[1, 0], cov[2, 0], cov[2, 1] = a01, a02, a12
         return
     system, inverse = work[0], work[1]
     for i in range(3):
@@ -230,25 +236,31 @@ def _drive(S: np.ndarray, a00: float, a01: float, a02: float, a11: float, a12: f
     q20 = -(a02 * y00 + a12 * y10 + a22 * y20)
     q21 = -(a02 * y01 + a12 * y11 + a22 * y21)
     q22 = 1.0 - (a02 * y02 + a12 * y12 + a22 * y22)
-    # A⁻¹ by the adjugate (A = I + PSD·PSD: eigenvalues ≥ 1 in modulus)
-    co00 = q11 * q22 - q12 * q21
-    co10 = q12 * q20 - q10 * q22
-    co20 = q10 * q21 - q11 * q20
-    r = 1.0 / (q00 * co00 + q01 * co10 + q02 * co20)
-    v00, v10, v20 = co00 * r, co10 * r, co20 * r
-    v01 = (q02 * q21 - q01 * q22) * r
-    v11 = (q00 * q22 - q02 * q20) * r
-    v21 = (q01 * q20 - q00 * q21) * r
-    v02 = (q01 * q12 - q02 * q11) * r
-    v12 = (q02 * q10 - q00 * q12) * r
-    v22 = (q00 * q11 - q01 * q10) * r
-    # inner = A⁻¹ Σ0 (symmetric)
-    n00 = v00 * a00 + v01 * a01 + v02 * a02
-    n01 = v00 * a01 + v01 * a11 + v02 * a12
-    n02 = v00 * a02 + v01 * a12 + v02 * a22
-    n11 = v10 * a01 + v11 * a11 + v12 * a12
-    n12 = v10 * a02 + v11 * a12 + v12 * a22
-    n22 = v20 * a02 + v21 * a12 + v22 * a22
+    # inner = A⁻¹ Σ0 by Gaussian elimination with partial pivoting (A's entries reach 1e5 after a dark
+    # stretch: the adjugate's cofactors cancel there, elimination stays at round-off), symmetrised.
+    # Rows of [A | Σ0]:
+    p0, p1, p2, r00, r01, r02 = q00, q01, q02, a00, a01, a02
+    t0, t1, t2, r10, r11, r12 = q10, q11, q12, a01, a11, a12
+    u0, u1, u2, r20, r21, r22 = q20, q21, q22, a02, a12, a22
+    if abs(t0) > abs(p0) and abs(t0) >= abs(u0):
+        p0, p1, p2, r00, r01, r02, t0, t1, t2, r10, r11, r12 = t0, t1, t2, r10, r11, r12, p0, p1, p2, r00, r01, r02
+    elif abs(u0) > abs(p0):
+        p0, p1, p2, r00, r01, r02, u0, u1, u2, r20, r21, r22 = u0, u1, u2, r20, r21, r22, p0, p1, p2, r00, r01, r02
+    f = t0 / p0
+    t1, t2, r10, r11, r12 = t1 - f * p1, t2 - f * p2, r10 - f * r00, r11 - f * r01, r12 - f * r02
+    f = u0 / p0
+    u1, u2, r20, r21, r22 = u1 - f * p1, u2 - f * p2, r20 - f * r00, r21 - f * r01, r22 - f * r02
+    if abs(u1) > abs(t1):
+        t1, t2, r10, r11, r12, u1, u2, r20, r21, r22 = u1, u2, r20, r21, r22, t1, t2, r10, r11, r12
+    f = u1 / t1
+    u2, r20, r21, r22 = u2 - f * t2, r20 - f * r10, r21 - f * r11, r22 - f * r12
+    x20, x21, x22 = r20 / u2, r21 / u2, r22 / u2
+    x10, x11, x12 = (r10 - t2 * x20) / t1, (r11 - t2 * x21) / t1, (r12 - t2 * x22) / t1
+    x00 = (r00 - p1 * x10 - p2 * x20) / p0
+    x01 = (r01 - p1 * x11 - p2 * x21) / p0
+    x02 = (r02 - p1 * x12 - p2 * x22) / p0
+    n00, n11, n22 = x00, x11, x22
+    n01, n02, n12 = 0.5 * (x01 + x10), 0.5 * (x02 + x20), 0.5 * (x12 + x21)
     # rows 0 and 1 of W inner
     w00, w01, w02, w10, w11, w12 = S[0, 0], S[0, 1], S[0, 2], S[1, 0], S[1, 1], S[1, 2]
     l00 = w00 * n00 + w01 * n01 + w02 * n02
@@ -325,25 +337,8 @@ def _turn_batch(c00, c01, c02, c11, c12, c22, steps, reads, delta, heading: floa
         if info_kind == 1:
             m00, m01, m11 = info[0, 0], info[0, 1], info[1, 1]
             for e in range(sweeping):
-                s00, s01, s02, s11, s12, s22 = c00[e], c01[e], c02[e], c11[e], c12[e], c22[e]
-                u00 = s00 * m00 + s01 * m01
-                u01 = s00 * m01 + s01 * m11
-                u10 = s01 * m00 + s11 * m01
-                u11 = s01 * m01 + s11 * m11
-                u20 = s02 * m00 + s12 * m01
-                u21 = s02 * m01 + s12 * m11
-                b00, b01, b10, b11 = 1.0 + u00, u01, u10, 1.0 + u11
-                det = b00 * b11 - b01 * b10
-                i00, i01, i10, i11 = b11 / det, -b01 / det, -b10 / det, b00 / det
-                k00, k01 = u00 * i00 + u01 * i10, u00 * i01 + u01 * i11
-                k10, k11 = u10 * i00 + u11 * i10, u10 * i01 + u11 * i11
-                k20, k21 = u20 * i00 + u21 * i10, u20 * i01 + u21 * i11
-                c00[e] = s00 - (k00 * s00 + k01 * s01)
-                c01[e] = s01 - (k00 * s01 + k01 * s11)
-                c02[e] = s02 - (k00 * s02 + k01 * s12)
-                c11[e] = s11 - (k10 * s01 + k11 * s11)
-                c12[e] = s12 - (k10 * s02 + k11 * s12)
-                c22[e] = s22 - (k20 * s02 + k21 * s12)
+                c00[e], c01[e], c02[e], c11[e], c12[e], c22[e] = _planar_update(
+                    c00[e], c01[e], c02[e], c11[e], c12[e], c22[e], m00, m01, m11)
         elif info_kind == 2:
             for e in range(sweeping):
                 _pack(c00, c01, c02, c11, c12, c22, e, scratch)
