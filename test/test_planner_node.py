@@ -1,4 +1,4 @@
-"""In-process ROS tests of brm_planner: the node, a probe node and a MultiThreadedExecutor in one process.
+"""In-process ROS tests of brm_planner: the node, a probe node and its executor in one process.
 
 Every test has its own rclpy context (the fixture), waits for discovery by
 spinning until a condition holds, and uses the small two-corridor map of
@@ -15,7 +15,6 @@ import rclpy
 import yaml
 from PIL import Image
 from rclpy.context import Context
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -28,6 +27,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from brm_ros.cli.plan import main as brm_plan
 from brm_ros.config import load_node_parameters
+from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.planner_core import PLANNER_DEFAULTS, arrival_times
 from brm_ros.nodes.planner_node import COMMAND_QOS, LATCHED_QOS, PlannerNode
 from brm_ros.planning.occupancy_map import OccupancyMap
@@ -78,7 +78,7 @@ class Probe:
 class System:
     planner: PlannerNode
     probe: Probe
-    executor: MultiThreadedExecutor
+    executor: PromptMultiThreadedExecutor
 
     def spin_until(self, condition, timeout: float = DISCOVERY_TIMEOUT, what: str = "condition") -> None:
         ros_helpers.spin_until(self.executor, condition, timeout, what)
@@ -165,7 +165,7 @@ def start_system(ros_context):
         planner = PlannerNode(context=ros_context, parameter_overrides=[] if cli_args else overrides,
                               cli_args=cli_args)
         probe = Probe(ros_context)
-        executor = MultiThreadedExecutor(num_threads=4, context=ros_context)
+        executor = PromptMultiThreadedExecutor(num_threads=4, context=ros_context)
         executor.add_node(planner)
         executor.add_node(probe.node)
         system = System(planner, probe, executor)
@@ -187,7 +187,7 @@ def start_system(ros_context):
         stop(system.executor, (system.planner, system.probe.node))
 
 
-def stop(executor: MultiThreadedExecutor, nodes) -> None:
+def stop(executor: PromptMultiThreadedExecutor, nodes) -> None:
     """Shut an executor down after the callbacks it already dispatched have finished.
 
     ``Executor.shutdown`` destroys its guard condition without waiting for

@@ -1,7 +1,6 @@
 """brm_planner answers first and publishes after: companions with the answer's stamp, markers on demand."""
 import numpy as np
 import rclpy
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -9,6 +8,7 @@ from nav_msgs.msg import Path
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import Marker, MarkerArray
 
+from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.planner_node import LATCHED_QOS, MARKER_CATCH_UP_S, PlannerNode
 from msg_adapters import path_to_poses
 
@@ -29,7 +29,7 @@ def start_without_marker_subscriber(context, **parameters) -> System:
     probe = Probe(context, outputs=False)
     for topic, kind in (("plan", Path), ("plan_covariance", PointCloud2)):
         probe.node.create_subscription(kind, f"/brm_planner/{topic}", probe.received[topic].append, LATCHED_QOS)
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executor = PromptMultiThreadedExecutor(num_threads=4, context=context)
     executor.add_node(planner)
     executor.add_node(probe.node)
     system = System(planner, probe, executor)

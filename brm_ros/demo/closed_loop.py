@@ -162,12 +162,12 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
     from nav_msgs.msg import Odometry
     from nav_msgs.msg import Path as PathMessage
     from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import PointCloud2
 
     from msg_adapters import cloud_to_covariances, path_to_poses, pose_with_covariance_stamped_to_gaussian
 
+    from ..nodes.executors import PromptMultiThreadedExecutor
     from ..nodes.localizer_node import LocalizerNode
     from ..nodes.planner_node import PlannerNode
     from ..nodes.sim_node import SimNode
@@ -177,7 +177,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
     context = Context()
     rclpy.init(context=context)
     results: list[RunResult] = []
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executor = PromptMultiThreadedExecutor(num_threads=4, context=context)
     try:
         overrides = [Parameter(k, value=v) for k, v in (planner_overrides or {}).items()]
         planner = PlannerNode(context=context, parameter_overrides=overrides)

@@ -32,7 +32,10 @@ built only while ``~/plan_markers`` has a subscriber; one that subscribes
 later gets the current plan's markers within :data:`MARKER_CATCH_UP_S`.
 
 There is no tf2 lookup: poses must be in ``frame_id`` (others get INVALID_FRAME).
-Run with a ``MultiThreadedExecutor`` (:func:`main` does).
+Run with a multi-threaded executor: :func:`main` uses
+:class:`~brm_ros.nodes.executors.PromptMultiThreadedExecutor` (rclpy's
+``MultiThreadedExecutor`` busy-loops while a callback waits for a worker and
+delays it by up to a second; see that module).
 """
 from __future__ import annotations
 
@@ -48,10 +51,10 @@ from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from brm_ros.nodes.entry import run_node
+from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.qos import KEEP_ALL_QOS, LATCHED_QOS, reliable_volatile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
@@ -477,7 +480,8 @@ class PlannerNode(Node):
 
 def main(args=None) -> int:
     """Console entry point ``brm_planner``."""
-    return run_node("brm_planner", PlannerNode, args, make_executor=lambda: MultiThreadedExecutor(num_threads=4))
+    return run_node("brm_planner", PlannerNode, args,
+                    make_executor=lambda: PromptMultiThreadedExecutor(num_threads=4))
 
 
 if __name__ == "__main__":
