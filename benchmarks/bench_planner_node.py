@@ -9,7 +9,8 @@ the client. Discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHO
    14 goal: median <= 5 ms): sequential GetPlan calls from random free starts
    to the goal room; the node's per-request ``search_ms`` and ``planning_ms``
    (attach + search + following the path) come from its ``/diagnostics``
-   status, which the client waits for before the next call. Also the round
+   status of that call (the one stamped with the response Path's header
+   stamp), which the client waits for before the next call. Also the round
    trip of a call rejected before planning (goal in another frame): the ROS
    floor.
 2. Replan for a new start belief on the persistent graph (issue 14 goal:
@@ -84,12 +85,15 @@ class Client:
         self.client = self.node.create_client(GetPlan, "/brm_planner/plan")
         self.statuses: list = []
         self.plans: list = []
-        self.node.create_subscription(DiagnosticArray, "/diagnostics",
-                                      lambda m: self.statuses.extend(m.status), DEEP)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, DEEP)
         self.node.create_subscription(PathMsg, "/brm_planner/plan",
                                       lambda m: self.plans.append((time.perf_counter(), m)), LATCHED)
         self.belief_pub = self.node.create_publisher(PoseWithCovarianceStamped, "belief", LATCHED)
         self.goal_pub = self.node.create_publisher(PoseStamped, "/goal_pose", 10)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self.statuses.extend((stamp, status) for status in msg.status)
 
     def spin_until(self, condition, timeout: float = TIMEOUT, what: str = "condition") -> None:
         deadline = time.monotonic() + timeout
@@ -108,12 +112,20 @@ class Client:
         self.spin_until(future.done, what="~/plan answer")
         return time.perf_counter() - clock, future.result().plan
 
-    def plan_status(self, since: int, trigger: str) -> dict:
-        """Values of the first ``brm_planner: plan`` status with this trigger after index ``since``."""
+    def plan_status(self, since: int, trigger: str, stamp=None) -> dict:
+        """Values of the first ``brm_planner: plan`` status with this trigger after index ``since``.
+
+        With ``stamp`` (a Path's ``header.stamp``), the status of that very plan: the node stamps a
+        plan's status with the plan's header. (Matching by order alone pairs a call with the status
+        of the call before, which may still be in flight when the next call starts.)
+        """
+        key = None if stamp is None else (stamp.sec, stamp.nanosec)
+
         def find():
-            for status in self.statuses[since:]:
+            for status_stamp, status in self.statuses[since:]:
                 values = {kv.key: kv.value for kv in status.values}
-                if status.name == "brm_planner: plan" and values.get("trigger") == trigger:
+                if (status.name == "brm_planner: plan" and values.get("trigger") == trigger
+                        and (key is None or status_stamp == key)):
                     return values
             return None
         self.spin_until(lambda: find() is not None, what=f"/diagnostics status ({trigger})")
@@ -156,13 +168,14 @@ def run(args) -> int:
                 client.executor.spin_once(timeout_sec=0.2)
         print(f"node up and office roadmap built in {time.perf_counter() - clock:.1f} s (child process)")
         for start in starts[1:5]:                                  # warm-up
-            client.call(start)
+            since = len(client.statuses)
+            client.plan_status(since, "service", client.call(start)[1].header.stamp)
 
         round_trip, search, planning, failed = [], [], [], 0
         for start in starts[5:5 + args.calls]:
             since = len(client.statuses)
             seconds, path = client.call(start)
-            values = client.plan_status(since, "service")
+            values = client.plan_status(since, "service", path.header.stamp)
             if values["code"] != "OK":
                 failed += 1
                 continue
@@ -201,7 +214,9 @@ def run(args) -> int:
             def arrived():
                 return any(np.allclose(path_to_poses(m)[0], start, atol=1e-9) for _, m in client.plans[count:])
             client.spin_until(arrived, what="replanned ~/plan")
-            received = next(t for t, m in client.plans[count:] if np.allclose(path_to_poses(m)[0], start, atol=1e-9))
+            received, plan = next((t, m) for t, m in client.plans[count:]
+                                  if np.allclose(path_to_poses(m)[0], start, atol=1e-9))
+            values = client.plan_status(since, "belief", plan.header.stamp)
             latency.append((received - clock) * 1e3)
             node_planning.append(float(values["planning_ms"]))
         latency, node_planning = np.array(latency), np.array(node_planning)
