@@ -12,10 +12,11 @@ from collections.abc import Sequence
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
 from nav_msgs.msg import Path
+from builtin_interfaces.msg import Time
 from std_msgs.msg import Header
 
 from ._checks import copy_header, finite_array, finite_scalar
-from .stamps import add_seconds
+from .stamps import NANOSECONDS_PER_SECOND, _time_from_nanoseconds, _time_to_nanoseconds
 
 #: Quaternions with a squared norm below this are rejected as degenerate.
 _MIN_QUATERNION_NORM_SQUARED = 1e-12
@@ -141,16 +142,26 @@ def poses_to_path(
     path_header = copy_header(header)
     if stamps_s is not None:
         stamps_s = finite_array(stamps_s, (poses.shape[0],), "stamps_s")
+    # Validated once, converted as whole arrays: one message construction per pose is all that is left
+    # (the ~K PoseStamped of a plan are built while its service call waits for the answer).
+    frame_id = path_header.frame_id
+    if stamps_s is None:
+        base = path_header.stamp
+        stamps = [(base.sec, base.nanosec)] * len(poses)
+    else:
+        base_ns = _time_to_nanoseconds(path_header.stamp, "stamp")
+        totals = [base_ns + int(offset) for offset in np.rint(stamps_s * NANOSECONDS_PER_SECOND).tolist()]
+        if totals:
+            _time_from_nanoseconds(min(totals), "stamp + dt")     # raises below t = 0
+            _time_from_nanoseconds(max(totals), "stamp + dt")     # raises beyond int32 seconds
+        stamps = [divmod(total, NANOSECONDS_PER_SECOND) for total in totals]
+    half = 0.5 * poses[:, 2]
     path = Path(header=path_header)
-    waypoints = []
-    for i, xytheta in enumerate(poses):
-        if stamps_s is None:
-            stamp = copy_header(path_header).stamp
-        else:
-            stamp = add_seconds(path_header.stamp, stamps_s[i])
-        waypoint_header = Header(stamp=stamp, frame_id=path_header.frame_id)
-        waypoints.append(PoseStamped(header=waypoint_header, pose=xytheta_to_pose(xytheta)))
-    path.poses = waypoints
+    path.poses = [
+        PoseStamped(header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id),
+                    pose=Pose(position=Point(x=x, y=y, z=0.0), orientation=Quaternion(x=0.0, y=0.0, z=qz, w=qw)))
+        for (sec, nanosec), x, y, qz, qw in zip(stamps, poses[:, 0].tolist(), poses[:, 1].tolist(),
+                                                 np.sin(half).tolist(), np.cos(half).tolist())]
     return path
 
 
