@@ -141,7 +141,7 @@ JIT_WORKER = textwrap.dedent('''
     times = {"import_s": imported}
     for name in ("segments_first_s", "segments_second_s"):
         clock = time.perf_counter(); world.segments_free(p0, p1); times[name] = time.perf_counter() - clock
-    roadmap = build_roadmap(world, RoadmapParams(samples=60, k=6, seed=1))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=60, k=6, seed=1))
     query = attach_query(roadmap, [1.5, 1.5, 0.0], [18.5, 8.5])
     for name in ("search_first_s", "search_second_s"):
         clock = time.perf_counter()

@@ -24,8 +24,10 @@ candidates instead of waiting on one serial chain:
 3. drive each edge only as far as the measure needs (the x-y block for a
    position measure; :func:`_drive`, all in registers);
 4. compare in out-edge order, as the reference; a winner's full Σ is computed
-   again by the same expressions, so its label is bit-identical to what
-   :func:`_follow` (the plan's covariances) computes.
+   again by the same expressions.
+
+A plan's covariances (:func:`follow`) come from this kernel run on the path
+alone, so they are bit for bit the labels the search compared.
 
 Tool: numba (PyPI wheels, no compiler needed on a user's machine), with
 ``cache=True``: the first call after an install compiles the kernels once
@@ -87,12 +89,12 @@ def available() -> bool:
     return _numba is not None
 
 
-_HELPERS = ("_inverse3", "_planar_update", "_sweep_update", "_turn", "_pack", "_turn_batch", "_drive", "_measure6")
+_HELPERS = ("_inverse3", "_planar_update", "_sweep_update", "_pack", "_turn_batch", "_drive", "_measure6")
 
 
 def _compiled():
-    """The jitted kernels (search, follow), built on first use; the helpers first, as the kernels call them."""
-    global _kernel, _follow_kernel
+    """The jitted search kernel, built on first use; the helpers first, as the kernel calls them."""
+    global _kernel
     if _kernel is None:
         if not available():
             raise RuntimeError(f"compiled search unavailable: {_unavailable}")
@@ -101,7 +103,6 @@ def _compiled():
         for name in _HELPERS:
             module[name] = jit(module[name])
         _kernel = jit(_label_search)
-        _follow_kernel = jit(_follow)
     return _kernel
 
 
@@ -187,31 +188,6 @@ def _sweep_update(cov: np.ndarray, info: np.ndarray, info_kind: int, work: np.nd
         for j in range(i, 3):
             cov[i, j] = system[i, j]
             cov[j, i] = system[i, j]
-
-
-def _turn(cov: np.ndarray, heading: float, turn: float, info: np.ndarray, info_kind: int, down2: float,
-          cross2: float, turn_floor2: float, per_radian2: float, turn_step: float, work: np.ndarray) -> None:
-    """In place: Σ after turning by ``turn`` at a node (:func:`brm_ros.planning.turns.propagate_turns`)."""
-    if turn == 0.0:
-        return
-    sweeps = np.rint(abs(turn) / turn_step)
-    count = max(int(sweeps), 1)
-    delta = turn / count
-    heading_noise = turn_floor2 + per_radian2 * abs(delta)
-    for k in range(count):
-        if down2 == cross2:                              # the floors rotated to any heading: the same
-            cov[0, 0] += down2
-            cov[1, 1] += down2
-        else:
-            phi = heading + (k + 0.5) * delta
-            c, s = np.cos(phi), np.sin(phi)
-            cov[0, 0] += down2 * c * c + cross2 * s * s
-            cov[1, 1] += down2 * s * s + cross2 * c * c
-            cov[0, 1] += (down2 - cross2) * c * s
-            cov[1, 0] += (down2 - cross2) * c * s
-        cov[2, 2] += heading_noise
-        if sweeps >= 1:
-            _sweep_update(cov, info, info_kind, work)
 
 
 def _drive(S: np.ndarray, a00: float, a01: float, a02: float, a11: float, a12: float, a22: float, full: bool):
@@ -307,9 +283,10 @@ def _turn_batch(c00, c01, c02, c11, c12, c22, steps, reads, delta, heading: floa
     ones still turning at step k, and those taking a sweep, are prefixes: the
     inner loops run over independent candidates without data-dependent
     branches (the CPU overlaps them; one candidate's sweeps are a serial
-    chain). The arithmetic is :func:`_turn`'s and :func:`_sweep_update`'s,
-    expression for expression, so every candidate's Σ is bit-identical to the
-    sequential kernels' (:func:`_follow` reproduces it).
+    chain). The model is :func:`brm_ros.planning.turns.propagate_turns`'s:
+    n = max(round(|T| / turn_step), 1) steps of T / n, each adding the floors
+    (rotated to the step's mid heading unless they are equal) and the heading
+    noise, then one sweep of the node's M when round(|T| / turn_step) ≥ 1.
     """
     if candidates == 0 or steps[0] == 0:
         return
@@ -371,20 +348,24 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     roadmap_nodes = out_start.shape[0] - 1
     base = targets.shape[0]
     down2, cross2, turn_floor2, per_radian2 = noise[0], noise[1], noise[2], noise[3]
-    value = np.full(count, np.inf)
-    worst = np.full(count, np.inf)
-    distance = np.full(count, np.inf)
-    heading = np.zeros(count)
-    arrival = np.full(count, -1, np.int64)
-    cov = np.zeros((count, 3, 3))
-    record = np.full(count, -1, np.int64)             # each node's label record
+    # (np.empty and loops only: every other allocator is one more overload to compile on first use)
+    value, worst, distance, heading = np.empty(count), np.empty(count), np.empty(count), np.empty(count)
+    cov = np.empty((count, 3, 3))
+    arrival = np.empty(count, np.int64)
+    record = np.empty(count, np.int64)                # each node's label record
+    mark = np.empty(count, np.int64)
+    queued = np.empty(count, np.bool_)
+    for n in range(count):
+        value[n], worst[n], distance[n], heading[n] = np.inf, np.inf, np.inf, 0.0
+        arrival[n], record[n], mark[n], queued[n] = -1, -1, 0, False
+        for i in range(3):
+            for j in range(3):
+                cov[n, i, j] = 0.0
     capacity = 4 * count + 16
     record_node = np.empty(capacity, np.int64)
     record_parent = np.empty(capacity, np.int64)
     records = 0
-    mark = np.zeros(count, np.int64)
     queue = np.empty(count, np.int64)                 # ring buffer: a node is queued at most once
-    queued = np.zeros(count, np.bool_)
     head, size_q = 0, 0
     work = np.empty((2, 3, 3))
     turned = np.empty((3, 3))
@@ -405,7 +386,9 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     c_target, c_edge = np.empty(widest, np.int64), np.empty(widest, np.int64)
     c_heading, c_turn = np.empty(widest), np.empty(widest)
     c_steps, c_key, slot = np.empty(widest, np.int64), np.empty(widest, np.int64), np.empty(widest, np.int64)
-    buckets = np.zeros(2 * most_steps + 3, np.int64)
+    buckets = np.empty(2 * most_steps + 3, np.int64)
+    for key in range(2 * most_steps + 3):
+        buckets[key] = 0
 
     for i in range(3):
         for j in range(i, 3):
@@ -453,7 +436,7 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
             if mark[target] == stamp:                 # no node twice on a path
                 continue
             turn = edge_heading - own_heading         # wrap to (-π, π] as motion_model.wrap_angle
-            turn = np.mod(turn + np.pi, 2.0 * np.pi) - np.pi
+            turn = (turn + np.pi) % (2.0 * np.pi) - np.pi   # Python's float % is np.mod's
             if turn == -np.pi:
                 turn = np.pi
             sweeps = int(np.rint(abs(turn) / turn_step))
@@ -521,8 +504,8 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
                 capacity *= 2
                 grown_node = np.empty(capacity, np.int64)
                 grown_parent = np.empty(capacity, np.int64)
-                grown_node[:records] = record_node[:records]
-                grown_parent[:records] = record_parent[:records]
+                for i in range(records):              # (a loop: a slice assignment costs seconds to compile)
+                    grown_node[i], grown_parent[i] = record_node[i], record_parent[i]
                 record_node, record_parent = grown_node, grown_parent
             record_node[records], record_parent[records] = target, record[node]
             record[target] = records
@@ -546,35 +529,6 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     return path, expansions, cov, arrival, record, record_node, record_parent
 
 
-def _follow(start_cov: np.ndarray, start_heading: float, transfers: np.ndarray, headings: np.ndarray,
-            sweep_info: np.ndarray, info_kinds: np.ndarray, noise: np.ndarray, turn_step: float) -> np.ndarray:
-    """Σ on arrival at every waypoint of a path: the turn at each node, then the edge. Shape (K, 3, 3)."""
-    legs = transfers.shape[0]
-    out = np.empty((legs + 1, 3, 3))
-    out[0] = start_cov
-    work = np.empty((2, 3, 3))
-    turned = np.empty((3, 3))
-    heading = start_heading
-    for leg in range(legs):
-        turn = headings[leg] - heading
-        turn = np.mod(turn + np.pi, 2.0 * np.pi) - np.pi
-        if turn == -np.pi:
-            turn = np.pi
-        for i in range(3):
-            for j in range(i, 3):
-                turned[i, j] = out[leg, i, j]         # the kernels read the upper triangle
-                turned[j, i] = out[leg, i, j]
-        _turn(turned, heading, turn, sweep_info[leg], info_kinds[leg], noise[0], noise[1], noise[2], noise[3],
-              turn_step, work)
-        o00, o01, o02, o11, o12, o22 = _drive(transfers[leg], turned[0, 0], turned[0, 1], turned[0, 2],
-                                              turned[1, 1], turned[1, 2], turned[2, 2], True)
-        out[leg + 1, 0, 0], out[leg + 1, 0, 1], out[leg + 1, 0, 2] = o00, o01, o02
-        out[leg + 1, 1, 0], out[leg + 1, 1, 1], out[leg + 1, 1, 2] = o01, o11, o12
-        out[leg + 1, 2, 0], out[leg + 1, 2, 1], out[leg + 1, 2, 2] = o02, o12, o22
-        heading = headings[leg]
-    return out
-
-
 def information_kinds(information: np.ndarray) -> np.ndarray:
     """How the kernels update by each M (:func:`_sweep_update`): 0 zero, 1 x-y only, 2 general. Shape (N,).
 
@@ -594,23 +548,28 @@ def _noise_vector(world) -> np.ndarray:
 
 
 def follow(query: Query, nodes, edges, start_covariance: np.ndarray) -> np.ndarray:
-    """Σ on arrival at every node of a path (turns and drives) by the compiled kernels. Shape (K, 3, 3).
+    """Σ on arrival at every node of a path (turns and drives) by the compiled search. Shape (K, 3, 3).
 
-    The same arithmetic as the search's relaxations, so a plan's covariances
-    are those its search compared (:func:`brm_ros.planning.plan.follow_path`
-    is the reference).
+    The search kernel run on the path alone (a chain: one out-edge per node),
+    so a plan's covariances are, bit for bit, the labels its search compared
+    (:func:`brm_ros.planning.plan.follow_path` is the reference); one kernel
+    to compile instead of two.
     """
-    _compiled()
+    nodes = np.asarray(nodes, np.int64)
     edges = np.asarray(edges, np.int64)
     roadmap = query.roadmap
-    information = query.sweep_information(np.asarray(nodes[:-1], np.int64))
-    return _follow_kernel(np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
-                          np.ascontiguousarray(query.transfers(edges)), query.headings(edges), information,
-                          information_kinds(information), _noise_vector(roadmap.world),
-                          float(roadmap.params.turn_step))
-
-
-_follow_kernel = None
+    legs = len(edges)
+    information = query.sweep_information(nodes)
+    no_extra = np.zeros(0, np.int64)
+    covariance = _compiled()(
+        legs + 1, 0, legs, np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
+        np.append(np.arange(legs + 1), legs).astype(np.int64), np.arange(1, legs + 1, dtype=np.int64),
+        np.ascontiguousarray(query.transfers(edges)), np.ascontiguousarray(query.headings(edges), float),
+        np.ascontiguousarray(query.edge_lengths(edges), float), np.zeros(legs + 2, np.int64), no_extra, no_extra,
+        np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), information, information_kinds(information),
+        _noise_vector(roadmap.world), float(roadmap.params.turn_step), TRACE, 3, False)[2]
+    covariance[0] = start_covariance
+    return covariance
 
 
 def warm_up() -> bool:
@@ -635,8 +594,6 @@ def warm_up() -> bool:
            np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64), np.zeros(0, np.int64),
            np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((2, 3, 3)),
            np.zeros(2, np.int64), np.zeros(4), 0.4, TRACE, 3, False)
-    _follow_kernel(np.eye(3), 0.0, np.tile(np.eye(6), (1, 1, 1)), np.zeros(1), np.zeros((1, 3, 3)),
-                   np.zeros(1, np.int64), np.zeros(4), 0.4)
     _warm = True
     return True
 
