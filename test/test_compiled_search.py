@@ -132,8 +132,9 @@ def test_a_plans_covariances_are_the_labels_its_search_compared():
         found = compiled_search.label_search(query, START_COV, "trace", "position", False, labels_out=labels)
         if found is None:
             continue
-        path, _ = found
+        path, _, path_edges = found
         edges = [edge_between(query, a, b) for a, b in zip(path[:-1], path[1:])]
+        assert path_edges.tolist() == edges                              # the edges the search took
         followed = compiled_search.follow(query, path, edges, START_COV)
         np.testing.assert_array_equal(followed[-1], labels["covariance"][path[-1]])
         for position, node in enumerate(path):

@@ -364,6 +364,7 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     capacity = 4 * count + 16
     record_node = np.empty(capacity, np.int64)
     record_parent = np.empty(capacity, np.int64)
+    record_edge = np.empty(capacity, np.int64)        # the edge the record's node was reached by
     records = 0
     queue = np.empty(count, np.int64)                 # ring buffer: a node is queued at most once
     head, size_q = 0, 0
@@ -399,7 +400,7 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
     value[start] = _measure6(cov[start, 0, 0], cov[start, 0, 1], cov[start, 0, 2], cov[start, 1, 1],
                              cov[start, 1, 2], cov[start, 2, 2], kind, size)
     worst[start] = value[start]
-    record_node[0], record_parent[0] = start, -1
+    record_node[0], record_parent[0], record_edge[0] = start, -1, -1
     record[start] = 0
     records = 1
     queue[0] = start
@@ -504,10 +505,11 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
                 capacity *= 2
                 grown_node = np.empty(capacity, np.int64)
                 grown_parent = np.empty(capacity, np.int64)
+                grown_edge = np.empty(capacity, np.int64)
                 for i in range(records):              # (a loop: a slice assignment costs seconds to compile)
-                    grown_node[i], grown_parent[i] = record_node[i], record_parent[i]
-                record_node, record_parent = grown_node, grown_parent
-            record_node[records], record_parent[records] = target, record[node]
+                    grown_node[i], grown_parent[i], grown_edge[i] = record_node[i], record_parent[i], record_edge[i]
+                record_node, record_parent, record_edge = grown_node, grown_parent, grown_edge
+            record_node[records], record_parent[records], record_edge[records] = target, record[node], c_edge[e]
             record[target] = records
             records += 1
             if target != goal and not queued[target]:
@@ -515,6 +517,7 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
                 queued[target] = True
                 size_q += 1
     path = np.empty(0, np.int64)
+    path_edges = np.empty(0, np.int64)
     if record[goal] >= 0:
         hops = 0
         r = record[goal]
@@ -522,11 +525,14 @@ def _label_search(count: int, start: int, goal: int, start_cov: np.ndarray, star
             hops += 1
             r = record_parent[r]
         path = np.empty(hops, np.int64)
+        path_edges = np.empty(hops - 1, np.int64)
         r = record[goal]
         for i in range(hops - 1, -1, -1):
             path[i] = record_node[r]
+            if i > 0:
+                path_edges[i - 1] = record_edge[r]
             r = record_parent[r]
-    return path, expansions, cov, arrival, record, record_node, record_parent
+    return path, path_edges, expansions, cov, arrival, record, record_node, record_parent
 
 
 def information_kinds(information: np.ndarray) -> np.ndarray:
@@ -567,7 +573,7 @@ def follow(query: Query, nodes, edges, start_covariance: np.ndarray) -> np.ndarr
         np.ascontiguousarray(query.transfers(edges)), np.ascontiguousarray(query.headings(edges), float),
         np.ascontiguousarray(query.edge_lengths(edges), float), np.zeros(legs + 2, np.int64), no_extra, no_extra,
         np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), information, information_kinds(information),
-        _noise_vector(roadmap.world), float(roadmap.params.turn_step), TRACE, 3, False)[2]
+        _noise_vector(roadmap.world), float(roadmap.params.turn_step), TRACE, 3, False)[3]
     covariance[0] = start_covariance
     return covariance
 
@@ -602,8 +608,9 @@ _warm = False
 
 
 def label_search(query: Query, start_covariance: np.ndarray, measure: str, block: str, minmax: bool,
-                 labels_out: Optional[dict] = None) -> Optional[tuple[tuple[int, ...], int]]:
-    """Compiled Alg. 2 / 3 on an attached query: (path, expansions), or None if the goal is never reached.
+                 labels_out: Optional[dict] = None) -> Optional[tuple[tuple[int, ...], int, np.ndarray]]:
+    """Compiled Alg. 2 / 3 on an attached query: (path, expansions, the path's query edge ids), or None if the
+    goal is never reached.
 
     Same contract as :func:`brm_ros.planning.label_search.label_search` (see the module
     docstring for what is supported); ``labels_out`` receives the same
@@ -616,7 +623,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     extra_start = np.searchsorted(extra_source[extra_order], np.arange(count + 1)).astype(np.int64)
     noise = _noise_vector(roadmap.world)
     sweep = query.sweep_information(np.arange(count))
-    path, expansions, covariance, arrival, record, record_node, record_parent = _compiled()(
+    path, path_edges, expansions, covariance, arrival, record, record_node, record_parent = _compiled()(
         count, query.start, query.goal, np.ascontiguousarray(start_covariance, float), float(query.start_pose[2]),
         roadmap.out_start, roadmap.edge_target, roadmap.transfers, roadmap.edge_heading, roadmap.edge_length,
         extra_start, extra_order, np.asarray(query.extra_target, np.int64), query.extra_transfers,
@@ -634,7 +641,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
         labels_out["path"], labels_out["covariance"], labels_out["edge"] = paths, covariance, arrival
     if path.size == 0:
         return None
-    return tuple(int(n) for n in path), int(expansions)
+    return tuple(path.tolist()), int(expansions), path_edges
 
 
 __all__ = ["available", "follow", "information_kinds", "label_search", "supports", "warm_up"]

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import Optional
+
 import numpy as np
 
 from ..core import ekf
@@ -141,14 +143,18 @@ def edge_between(query: Query, source: int, target: int) -> int:
 
 def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarray, measure: Measure,
                 method: str, expansions: int, search_s: float, drive: Drive = drive_by_transfer,
-                compiled: bool = False) -> Plan:
+                compiled: bool = False, edges: Optional[np.ndarray] = None) -> Plan:
     """Propagate the belief along a node path (turn at each node, then the edge) and package it as a :class:`Plan`.
 
     ``compiled`` (transfer drives only): the compiled kernels of
     :mod:`brm_ros.planning.compiled_search`, the arithmetic of the compiled
-    search; else this numpy reference.
+    search; else this numpy reference. ``edges``: the path's edge ids when the
+    search has them (else looked up between consecutive nodes).
     """
-    edges = [edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    if edges is None:
+        edges = [edge_between(query, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    else:
+        edges = np.asarray(edges, np.int64).tolist()
     edge_ids = np.array(edges, np.int64)
     headings = query.headings(edge_ids)
     positions = np.array([query.position(n) for n in nodes[1:]]).reshape(-1, 2)

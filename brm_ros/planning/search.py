@@ -118,6 +118,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
     drive = drive_by_ekf if method == "brm-ekf" else drive_by_transfer
+    edges = None                                # the path's edges, when the search knows them
     search_propagate = make_propagate(drive, risk)
     extra: dict = {"max_collision_probability": float(max_collision_probability)}
     if method == "shortest":
@@ -131,16 +132,16 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                                           label_budget, max_edges)
     else:
         try:
-            nodes, expansions = _best_label_search(query, start_covariance, metric, (measure, block), risk,
-                                                   method == "minmax", deadline, compiled,
-                                                   propagate=search_propagate if method == "brm-ekf" else None)
+            nodes, expansions, edges = _best_label_search(query, start_covariance, metric, (measure, block), risk,
+                                                          method == "minmax", deadline, compiled,
+                                                          propagate=search_propagate if method == "brm-ekf" else None)
         except PlanningError as error:
             if error.code == "NO_VALID_PATH" and risk.active:
                 raise no_path(risk) from None
             raise
     search_s = time.perf_counter() - clock
     plan = follow_path(query, nodes, start_covariance, metric, method, expansions, search_s, drive,
-                       compiled=compiled is not False and compiled_search.available())
+                       compiled=compiled is not False and compiled_search.available(), edges=edges)
     for name, value in extra.items():
         setattr(plan, name, value)
     return plan
@@ -164,6 +165,7 @@ def _best_label_search(query, start_covariance, metric, measure_block, risk, min
     """Alg. 2 / 3 by the compiled loop when it applies (and ``compiled`` is not False), else the reference.
 
     ``propagate`` given (``brm-ekf``'s sequential baseline) always runs the reference loop with it.
+    Returns (nodes, expansions, the path's edge ids or None).
     """
     use_compiled = (propagate is None and compiled is not False and not risk.active
                     and compiled_search.available() and compiled_search.supports(*measure_block))
@@ -171,8 +173,10 @@ def _best_label_search(query, start_covariance, metric, measure_block, risk, min
         raise PlanningError("INVALID_PARAMETER", "the compiled search does not cover this request "
                                                  "(numba missing, a collision bound, brm-ekf or this measure)")
     if not use_compiled:
-        return label_search(query, start_covariance, metric, propagate or make_propagate(drive_by_transfer, risk),
-                            minmax=minmax, deadline=deadline, labels_out=labels_out)
+        nodes, expansions = label_search(query, start_covariance, metric,
+                                         propagate or make_propagate(drive_by_transfer, risk), minmax=minmax,
+                                         deadline=deadline, labels_out=labels_out)
+        return nodes, expansions, None
     result = compiled_search.label_search(query, start_covariance, *measure_block, minmax, labels_out)
     deadline_check(deadline)
     if result is None:
@@ -184,7 +188,7 @@ def _exact(query, start_covariance, metric, measure_block, risk, deadline, extra
            max_uncertainty, dominance_tolerance, label_budget, max_edges):
     seeds: dict = {}
     try:
-        incumbent, _ = _best_label_search(query, start_covariance, metric, measure_block, risk, False, deadline,
+        incumbent, _, _ = _best_label_search(query, start_covariance, metric, measure_block, risk, False, deadline,
                                           compiled, labels_out=seeds)
     except PlanningError as error:
         if error.code != "NO_VALID_PATH":
