@@ -6,7 +6,8 @@ import threading
 import numpy as np
 import pytest
 
-from brm_ros.planning.edges import EdgeSteps, discretise_edges, edge_transfers
+from brm_ros.planning.compiled_transfers import query_edge_transfers
+from brm_ros.planning.edges import EdgeSteps, discretise_edges
 from brm_ros.planning.planner import BeliefPlanner
 from brm_ros.planning.query import AttachCache, Query, attach_query, check_position
 from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
@@ -52,7 +53,7 @@ def attach_in_one_go(roadmap, start_pose, goal_xy) -> Query:
     end_visible = roadmap.world.visible(ends)
     delta = p1 - p0
     return Query(roadmap, start_pose, goal_xy, source, target, np.linalg.norm(delta, axis=1),
-                 edge_transfers(steps), steps, np.arctan2(delta[:, 1], delta[:, 0]),
+                 query_edge_transfers(steps), steps, np.arctan2(delta[:, 1], delta[:, 0]),
                  roadmap.world.information(ends, end_visible), end_visible)
 
 

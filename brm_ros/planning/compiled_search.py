@@ -57,11 +57,11 @@ tables are filled lazily in Python); everything else uses the reference.
 """
 from __future__ import annotations
 
-import os
 from typing import Optional
 
 import numpy as np
 
+from . import compiled_transfers, jit
 from .query import Query
 
 #: Measure codes of the kernel.
@@ -69,24 +69,12 @@ TRACE, DETERMINANT, MAX_EIGENVALUE = 0, 1, 2
 _MEASURES = {"trace": TRACE, "determinant": DETERMINANT, "max_eigenvalue": MAX_EIGENVALUE}
 
 
-_numba = None               # the numba module once imported (lazily: it takes ~0.5 s to import)
-_unavailable: Optional[str] = None
 _kernel = None
 
 
 def available() -> bool:
-    """Whether the compiled search can be used: numba importable and ``BRM_ROS_DISABLE_JIT`` unset."""
-    global _numba, _unavailable
-    if _numba is None and _unavailable is None:
-        if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
-            _unavailable = "disabled by BRM_ROS_DISABLE_JIT"
-        else:
-            try:
-                import numba
-                _numba = numba
-            except ImportError as error:    # a dependency, but planning must not break without it
-                _unavailable = str(error)
-    return _numba is not None
+    """Whether the compiled search can be used (:func:`brm_ros.planning.jit.available`)."""
+    return jit.available()
 
 
 _HELPERS = ("_inverse3", "_planar_update", "_sweep_update", "_pack", "_turn_batch", "_drive", "_measure6")
@@ -96,13 +84,10 @@ def _compiled():
     """The jitted search kernel, built on first use; the helpers first, as the kernel calls them."""
     global _kernel
     if _kernel is None:
-        if not available():
-            raise RuntimeError(f"compiled search unavailable: {_unavailable}")
-        jit = _numba.njit(cache=True, nogil=True)
         module = globals()
         for name in _HELPERS:
-            module[name] = jit(module[name])
-        _kernel = jit(_label_search)
+            module[name] = jit.njit(module[name])
+        _kernel = jit.njit(_label_search)
     return _kernel
 
 
@@ -594,6 +579,7 @@ def warm_up() -> bool:
     global _warm
     if _warm or not available():
         return available()
+    compiled_transfers.warm_up()                # the start's new edges (attach)
     kernel = _compiled()
     # Two nodes, one edge each way: the argument types of every real call.
     kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),

@@ -16,7 +16,8 @@ from typing import Optional
 import numpy as np
 
 from ..core.validation import finite_array
-from .edges import EdgeSteps, discretise_edges, edge_transfers
+from .compiled_transfers import query_edge_transfers
+from .edges import EdgeSteps, discretise_edges
 from .errors import PlanningError
 from .roadmap import BeliefRoadmap
 from .turns import propagate_turns, turn_angle
@@ -176,8 +177,9 @@ class QueryEnd:
     The start's end holds the edges start → its k nearest connectable nodes,
     the goal's the edges from the goal's k nearest connectable nodes → goal.
     Each edge's steps and transfer depend only on its own end points
-    (:func:`~brm_ros.planning.edges.edge_transfers` is bit-reproducible per
-    edge), so a query assembled from two ends equals the one computed in one go.
+    (:func:`~brm_ros.planning.compiled_transfers.query_edge_transfers` composes
+    each edge on its own), so a query assembled from two ends equals the one
+    computed in one go.
 
     Attributes
     ----------
@@ -237,7 +239,7 @@ def attach_end(roadmap: BeliefRoadmap, xy: np.ndarray, which: str, *, checked: b
     end = np.array([[xy[0], xy[1], 0.0]])
     visible = roadmap.world.visible(end)
     information = roadmap.world.information(end, visible)
-    return QueryEnd(which, xy, nodes, steps, edge_transfers(steps), np.linalg.norm(delta, axis=1),
+    return QueryEnd(which, xy, nodes, steps, query_edge_transfers(steps), np.linalg.norm(delta, axis=1),
                     np.arctan2(delta[:, 1], delta[:, 0]), information[0], visible[0])
 
 
