@@ -195,7 +195,8 @@ def test_bad_queries_name_the_reason(start, goal, code):
     assert error.value.code == code
 
 
-@pytest.mark.parametrize("field,value", [("samples", 0), ("k", 0), ("sampler", "grid"), ("step_length", 0.0)])
+@pytest.mark.parametrize("field,value", [("samples", 0), ("k", 0), ("sampler", "grid"), ("step_length", 0.0),
+                                         ("step_length", 1e-9), ("turn_step", 1e-9), ("turn_step", float("nan"))])
 def test_bad_roadmap_params_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         RoadmapParams(**{field: value})

@@ -33,9 +33,9 @@ ROADMAP = Section(
         Parameter("occupied_min", INTEGER, 65, "a cell at or above this is an obstacle", "%", low=1, high=100),
         Parameter("step_length", DOUBLE, 0.2,
                   "driven between two UWB sweeps (speed / range rate): the EKF step along an edge", "m",
-                  low=0.0, low_open=True),
+                  low=0.01),
         Parameter("turn_step", DOUBLE, 0.4, "turned in place between two UWB sweeps (turn rate / range rate)",
-                  "rad", low=0.0, low_open=True),
+                  "rad", low=0.01),
         Parameter("tile_size", DOUBLE, 5.0, "side of the sampling tiles (own seed each): map changes resample "
                   "locally", "m", low=0.0, low_open=True),
     ))

@@ -23,6 +23,10 @@ from .world import World
 Progress = Callable[[str, float], None]
 
 
+#: Smallest step along an edge [m] and in a turn [rad] (see RoadmapParams).
+MIN_STEP_LENGTH, MIN_TURN_STEP = 0.01, 0.01
+
+
 @dataclass(frozen=True)
 class RoadmapParams:
     """How the roadmap is built (``roadmap.*`` parameters).
@@ -69,8 +73,12 @@ class RoadmapParams:
         if int(self.k) != self.k or self.k < 1:
             raise ValueError(f"k: must be a positive integer, got {self.k!r}")
         nonnegative("connection_radius", self.connection_radius)
-        positive("step_length", self.step_length)
-        positive("turn_step", self.turn_step)
+        # Lower bounds, not just > 0: a step of 1e-9 m or rad would ask for billions of EKF steps (memory
+        # exhausted or a search that never ends); 1 cm / 0.01 rad is a 100 Hz range rate at 1 m/s or 1 rad/s.
+        if positive("step_length", self.step_length) < MIN_STEP_LENGTH:
+            raise ValueError(f"step_length: must be >= {MIN_STEP_LENGTH} m, got {self.step_length!r}")
+        if positive("turn_step", self.turn_step) < MIN_TURN_STEP:
+            raise ValueError(f"turn_step: must be >= {MIN_TURN_STEP} rad, got {self.turn_step!r}")
         positive("tile_size", self.tile_size)
 
     @classmethod
