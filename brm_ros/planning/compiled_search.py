@@ -77,13 +77,14 @@ def available() -> bool:
     return jit.available()
 
 
-_HELPERS = ("_inverse3", "_planar_update", "_sweep_update", "_pack", "_turn_batch", "_drive", "_measure6")
+_HELPERS = ("_planar_update", "_sweep_update", "_pack", "_turn_batch", "_drive", "_measure6")
 
 
 def _compiled():
     """The jitted search kernel, built on first use; the helpers first, as the kernel calls them."""
     global _kernel
     if _kernel is None:
+        compiled_transfers.compile_helpers()        # the pivoted 3 × 3 inverse of the general sweep update
         module = globals()
         for name in _HELPERS:
             module[name] = jit.njit(module[name])
@@ -96,23 +97,6 @@ def supports(measure: str, block: str) -> bool:
     if measure not in _MEASURES or block not in ("full", "position"):
         return False
     return not (measure == "max_eigenvalue" and block == "full")
-
-
-def _inverse3(a: np.ndarray, out: np.ndarray) -> None:
-    """3 × 3 inverse by the adjugate (the matrices are I + PSD·PSD: eigenvalues ≥ 1 in modulus)."""
-    co0 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    co1 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    co2 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    det = a[0, 0] * co0 + a[0, 1] * co1 + a[0, 2] * co2
-    out[0, 0] = co0 / det
-    out[1, 0] = co1 / det
-    out[2, 0] = co2 / det
-    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) / det
-    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) / det
-    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) / det
-    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) / det
-    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) / det
-    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
 
 
 def _planar_update(s00: float, s01: float, s02: float, s11: float, s12: float, s22: float, m00: float,
@@ -162,7 +146,7 @@ def _sweep_update(cov: np.ndarray, info: np.ndarray, info_kind: int, work: np.nd
             for m in range(3):
                 total += cov[i, m] * info[m, j]
             system[i, j] = total
-    _inverse3(system, inverse)
+    compiled_transfers._inverse_pivoted(system, inverse)
     for i in range(3):
         for j in range(i, 3):
             total = 0.0

@@ -125,10 +125,21 @@ def _compose(G: np.ndarray, R: np.ndarray, M: np.ndarray, offsets: np.ndarray) -
     return out
 
 
-def _compiled():
-    global _kernel, _inverse_pivoted
-    if _kernel is None:
+_helpers_compiled = False
+
+
+def compile_helpers() -> None:
+    """Replace the helpers by their jitted versions (once; compiled lazily on first call)."""
+    global _inverse_pivoted, _helpers_compiled
+    if not _helpers_compiled:
         _inverse_pivoted = jit.njit(_inverse_pivoted)
+        _helpers_compiled = True
+
+
+def _compiled():
+    global _kernel
+    if _kernel is None:
+        compile_helpers()
         _kernel = jit.njit(_compose)
     return _kernel
 
