@@ -13,5 +13,17 @@ os.environ.setdefault("ROS_PYTHON_CHECK_FIELDS", "1")
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 import matplotlib  # noqa: E402
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
+
+
+@pytest.fixture
+def ros_context():
+    """A private rclpy Context, initialised for one test and shut down after it (rclpy imported only here)."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)

@@ -2,10 +2,8 @@
 import threading
 import time
 
-import pytest
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
 from std_msgs.msg import Int32
 
@@ -13,14 +11,6 @@ from brm_ros.nodes.executors import HandoffThreadPool, PromptMultiThreadedExecut
 from brm_ros.nodes.qos import reliable_volatile
 
 TIMEOUT = 20.0
-
-
-@pytest.fixture
-def ros_context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 def test_submit_returns_once_a_worker_runs_the_job():

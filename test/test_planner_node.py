@@ -14,7 +14,6 @@ import pytest
 import rclpy
 import yaml
 from PIL import Image
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -44,14 +43,6 @@ DISCOVERY_TIMEOUT = 20.0
 BUILD_TIMEOUT = 60.0
 DEFAULT_COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 DEEP = rclpy.qos.QoSProfile(depth=1000, reliability=rclpy.qos.ReliabilityPolicy.RELIABLE)
-
-
-@pytest.fixture
-def ros_context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 class Probe:

@@ -38,14 +38,6 @@ DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 DISCOVERY_TIMEOUT = 15.0
 
 
-@pytest.fixture
-def ros_context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
-
-
 class Probe:
     """A helper node that records what the simulator and the localizer publish."""
 
