@@ -262,11 +262,9 @@ def test_brm_plan_reads_the_model_file(tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------- ROS: declaration and run-time changes
 @pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
+def context(ros_context):
+    """conftest's private rclpy Context, under a shorter name."""
+    return ros_context
 
 
 NODE_OVERRIDES = {
