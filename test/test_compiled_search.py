@@ -219,3 +219,18 @@ def test_after_a_dark_stretch_the_compiled_covariances_are_exact_to_round_off(le
     assert scale.max() / scale.min() > 1e4                              # the belief spans orders of magnitude
     error = np.abs(plan.covariances - truth.astype(float)).max(axis=(1, 2)) / scale
     assert error.max() < bound, error.max()
+
+
+def test_the_warm_up_compiles_the_one_signature_real_calls_use():
+    """A call with other argument types (a non-contiguous array, int32 ids) would compile again, seconds inside
+    a query's clock: searches, follow-ups and attaches of every kind reuse the warm-up's machine code."""
+    from brm_ros.planning import compiled_transfers
+    compiled_search.warm_up()
+    for method in ("brm", "minmax", "exact"):
+        for query in _queries(2):
+            try:
+                plan_query(query, START_COV, method, "determinant", "position")
+            except PlanningError:
+                pass
+    assert len(compiled_search._compiled().signatures) == 1
+    assert len(compiled_transfers._compiled().signatures) == 1
