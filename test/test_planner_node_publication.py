@@ -13,8 +13,8 @@ from brm_ros.nodes.planner_node import LATCHED_QOS, MARKER_CATCH_UP_S, PlannerNo
 from msg_adapters import path_to_poses
 
 from test_planner_core import GOAL, SMALL
-from test_planner_node import (DISCOVERY_TIMEOUT, Probe, System, belief_message, goal_message, ros_context,  # noqa: F401
-                               stop, values_of, DEFAULT_COVARIANCE)
+from test_planner_node import (DISCOVERY_TIMEOUT, Probe, System, belief_message, goal_message, stop, values_of,
+                               DEFAULT_COVARIANCE)
 
 
 def stamp_of(msg) -> tuple:

@@ -1,7 +1,6 @@
 """1,000 rapid ~/plan calls while the map is being replaced: every call answered, no crash, no hang."""
 import time
 
-from rclpy.parameter import Parameter
 
 from nav_msgs.srv import GetPlan
 from std_msgs.msg import Header
@@ -10,8 +9,7 @@ from brm_ros.nodes.planner_node import SERVICE_QOS
 from brm_ros.planning.occupancy_map import OccupancyMap
 from msg_adapters import map_to_occupancy_grid
 from test_planner_core import GOAL, START, corridor_grid
-from test_planner_node import (BUILD_TIMEOUT, DISCOVERY_TIMEOUT, plan_request, ros_context,  # noqa: F401
-                               start_system)
+from test_planner_node import BUILD_TIMEOUT, DISCOVERY_TIMEOUT, plan_request, start_system  # noqa: F401 (a fixture)
 
 CALLS = 1000
 BATCH = 200
