@@ -1,7 +1,6 @@
 """1,000 rapid ~/plan calls while the map is being replaced: every call answered, no crash, no hang."""
 import time
 
-
 from nav_msgs.srv import GetPlan
 from std_msgs.msg import Header
 
