@@ -234,3 +234,25 @@ def test_the_warm_up_compiles_the_one_signature_real_calls_use():
                 pass
     assert len(compiled_search._compiled().signatures) == 1
     assert len(compiled_transfers._compiled().signatures) == 1
+
+
+def test_a_long_warm_up_says_it_is_compiling(monkeypatch):
+    """warm_up(notice) tells the user one line when loading the kernels takes long (it compiles), none when
+    quick, and re-raises a failure of the work thread."""
+    said = []
+    monkeypatch.setattr(compiled_search, "_warm", False)
+    monkeypatch.setattr(compiled_search, "NOTICE_AFTER_S", 0.05)
+    told = __import__("threading").Event()
+    monkeypatch.setattr(compiled_search, "_warm_up_now", lambda: told.wait(60))   # "compiles" until told
+    assert compiled_search.warm_up(lambda line: (said.append(line), told.set()))
+    assert len(said) == 1 and "compiling" in said[0]
+    said.clear()
+    monkeypatch.setattr(compiled_search, "NOTICE_AFTER_S", 60.0)
+    monkeypatch.setattr(compiled_search, "_warm_up_now", lambda: None)               # a cached load
+    assert compiled_search.warm_up(said.append) and said == []
+
+    def fail():
+        raise RuntimeError("no compiler today")
+    monkeypatch.setattr(compiled_search, "_warm_up_now", fail)
+    with pytest.raises(RuntimeError, match="no compiler today"):
+        compiled_search.warm_up(said.append)

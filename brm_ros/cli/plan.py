@@ -143,7 +143,8 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
                                                     "dominance_tolerance", "label_budget", "max_edges")
              if getattr(args, name) is not None}
     search = dataclasses.replace(search, **flags)
-    planner = BeliefPlanner.build(world, roadmap_params, search, progress, start_covariance=start_covariance)
+    planner = BeliefPlanner.build(world, roadmap_params, search, progress, start_covariance=start_covariance,
+                                  notice=lambda line: say(f"  {line}"))
     roadmap = planner.roadmap
     say(f"  {roadmap.node_count} nodes, {roadmap.edge_count} directed edges, "
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")

@@ -57,7 +57,8 @@ tables are filled lazily in Python); everything else uses the reference.
 """
 from __future__ import annotations
 
-from typing import Optional
+import threading
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -547,33 +548,70 @@ def follow(query: Query, nodes, edges, start_covariance: np.ndarray) -> np.ndarr
     return covariance
 
 
-def warm_up() -> bool:
-    """Compile the kernel (or load it from numba's cache) now, so that no search pays for it.
+#: warm_up(notice=...) says it is compiling when loading takes longer than this [s] (a cached load: ~0.2 s).
+NOTICE_AFTER_S = 1.0
 
-    A first call after an install compiles for a few seconds (longer on a busy
-    machine); later processes load the cached machine code. The planner calls
-    this when it builds a roadmap and before it starts a search's clock, so
-    that ``max_planning_time`` measures searching, not compiling.
+
+def warm_up(notice: Optional[Callable[[str], None]] = None) -> bool:
+    """Compile the kernels (or load them from numba's cache) now, so that no search pays for it.
+
+    A first call after an install compiles for ~7 s on a 2-core machine
+    (longer on a busy one); later processes load the cached machine code in
+    ~0.2 s. The planner calls this when it builds a roadmap and before it
+    starts a search's clock, so that ``max_planning_time`` measures searching,
+    not compiling.
+
+    Parameters
+    ----------
+    notice : callable, optional
+        Told one line when the work takes longer than :data:`NOTICE_AFTER_S`
+        (i.e. it compiles), so that a user is not left waiting in silence.
 
     Returns
     -------
     bool
         Whether the compiled search is available.
     """
-    global _warm
     if _warm or not available():
         return available()
-    compiled_transfers.warm_up()                # the start's new edges (attach)
-    kernel = _compiled()
-    # Two nodes, one edge each way: the argument types of every real call.
-    kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),
-           np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64), np.zeros(0, np.int64),
-           np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((2, 3, 3)),
-           np.zeros(2, np.int64), np.zeros(4), 0.4, TRACE, 3, False)
-    _warm = True
+    if notice is None:
+        _warm_up_now()
+        return True
+    done, failure = threading.Event(), []
+
+    def work() -> None:
+        try:
+            _warm_up_now()
+        except BaseException as error:  # noqa: BLE001 - re-raised in the caller's thread
+            failure.append(error)
+        finally:
+            done.set()
+    worker = threading.Thread(target=work, name="brm-jit", daemon=True)
+    worker.start()
+    if not done.wait(NOTICE_AFTER_S):
+        notice("compiling the search kernels (once per install; later runs load them from the cache) ...")
+    worker.join()
+    if failure:
+        raise failure[0]
     return True
 
 
+def _warm_up_now() -> None:
+    global _warm
+    with _warm_lock:
+        if _warm:
+            return
+        compiled_transfers.warm_up()                # the start's new edges (attach)
+        kernel = _compiled()
+        # Two nodes, one edge each way: the argument types of every real call.
+        kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),
+               np.tile(np.eye(6), (2, 1, 1)), np.zeros(2), np.ones(2), np.zeros(3, np.int64),
+               np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0),
+               np.zeros((2, 3, 3)), np.zeros(2, np.int64), np.zeros(4), 0.4, TRACE, 3, False)
+        _warm = True
+
+
+_warm_lock = threading.Lock()
 _warm = False
 
 

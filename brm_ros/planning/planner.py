@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping, Optional
+from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
@@ -153,12 +153,17 @@ class BeliefPlanner:
     @classmethod
     def build(cls, world: World, roadmap_params: RoadmapParams = RoadmapParams(),
               search: SearchParams = SearchParams(), progress: Optional[Progress] = None,
-              start_covariance=None) -> "BeliefPlanner":
-        """Sample and connect the roadmap and compute every edge transfer."""
+              start_covariance=None, notice: Optional[Callable[[str], None]] = None) -> "BeliefPlanner":
+        """Sample and connect the roadmap and compute every edge transfer.
+
+        ``notice`` is told one line if the compiled search has to be compiled
+        (the first run after an install, several seconds; see
+        :func:`~brm_ros.planning.compiled_search.warm_up`).
+        """
         clock = time.perf_counter()
         roadmap = build_roadmap(world, roadmap_params, progress)
         planner = cls(roadmap, search, time.perf_counter() - clock)
-        compiled_search.warm_up()        # the first query must not pay for compiling the search
+        compiled_search.warm_up(notice)  # the first query must not pay for compiling the search
         if start_covariance is not None:        # checked by every plan (INVALID_START_COVARIANCE)
             planner.start_covariance = np.asarray(start_covariance, float)
         return planner
