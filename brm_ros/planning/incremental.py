@@ -319,8 +319,70 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
                         nodes_removed=int((old_to_new < 0).sum()))
     timing["sample"] = time.perf_counter() - phase
 
-    # 2. Candidate pairs, diffed against the old ones (old pairs in new numbering).
+    # 2. Candidate pairs, diffed against the old ones; kept pairs re-checked only near changed cells.
     phase = time.perf_counter()
+    diff = _diff_pairs(roadmap, world, nodes, old_to_new, changed_inflated, tiles)
+    counters.update(pairs_checked=diff.checked, edges_rechecked=diff.rechecked)
+    timing["connect"] = time.perf_counter() - phase
+
+    # 3. Readings along reused edges whose sight lines cross changed raw cells.
+    phase = time.perf_counter()
+    reused = np.flatnonzero(diff.reuse)
+    rows, rows_visible, rows_M, sight = _sight_patches(
+        roadmap, world, diff.old_forward[reused], diff.old_reverse[reused], diff.a_uv[reused], diff.b_uv[reused],
+        *_change_boxes(changed_raw, tiles))
+    counters.update(sight_lines_rechecked=sight, steps_updated=len(rows))
+
+    # 4. The directed edges in full-build order: reused steps and transfers, fresh ones, patched readings.
+    source, target, steps, transfers, added, kept, recomputed = _directed_edges(
+        roadmap, world, nodes, diff, rows, rows_visible, rows_M)
+    timing["transfers"] = time.perf_counter() - phase
+    out_start = np.searchsorted(source, np.arange(len(nodes) + 1)).astype(np.int64)
+    seconds = time.perf_counter() - clock
+    timing["update"] = seconds
+    updated = BeliefRoadmap(world, params, nodes, source, target, edge_lengths(nodes, source, target), out_start,
+                            transfers, steps, timing, sampling=new_sampling)
+    return updated, UpdateStats(
+        "map", edges_added=added, edges_removed=roadmap.edge_count - kept, transfers_recomputed=recomputed,
+        edge_count=updated.edge_count, seconds=seconds, **counters)
+
+
+@dataclass(frozen=True)
+class _PairDiff:
+    """The new map's candidate pairs against the old roadmap's edges (:func:`_diff_pairs`).
+
+    Attributes
+    ----------
+    pairs : ndarray of int, shape (P, 2)
+        Candidate pairs in the new node numbering.
+    free : ndarray of bool, shape (P,)
+        The pair's segment is free on the new map.
+    reuse : ndarray of bool, shape (P,)
+        Free before and after, its segment untouched: the old steps and transfers serve.
+    old_forward, old_reverse : ndarray of int, shape (P,)
+        The old roadmap's two directed edges of a pair that was free (meaningless elsewhere).
+    a_uv, b_uv : ndarray, shape (P, 2)
+        The pair's end points in map cells.
+    checked, rechecked : int
+        Segments checked, of which pairs kept from the old roadmap.
+    """
+
+    pairs: np.ndarray
+    free: np.ndarray
+    reuse: np.ndarray
+    old_forward: np.ndarray
+    old_reverse: np.ndarray
+    a_uv: np.ndarray
+    b_uv: np.ndarray
+    checked: int
+    rechecked: int
+
+
+def _diff_pairs(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, old_to_new: np.ndarray,
+                changed_inflated: np.ndarray, tiles: TileGrid) -> _PairDiff:
+    """Candidate pairs of ``nodes``, diffed against the old ones (old pairs in the new numbering)."""
+    params = roadmap.params
+    old_map = roadmap.world.occupancy_map
     n_new = len(nodes)
     pairs = candidate_pairs(nodes, int(params.k), float(params.connection_radius))
     keys = pairs[:, 0] * n_new + pairs[:, 1]
@@ -333,10 +395,13 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     sort = np.argsort(old_free_keys, kind="stable")
     old_free_keys, old_free_forward, old_free_reverse = old_free_keys[sort], old_free_forward[sort], old_free_reverse[sort]
     was_candidate = np.isin(keys, old_candidates)
-    position = np.minimum(np.searchsorted(old_free_keys, keys), max(len(old_free_keys) - 1, 0))
-    was_free = (old_free_keys[position] == keys) if len(old_free_keys) else np.zeros(len(keys), bool)
-
-    #    Kept pairs are re-checked only where their segment touches changed inflated cells.
+    if len(old_free_keys):
+        position = np.minimum(np.searchsorted(old_free_keys, keys), len(old_free_keys) - 1)
+        was_free = old_free_keys[position] == keys
+        old_forward, old_reverse = old_free_forward[position], old_free_reverse[position]
+    else:
+        was_free = np.zeros(len(keys), bool)
+        old_forward = old_reverse = np.full(len(keys), -1, np.int64)
     a_uv = old_map.world_to_local(nodes[pairs[:, 0]]) if len(pairs) else np.empty((0, 2))
     b_uv = old_map.world_to_local(nodes[pairs[:, 1]]) if len(pairs) else np.empty((0, 2))
     lo, hi = _change_boxes(changed_inflated, tiles)
@@ -345,36 +410,36 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     free = was_free.copy()
     if len(check):
         free[check] = world.segments_free(nodes[pairs[check, 0]], nodes[pairs[check, 1]])
-    reuse = was_free & free
-    counters.update(pairs_checked=len(check), edges_rechecked=int(recheck.sum()))
-    timing["connect"] = time.perf_counter() - phase
+    return _PairDiff(pairs, free, was_free & free, old_forward, old_reverse, a_uv, b_uv, len(check),
+                     int(recheck.sum()))
 
-    # 3. Readings along reused edges whose sight lines cross changed raw cells.
-    phase = time.perf_counter()
-    reused = np.flatnonzero(reuse)
-    rows, rows_visible, rows_M, sight = _sight_patches(
-        roadmap, world, old_free_forward[position[reused]], old_free_reverse[position[reused]],
-        a_uv[reused], b_uv[reused], *_change_boxes(changed_raw, tiles))
-    counters.update(sight_lines_rechecked=sight, steps_updated=len(rows))
 
-    # 4. Assemble the directed edges in full-build order.
-    final = np.flatnonzero(free)
-    final_pairs = pairs[final]
+def _directed_edges(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, diff: _PairDiff, rows: np.ndarray,
+                    rows_visible: np.ndarray, rows_M: np.ndarray):
+    """The free pairs as directed edges in full-build order, with their steps and transfers.
+
+    Reused edges keep their steps (``rows`` of the old steps get new readings)
+    and transfers; fresh edges are discretised; transfers are recomputed for
+    fresh and patched edges only. Returns (source, target, steps, transfers,
+    edges added, edges kept, transfers recomputed).
+    """
+    final = np.flatnonzero(diff.free)
+    final_pairs = diff.pairs[final]
     order, source, target = directed_order(final_pairs)
     count = len(final_pairs)
     pair_of_edge, is_forward = order % max(count, 1), order < count
-    reuse_pair = reuse[final]
+    reuse_pair = diff.reuse[final]
     old_forward_of_pair = np.full(count, -1, dtype=np.int64)
     old_reverse_of_pair = np.full(count, -1, dtype=np.int64)
-    old_forward_of_pair[reuse_pair] = old_free_forward[position[final[reuse_pair]]]
-    old_reverse_of_pair[reuse_pair] = old_free_reverse[position[final[reuse_pair]]]
+    old_forward_of_pair[reuse_pair] = diff.old_forward[final[reuse_pair]]
+    old_reverse_of_pair[reuse_pair] = diff.old_reverse[final[reuse_pair]]
     old_edge = np.where(is_forward, old_forward_of_pair[pair_of_edge], old_reverse_of_pair[pair_of_edge])
     from_new = old_edge < 0
     fresh_pairs = np.flatnonzero(~reuse_pair)
     rank = np.full(count, -1, dtype=np.int64)
     rank[fresh_pairs] = np.arange(len(fresh_pairs))
     fresh_steps = discretise_edge_pairs(world, nodes[final_pairs[fresh_pairs, 0]], nodes[final_pairs[fresh_pairs, 1]],
-                                        params.step_length)
+                                        roadmap.params.step_length)
     fresh_edge = np.where(is_forward, rank[pair_of_edge], len(fresh_pairs) + rank[pair_of_edge])[from_new]
     fresh_steps = select_edges(fresh_steps, fresh_edge)
     steps, old_edge_to_new = _assemble_steps(roadmap.steps, fresh_steps, old_edge, from_new)
@@ -393,15 +458,7 @@ def update_map(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> tuple
     recompute = np.union1d(np.flatnonzero(from_new), patched_edges)
     if len(recompute):
         transfers[recompute] = edge_transfers(select_edges(steps, recompute))
-    timing["transfers"] = time.perf_counter() - phase
-    out_start = np.searchsorted(source, np.arange(n_new + 1)).astype(np.int64)
-    seconds = time.perf_counter() - clock
-    timing["update"] = seconds
-    updated = BeliefRoadmap(world, params, nodes, source, target, edge_lengths(nodes, source, target), out_start,
-                            transfers, steps, timing, sampling=new_sampling)
-    return updated, UpdateStats(
-        "map", edges_added=int(from_new.sum()), edges_removed=roadmap.edge_count - len(kept),
-        transfers_recomputed=len(recompute), edge_count=updated.edge_count, seconds=seconds, **counters)
+    return source, target, steps, transfers, int(from_new.sum()), len(kept), len(recompute)
 
 
 def _world_on(world: World, occupancy_map: OccupancyMap) -> World:
