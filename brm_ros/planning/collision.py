@@ -27,20 +27,13 @@ operations in the same order, so the answers are the same bit for bit
 from __future__ import annotations
 
 import math
-import os
 from typing import Iterator, Optional
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
+from brm_ros.planning import jit
 from brm_ros.planning.occupancy_map import MapError, OccupancyMap
-
-try:  # numba is a dependency, but collision checks must not break where it cannot be imported
-    if os.environ.get("BRM_ROS_DISABLE_JIT", "") not in ("", "0"):
-        raise ImportError("disabled by BRM_ROS_DISABLE_JIT")
-    import numba
-except ImportError:  # pragma: no cover - exercised by the no-JIT tests in a subprocess
-    numba = None
 
 #: Cells are grown by this many cells before intersecting (robust corner hits).
 TOUCH_EPS = 1e-9
@@ -51,12 +44,12 @@ _PAIRS_PER_PASS = 1 << 16
 
 
 def compiled_available() -> bool:
-    """Whether :func:`segments_free` uses the compiled sweep (numba importable and not disabled)."""
-    return numba is not None
+    """Whether :func:`segments_free` uses the compiled sweep (:func:`brm_ros.planning.jit.available`)."""
+    return jit.available()
 
 
 def _jit(function):
-    return numba.njit(cache=True, nogil=True)(function) if numba is not None else function
+    return jit.njit(function) if jit.available() else function
 
 
 def inflate(mask: np.ndarray, radius_m: float, resolution: float) -> np.ndarray:
@@ -172,7 +165,7 @@ def _segments_free(grid: OccupancyMap, blocked: np.ndarray, p0: np.ndarray, p1: 
     free = inside.copy()
     candidates = np.flatnonzero(inside)
     if compiled is None:
-        compiled = numba is not None
+        compiled = jit.available()
     if compiled:
         if candidates.size:
             _sweep_free(uv0, uv1, candidates, np.ascontiguousarray(blocked), bool(ignore_endpoint_cells), free)
