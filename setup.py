@@ -49,7 +49,7 @@ setup(
     python_requires=">=3.10",
     install_requires=["numpy>=1.22", "scipy>=1.8", "PyYAML>=5.4", "matplotlib>=3.5", "Pillow>=9",
                       "mcap>=1.1", "mcap-ros2-support>=0.5",
-                      # numba: the compiled label search (brm_ros/planning/compiled_search.py); see README.
+                      # numba: the compiled label search (brm_ros/planning/search/compiled_search.py); see README.
                       "numba>=0.59"],
     extras_require={
         "ros": ROS_WHEELS,

@@ -4,7 +4,7 @@ The shipped parameters and the bundled office map; ``--starts`` random free
 start poses towards one goal (the node replanning for new beliefs), timed
 
 * without a cache (both ends attached),
-* with an :class:`~brm_ros.planning.query.AttachCache` (the goal's end reused),
+* with an :class:`~brm_ros.planning.roadmap.query.AttachCache` (the goal's end reused),
 
 and, with ``--old-tree`` (a checkout before the change, run in a subprocess
 with its PYTHONPATH), the attach there. Medians of wall time and of the
@@ -29,11 +29,11 @@ WORKER = textwrap.dedent('''
     import json, sys, time
     import numpy as np
     import brm_ros
-    from brm_ros.planning.beacons import load_beacons_yaml
-    from brm_ros.planning.occupancy_map import load_map_yaml
+    from brm_ros.planning.world.beacons import load_beacons_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
     from brm_ros.planning.planner import world_from_parameters
-    from brm_ros.planning.query import attach_query
-    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.roadmap.query import attach_query
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     try:                                      # model file + planner file (this package)
         from brm_ros.config import load_node_parameters
         from brm_ros.resources import config_directory
@@ -58,7 +58,7 @@ WORKER = textwrap.dedent('''
             starts.append([xy[0], xy[1], rng.uniform(-np.pi, np.pi)])
     options = {}
     if spec["cache"]:
-        from brm_ros.planning.query import AttachCache
+        from brm_ros.planning.roadmap.query import AttachCache
         options["cache"] = AttachCache()
     for start in starts[:5]:
         attach_query(roadmap, start, goal, **options)

@@ -19,13 +19,13 @@ import time
 import numpy as np
 
 from brm_ros import BeliefPlanner
-from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.planning.world.beacons import load_beacons_yaml
 from brm_ros.planning.errors import PlanningError
-from brm_ros.planning.occupancy_map import load_map_yaml
+from brm_ros.planning.world.occupancy_map import load_map_yaml
 from brm_ros.planning.planner import (RoadmapParams, SearchParams, default_start_covariance, resolve_parameters,
                                       world_from_parameters)
-from brm_ros.planning.roadmap import build_roadmap
-from brm_ros.planning.compiled_search import warm_up
+from brm_ros.planning.roadmap.belief_roadmap import build_roadmap
+from brm_ros.planning.search.compiled_search import warm_up
 from brm_ros.resources import config_file
 from brm_ros.scenarios.narrow_passages import GENERATORS
 

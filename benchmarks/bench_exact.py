@@ -17,7 +17,7 @@ Configurations (``--budgets`` and ``--tolerances`` change them):
 * ε = 1e-4 (coarser dominance).
 
 A last table runs brm with the collision-probability bound δ (``--delta``),
-once per bound of :mod:`brm_ros.planning.collision_risk` (``block``, the
+once per bound of :mod:`brm_ros.planning.search.collision_risk` (``block``, the
 default, and the ``isotropic`` one it replaced, evaluated by the same table
 code; each starts from empty tables), and reports how many queries stay
 feasible, the time to fill the risk tables on first use versus later queries,
@@ -36,11 +36,11 @@ import time
 import numpy as np
 
 
-from brm_ros.planning.collision_risk import BOUNDS, QueryRisk
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import plan_query
-from brm_ros.planning.world import World
+from brm_ros.planning.search.collision_risk import BOUNDS, QueryRisk
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 
 
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     occupancy_map = rectangles_map(100.0, 0.1, obstacles=40, seed=args.seed,
                                    keep_clear=((start[0], start[1], 3.0), (goal[0], goal[1], 3.0)))
     beacons = random_free_beacons(occupancy_map, args.beacons, seed=args.seed + 1)
-    world = World(occupancy_map, beacons)
+    world = PlanningWorld(occupancy_map, beacons)
     clock = time.perf_counter()
     roadmap = build_roadmap(world, RoadmapParams(samples=args.samples, k=args.k, seed=args.seed))
     print(f"map 100 m x 100 m, {args.beacons} beacons, {roadmap.node_count} nodes, {roadmap.edge_count} edges, "

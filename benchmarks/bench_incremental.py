@@ -7,7 +7,7 @@ The roadmap benchmark's scenario (bench_roadmap.py): 100 m × 100 m at 0.1 m,
 * a 2 m × 2 m box added to the map in open space (update_map).
 
 For each: update time (best of --repeats) against a full rebuild of the changed
-world (World construction included for the map change, since the update
+world (PlanningWorld construction included for the map change, since the update
 builds the new world too), the fraction of transfers recomputed, and whether
 the result equals the full rebuild exactly (goal: update ≤ 10 % of a rebuild).
 
@@ -22,10 +22,10 @@ import time
 import numpy as np
 
 
-from brm_ros.planning.incremental import update_beacons, update_map
-from brm_ros.planning.occupancy_map import OccupancyMap
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.world import World
+from brm_ros.planning.roadmap.incremental import update_beacons, update_map
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.world.planning_world import PlanningWorld
 from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 
 ARRAYS = ("nodes", "edge_source", "edge_target", "edge_length", "out_start", "transfers")
@@ -47,7 +47,7 @@ def best_of(repeats: int, run):
     return best, result
 
 
-def free_box(world: World, size_m: float, rng: np.random.Generator) -> tuple[int, int, int]:
+def free_box(world: PlanningWorld, size_m: float, rng: np.random.Generator) -> tuple[int, int, int]:
     """(row, col, side) of a size_m × size_m block of free cells (with 1 m of free space around it)."""
     side = int(round(size_m / world.occupancy_map.resolution))
     pad = int(round(1.0 / world.occupancy_map.resolution))
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     occupancy_map = rectangles_map(100.0, 0.1, obstacles=40, seed=args.seed,
                                    keep_clear=((5.0, 5.0, 3.0), (95.0, 95.0, 3.0)))
     beacons = random_free_beacons(occupancy_map, args.beacons, seed=args.seed + 1)
-    world = World(occupancy_map, beacons)
+    world = PlanningWorld(occupancy_map, beacons)
     params = RoadmapParams(samples=args.samples, k=args.k, seed=args.seed, sampler=args.sampler,
                            tile_size=args.tile_size)
     build_s, roadmap = best_of(1, lambda: build_roadmap(world, params))
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     changed_map = OccupancyMap(data, occupancy_map.resolution, occupancy_map.origin)
 
     def rebuild():
-        return build_roadmap(World(changed_map, beacons), params, density=roadmap.density)
+        return build_roadmap(PlanningWorld(changed_map, beacons), params, density=roadmap.density)
 
     full_s, full = best_of(args.repeats, rebuild)
     update_s, (updated, stats) = best_of(args.repeats, lambda: update_map(roadmap, changed_map))

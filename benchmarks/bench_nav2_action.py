@@ -73,8 +73,8 @@ except ImportError as error:                                           # pragma:
              "run ../shared/nav2-tools/install.sh .venv")
 
 from brm_ros.config import load_node_parameters, load_parameters  # noqa: E402
-from brm_ros.planning.beacons import load_beacons_yaml  # noqa: E402
-from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml  # noqa: E402
+from brm_ros.planning.world.beacons import load_beacons_yaml  # noqa: E402
+from brm_ros.planning.world.occupancy_map import OccupancyMap, load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402
 from brm_ros.resources import config_file  # noqa: E402
 from brm_ros.scenarios.synthetic import rectangles_map  # noqa: E402

@@ -50,8 +50,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from std_msgs.msg import Header  # noqa: E402
 
 from brm_ros.config import load_node_parameters  # noqa: E402
-from brm_ros.planning.beacons import load_beacons_yaml  # noqa: E402
-from brm_ros.planning.occupancy_map import load_map_yaml  # noqa: E402
+from brm_ros.planning.world.beacons import load_beacons_yaml  # noqa: E402
+from brm_ros.planning.world.occupancy_map import load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402
 from brm_ros.resources import config_file  # noqa: E402
 from msg_adapters import gaussian_to_pose_with_covariance_stamped, path_to_poses, xytheta_to_pose  # noqa: E402

@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.search import METHODS, plan_query
-from brm_ros.planning.world import World
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import METHODS, plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 
 
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
                                    keep_clear=((start[0], start[1], 3.0), (goal[0], goal[1], 3.0)))
     beacons = random_free_beacons(occupancy_map, args.beacons, seed=args.seed + 1)
     clock = time.perf_counter()
-    world = World(occupancy_map, beacons)
+    world = PlanningWorld(occupancy_map, beacons)
     world_s = time.perf_counter() - clock
     clock = time.perf_counter()
     roadmap = build_roadmap(world, RoadmapParams(samples=args.samples, k=args.k, seed=args.seed))

@@ -45,10 +45,10 @@ import time
 
 import numpy as np
 
-from brm_ros.planning import compiled_search
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import plan_query
+from brm_ros.planning.search import compiled_search
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
 
 COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 GOAL_RATIO = 20.0
@@ -61,8 +61,8 @@ def make_world(spec: dict):
     Its source also runs in the subprocesses (``spec`` = {"map": ..., "seed": ...}), so an older
     checkout builds the same world with its own parameters.
     """
-    from brm_ros.planning.beacons import load_beacons_yaml
-    from brm_ros.planning.occupancy_map import load_map_yaml
+    from brm_ros.planning.world.beacons import load_beacons_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
     from brm_ros.planning.planner import world_from_parameters
     from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
     try:                                      # model file + planner file (this package)
@@ -98,9 +98,9 @@ REFERENCE_WORKER = inspect.getsource(make_world) + textwrap.dedent('''
     import inspect, json, sys, time
     import numpy as np
     import brm_ros
-    from brm_ros.planning.query import attach_query
-    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-    from brm_ros.planning.search import plan_query
+    from brm_ros.planning.roadmap.query import attach_query
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.search.dispatch import plan_query
 
     spec = json.loads(sys.argv[1])
     world, params = make_world(spec)
@@ -126,17 +126,18 @@ JIT_WORKER = textwrap.dedent('''
     import json, time
     clock = time.perf_counter()
     import numpy as np
-    from brm_ros.planning import collision, compiled_search
-    from brm_ros.planning.query import attach_query
-    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-    from brm_ros.planning.search import plan_query
-    from brm_ros.planning.occupancy_map import OccupancyMap
-    from brm_ros.planning.world import World
+    from brm_ros.planning.world import collision
+    from brm_ros.planning.search import compiled_search
+    from brm_ros.planning.roadmap.query import attach_query
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.search.dispatch import plan_query
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.planning_world import PlanningWorld
     imported = time.perf_counter() - clock
     data = np.zeros((100, 200), np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
     data[40:60, 50:150] = 100
-    world = World(OccupancyMap(data, 0.1, (0.0, 0.0, 0.0)), np.array([[5.0, 2.0], [15.0, 8.0], [10.0, 9.0]]))
+    world = PlanningWorld(OccupancyMap(data, 0.1, (0.0, 0.0, 0.0)), np.array([[5.0, 2.0], [15.0, 8.0], [10.0, 9.0]]))
     p0, p1 = np.array([[1.0, 1.0]]), np.array([[19.0, 9.0]])
     times = {"import_s": imported}
     for name in ("segments_first_s", "segments_second_s"):

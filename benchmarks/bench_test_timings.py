@@ -17,7 +17,7 @@ schedules on a fake clock), and this script prints the times themselves:
   --no-live or without rclpy.
 
 The incremental-update vs full-rebuild times (was ``build_s < full_s`` in
-test_planner_core) are printed by bench_incremental.py.
+test_planner_state) are printed by bench_incremental.py.
 
 DDS discovery is kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE defaults
 to LOCALHOST here).
@@ -53,7 +53,7 @@ def best_of(repeats: int, run) -> float:
 def grid_conversion(repeats: int) -> None:
     from std_msgs.msg import Header
 
-    from brm_ros.planning.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
     from msg_adapters import map_to_occupancy_grid, occupancy_grid_to_map
 
     cells = np.random.default_rng(1).integers(-1, 101, size=(2000, 2000)).astype(np.int8)
@@ -67,8 +67,8 @@ def grid_conversion(repeats: int) -> None:
 
 
 def segment_batch(repeats: int) -> None:
-    from brm_ros.planning.collision import segments_free
-    from brm_ros.planning.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.collision import segments_free
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
 
     grid = OccupancyMap(np.zeros((480, 800), np.int8), 0.05)
     blocked = np.zeros((480, 800), bool)

@@ -1,4 +1,4 @@
-"""``nav_msgs/OccupancyGrid`` <-> :class:`brm_ros.planning.occupancy_map.OccupancyMap`.
+"""``nav_msgs/OccupancyGrid`` <-> :class:`brm_ros.planning.world.occupancy_map.OccupancyMap`.
 
 Both share the same cell order: ``data`` is row-major starting at the origin
 cell, so row 0 is the bottom row.  The conversion is a single buffer copy each
@@ -14,7 +14,7 @@ from geometry_msgs.msg import Point, Pose
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from std_msgs.msg import Header
 
-from brm_ros.planning.occupancy_map import MapError, OccupancyMap
+from brm_ros.planning.world.occupancy_map import MapError, OccupancyMap
 
 from ._checks import copy_header, message_bytes
 from .poses import quaternion_from_yaw, yaw_from_quaternion

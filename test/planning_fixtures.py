@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from brm_ros.planning.occupancy_map import OccupancyMap
-from brm_ros.planning.world import World
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.world.planning_world import PlanningWorld
 from brm_ros.core.range_model import RangeModel
 
 
@@ -15,7 +15,7 @@ def empty_grid(width_m: float = 20.0, height_m: float = 10.0, resolution: float 
     return data
 
 
-def two_corridor_world(beacons_on_detour: bool = True) -> World:
+def two_corridor_world(beacons_on_detour: bool = True) -> PlanningWorld:
     """A 30 m × 14 m floor split by a wall block: a short southern corridor
     (y ≈ 2..5 m) without beacons and a longer northern loop (y ≈ 9..13 m)
     with beacons; start in the west, goal in the east, neither seen by a beacon
@@ -27,10 +27,10 @@ def two_corridor_world(beacons_on_detour: bool = True) -> World:
     beacons = np.array([[8.0, 12.5], [15.0, 12.5], [22.0, 12.5], [26.5, 11.0]]) if beacons_on_detour \
         else np.empty((0, 2))
     model = RangeModel(max_range=6.0)
-    return World(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), beacons, range_model=model, robot_radius=0.2)
+    return PlanningWorld(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), beacons, range_model=model, robot_radius=0.2)
 
 
-def random_world(seed: int, beacons: int = 6, obstacles: int = 6) -> World:
+def random_world(seed: int, beacons: int = 6, obstacles: int = 6) -> PlanningWorld:
     """20 m × 12 m with random rectangles and beacons."""
     rng = np.random.default_rng(seed)
     resolution = 0.1
@@ -42,7 +42,7 @@ def random_world(seed: int, beacons: int = 6, obstacles: int = 6) -> World:
     free = np.argwhere(data == 0)
     cells = free[rng.choice(len(free), beacons, replace=False)]
     xy = (cells[:, ::-1] + 0.5) * resolution
-    return World(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), xy, range_model=RangeModel(max_range=8.0))
+    return PlanningWorld(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), xy, range_model=RangeModel(max_range=8.0))
 
 
 def reference_turn(query, node, heading_in, heading_out, covariance):

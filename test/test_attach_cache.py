@@ -6,12 +6,12 @@ import threading
 import numpy as np
 import pytest
 
-from brm_ros.planning.compiled_transfers import query_edge_transfers
-from brm_ros.planning.edges import EdgeSteps, discretise_edges
+from brm_ros.planning.roadmap.query_transfers import query_edge_transfers
+from brm_ros.planning.roadmap.edges import EdgeSteps, discretise_edges
 from brm_ros.planning.planner import BeliefPlanner
-from brm_ros.planning.query import AttachCache, Query, attach_query, check_position
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import plan_query
+from brm_ros.planning.roadmap.query import AttachCache, Query, attach_query, check_position
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
 
 from planning_fixtures import random_world, two_corridor_world
 
@@ -22,7 +22,7 @@ STEP_FIELDS = ("lengths", "offsets", "states_before", "controls", "states_after"
 def attach_in_one_go(roadmap, start_pose, goal_xy) -> Query:
     """The attach before the cache (main at 2b3a1cf..cc06116): both ends' edges discretised, their
     transfers and the two end sweeps computed in single calls."""
-    from brm_ros.planning.query import _nearest_connectable
+    from brm_ros.planning.roadmap.query import _nearest_connectable
 
     start_pose = np.asarray(start_pose, float).reshape(3)
     goal_xy = np.asarray(goal_xy, float).reshape(-1)[:2]
@@ -136,7 +136,7 @@ def test_a_cached_end_is_used_and_not_recomputed(roadmap, monkeypatch):
     attach_query(roadmap, [*points[0], 0.0], points[2], cache=cache)
     assert (cache.hits, cache.misses) == (0, 2)
     calls = []
-    import brm_ros.planning.query as query_module
+    import brm_ros.planning.roadmap.query as query_module
     original = query_module.attach_end
     monkeypatch.setattr(query_module, "attach_end", lambda *a, **k: calls.append(a[2]) or original(*a, **k))
     attach_query(roadmap, [*points[1], 1.0], points[2], cache=cache)

@@ -239,9 +239,9 @@ def replay(rate: float) -> tuple[Run, dict]:
         spinner.start()
 
         # Before the goal the planner needs its roadmap and its start belief (from the localizer).
-        _wait(lambda: planner.core.graph is not None, "the planner's roadmap")
-        _wait(lambda: planner.core.belief is not None, "the planner's start belief")
-        info["planner_start_belief"] = (planner.core.belief.mean.copy(), planner.core.belief.covariance.copy())
+        _wait(lambda: planner.state.graph is not None, "the planner's roadmap")
+        _wait(lambda: planner.state.belief is not None, "the planner's start belief")
+        info["planner_start_belief"] = (planner.state.belief.mean.copy(), planner.state.belief.covariance.copy())
 
         # 1. The world and the goal.
         world = Player(probe, reader, rate=rate, topics=WORLD_AND_GOAL)

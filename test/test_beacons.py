@@ -1,10 +1,10 @@
-"""Tests of brm_ros.planning.beacons.load_beacons_yaml."""
+"""Tests of brm_ros.planning.world.beacons.load_beacons_yaml."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from brm_ros.planning.beacons import BeaconFileError, load_beacons_yaml, parse_beacons
+from brm_ros.planning.world.beacons import BeaconFileError, load_beacons_yaml, parse_beacons
 
 
 def write(tmp_path, text: str) -> str:

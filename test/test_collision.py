@@ -1,4 +1,4 @@
-"""Tests of brm_ros.planning.collision against independent references.
+"""Tests of brm_ros.planning.world.collision against independent references.
 
 Touch rule under test (the conservative supercover, see collision.py): a
 segment touches every cell whose *closed* square it meets. Hence a segment
@@ -26,15 +26,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from brm_ros.planning import collision
-from brm_ros.planning.collision import (
+from brm_ros.planning.world import collision
+from brm_ros.planning.world.collision import (
     inflate,
     line_of_sight,
     points_free,
     segments_free,
     supercover_cells,
 )
-from brm_ros.planning.occupancy_map import MapError, OccupancyMap
+from brm_ros.planning.world.occupancy_map import MapError, OccupancyMap
 
 
 # ---------------------------------------------------------------- references

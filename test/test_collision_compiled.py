@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from brm_ros.planning import collision
-from brm_ros.planning.occupancy_map import OccupancyMap
-from brm_ros.planning.world import trace_clear
+from brm_ros.planning.world import collision
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.world.planning_world import trace_clear
 
 from planning_fixtures import random_world
 

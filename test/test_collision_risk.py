@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from brm_ros.planning import collision_risk as cr
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import METHODS, plan_query
+from brm_ros.planning.search import collision_risk as cr
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import METHODS, plan_query
 from planning_fixtures import random_world, two_corridor_world
 
 START_COV = np.diag([0.02, 0.02, 0.005])
@@ -428,7 +428,7 @@ def test_tables_are_cached_on_the_roadmap_and_reused(queries):
 def test_plot_draws_the_k_sigma_ellipses(tmp_path, queries, monkeypatch):
     """Every EKF step of the plan gets its dashed k-σ outline, k = √(−2 ln δ), at that step's covariance."""
     import figure_checks as figures
-    from brm_ros.planning.plan import plan_steps
+    from brm_ros.planning.search.plan import plan_steps
     from brm_ros.planning.plotting import plot_plans
 
     query = queries[0]

@@ -6,17 +6,17 @@ import sys
 import numpy as np
 import pytest
 
-from brm_ros.planning import compiled_search
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.label_search import label_search
-from brm_ros.planning.propagation import drive_by_transfer, make_propagate
-from brm_ros.planning.plan import edge_between
-from brm_ros.planning.search import plan_query
-from brm_ros.planning.measures import make_measure
+from brm_ros.planning.search import compiled_search
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.label_search import label_search
+from brm_ros.planning.search.propagation import drive_by_transfer, make_propagate
+from brm_ros.planning.search.plan import edge_between
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.search.measures import make_measure
 from brm_ros.core.range_model import RangeModel
-from brm_ros.planning.occupancy_map import OccupancyMap
-from brm_ros.planning.world import World
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.world.planning_world import PlanningWorld
 from planning_fixtures import empty_grid, random_world, two_corridor_world
 
 pytestmark = pytest.mark.skipif(not compiled_search.available(),
@@ -94,7 +94,7 @@ def test_requests_it_does_not_cover_fall_back_or_are_refused():
 
 
 def test_without_numba_the_reference_answers():
-    code = ("import numpy as np; from brm_ros.planning import compiled_search as c; "
+    code = ("import numpy as np; from brm_ros.planning.search import compiled_search as c; "
             "print(c.available())")
     env = {**os.environ, "BRM_ROS_DISABLE_JIT": "1"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
@@ -209,7 +209,7 @@ def test_after_a_dark_stretch_the_compiled_covariances_are_exact_to_round_off(le
     formulas (the adjugate inverse the kernel first had was 4e-13 and 1.7e-12 off here)."""
     data = empty_grid(length, 4.0, 0.1)
     beacons = np.array([[length - 4.0, 1.0], [length - 2.0, 3.0], [length - 6.0, 3.0]])
-    world = World(OccupancyMap(data, 0.1, (0.0, 0.0, 0.0)), beacons, range_model=RangeModel(max_range=8.0))
+    world = PlanningWorld(OccupancyMap(data, 0.1, (0.0, 0.0, 0.0)), beacons, range_model=RangeModel(max_range=8.0))
     roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=int(2.4 * length), k=8, seed=4))
     query = attach_query(roadmap, [1.0, 2.0, 0.0], [length - 3.0, 2.0])
     start_covariance = np.diag([start_sigma ** 2, start_sigma ** 2, 0.05])
@@ -224,7 +224,7 @@ def test_after_a_dark_stretch_the_compiled_covariances_are_exact_to_round_off(le
 def test_the_warm_up_compiles_the_one_signature_real_calls_use():
     """A call with other argument types (a non-contiguous array, int32 ids) would compile again, seconds inside
     a query's clock: searches, follow-ups and attaches of every kind reuse the warm-up's machine code."""
-    from brm_ros.planning import compiled_transfers
+    from brm_ros.planning.roadmap import query_transfers
     compiled_search.warm_up()
     for method in ("brm", "minmax", "exact"):
         for query in _queries(2):
@@ -233,7 +233,7 @@ def test_the_warm_up_compiles_the_one_signature_real_calls_use():
             except PlanningError:
                 pass
     assert len(compiled_search._compiled().signatures) == 1
-    assert len(compiled_transfers._compiled().signatures) == 1
+    assert len(query_transfers._compiled().signatures) == 1
 
 
 def test_a_long_warm_up_says_it_is_compiling(monkeypatch):

@@ -16,16 +16,16 @@ import pytest
 from scipy import ndimage
 
 from brm_ros import BeliefPlanner
-from brm_ros.planning.connectivity import nearest_by_grid
+from brm_ros.planning.roadmap.connectivity import nearest_by_grid
 from brm_ros.planning.errors import PlanningError
-from brm_ros.planning.incremental import update_map
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.incremental import update_map
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import (RoadmapParams, SearchParams, default_start_covariance, resolve_parameters,
                                       world_from_parameters)
-from brm_ros.planning.plan import plan_steps
-from brm_ros.planning.query import _nearest_connectable, attach_query
-from brm_ros.planning.roadmap import build_roadmap
-from brm_ros.planning.search import plan_query
+from brm_ros.planning.search.plan import plan_steps
+from brm_ros.planning.roadmap.query import _nearest_connectable, attach_query
+from brm_ros.planning.roadmap.belief_roadmap import build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
 from brm_ros.resources import config_file
 from brm_ros.scenarios.narrow_passages import GENERATORS, dead_end_corridors, rooms_and_doors
 import reference_models as ref

@@ -12,7 +12,7 @@ import figure_checks as figures
 from brm_ros.cli.demo import MAPS
 from brm_ros.demo.closed_loop import demo_figure, plot_demo, run_demo, summary_table
 from brm_ros.demo.figures import ellipse_indices, find_artist
-from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.planning.world.beacons import load_beacons_yaml
 from brm_ros.planning.plotting import METHOD_COLOURS
 
 SPACING_M = 4.0

@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 
 from brm_ros.core.star_product import apply_scattering
-from brm_ros.planning.collision_risk import QueryRisk
-from brm_ros.planning.exact_search import _psd, exact_search
-from brm_ros.planning.measures import make_measure
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import METHODS, plan_query
+from brm_ros.planning.search.collision_risk import QueryRisk
+from brm_ros.planning.search.exact_search import _psd, exact_search
+from brm_ros.planning.search.measures import make_measure
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import METHODS, plan_query
 from planning_fixtures import edge_heading, random_world, reference_turn
 
 START_COV = np.diag([0.02, 0.02, 0.005])

@@ -37,7 +37,7 @@ def test_the_front_door_plan_replays_on_the_tests_own_ekf(world_files):
     import yaml
 
     import reference_models as ref
-    from brm_ros.planning.plan import plan_steps
+    from brm_ros.planning.search.plan import plan_steps
 
     map_yaml, beacons_yaml = world_files
     planner = BeliefPlanner.from_files(map_yaml, beacons_yaml, seed=5, samples=250, notice=None)
@@ -83,7 +83,7 @@ def test_the_front_door_refuses_what_it_cannot_mean(world_files):
 
 def test_from_files_says_when_it_compiles(world_files, monkeypatch, capsys):
     """The first run after an install compiles for seconds: from_files says so on stderr by default."""
-    from brm_ros.planning import compiled_search
+    from brm_ros.planning.search import compiled_search
 
     def compiling(notice=None):
         if notice is not None:

@@ -14,12 +14,12 @@ import pytest
 
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import plan_steps
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.search import METHODS, plan_query
-from brm_ros.planning.world import World
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import METHODS, plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from planning_fixtures import empty_grid
 
 START_COV = np.diag([0.02, 0.02, 0.005])
@@ -28,8 +28,8 @@ RANGE = RangeModel(max_range=7.0, line_of_sight=True)
 BEACONS = np.array([[4.0, 8.5], [10.0, 1.5], [16.0, 8.5], [18.5, 2.0]])
 
 
-def open_world() -> World:
-    return World(OccupancyMap(empty_grid(20.0, 10.0, 0.1), 0.1, (0.0, 0.0, 0.0)), BEACONS, noise=NOISE,
+def open_world() -> PlanningWorld:
+    return PlanningWorld(OccupancyMap(empty_grid(20.0, 10.0, 0.1), 0.1, (0.0, 0.0, 0.0)), BEACONS, noise=NOISE,
                  range_model=RANGE, robot_radius=0.2)
 
 

@@ -77,7 +77,7 @@ def test_the_scan_sees_the_imports():
     known = modules()
     assert len(known) > 60
     graph = {name: imports_of(name, path, known) for name, path in known.items()}
-    assert "brm_ros.planning.query" in graph["brm_ros.planning.search"]
+    assert "brm_ros.planning.roadmap.query" in graph["brm_ros.planning.search.dispatch"]
     assert "brm_ros.planning.planner" in graph["brm_ros"]                 # the front door
     # A cycle, made up, is found.
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

@@ -6,13 +6,13 @@ import pytest
 from scipy import ndimage
 
 from brm_ros.core.range_model import RangeModel
-from brm_ros.planning import collision
-from brm_ros.planning.edges import edge_transfers, select_edges
-from brm_ros.planning.incremental import update_beacons, update_map
-from brm_ros.planning.occupancy_map import OccupancyMap
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.sampling import calibrate_density, sample_tiles
-from brm_ros.planning.world import World, obstacle_distance, sight_clearance
+from brm_ros.planning.world import collision
+from brm_ros.planning.roadmap.edges import edge_transfers, select_edges
+from brm_ros.planning.roadmap.incremental import update_beacons, update_map
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.roadmap.sampling import calibrate_density, sample_tiles
+from brm_ros.planning.world.planning_world import PlanningWorld, obstacle_distance, sight_clearance
 from planning_fixtures import empty_grid, random_world, two_corridor_world
 
 ARRAYS = ("nodes", "edge_source", "edge_target", "edge_length", "out_start", "transfers")
@@ -43,17 +43,17 @@ def base(sampler: str, short_range: bool = False):
     """random_world(3) (20 m × 12 m, 6 beacons; optionally 4 m beacon range) and its roadmap."""
     world = random_world(3)
     if short_range:
-        world = World(world.occupancy_map, world.beacons, range_model=RangeModel(max_range=4.0))
+        world = PlanningWorld(world.occupancy_map, world.beacons, range_model=RangeModel(max_range=4.0))
     return world, build_roadmap(world, params(sampler))
 
 
-def rebuilt_world(world: World, occupancy_map: OccupancyMap) -> World:
-    return World(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
+def rebuilt_world(world: PlanningWorld, occupancy_map: OccupancyMap) -> PlanningWorld:
+    return PlanningWorld(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
                  robot_radius=world.robot_radius, unknown_is_occupied=world.unknown_is_occupied,
                  occupied_min=world.occupied_min, beacon_ids=world.beacon_ids)
 
 
-def with_data(world: World, edit) -> OccupancyMap:
+def with_data(world: PlanningWorld, edit) -> OccupancyMap:
     data = world.occupancy_map.data.copy()
     edit(data)
     return OccupancyMap(data, world.occupancy_map.resolution, world.occupancy_map.origin)
@@ -184,7 +184,7 @@ def test_kept_edges_are_rechecked_and_their_readings_patched():
     """Given nodes (no resampling): a wall cuts kept edges and shadows beacons; removing it restores them."""
     resolution = 0.1
     data = empty_grid(16.0, 8.0, resolution)
-    world = World(OccupancyMap(data, resolution), [[2.0, 6.5], [14.0, 1.5]], range_model=RangeModel(max_range=9.0))
+    world = PlanningWorld(OccupancyMap(data, resolution), [[2.0, 6.5], [14.0, 1.5]], range_model=RangeModel(max_range=9.0))
     xs, ys = np.meshgrid(np.arange(1.0, 15.5, 1.3), np.arange(1.0, 7.5, 1.3))
     nodes = np.column_stack([xs.ravel(), ys.ravel()]) + 0.01
     roadmap = build_roadmap(world, params(k=8), nodes=nodes)
@@ -293,7 +293,7 @@ def test_edge_transfers_do_not_depend_on_the_batch():
 
 @pytest.mark.parametrize("radius", [0.0, 0.2, 0.45])
 def test_world_with_map_masks_equal_a_fresh_world(radius):
-    world = World(random_world(7).occupancy_map, random_world(7).beacons, robot_radius=radius)
+    world = PlanningWorld(random_world(7).occupancy_map, random_world(7).beacons, robot_radius=radius)
     def clear_inside(d):             # every obstacle but the border wall removed
         d[1:-1, 1:-1] = 0
 

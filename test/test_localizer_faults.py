@@ -18,7 +18,7 @@ from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
 from brm_ros.localization.nlos import NlosModel
 from brm_ros.localization.settings import localizer_settings_from
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world
 

@@ -32,7 +32,7 @@ from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 from visualization_msgs.msg import Marker  # noqa: E402
 
-from brm_ros.planning.occupancy_map import MapError, OccupancyMap  # noqa: E402
+from brm_ros.planning.world.occupancy_map import MapError, OccupancyMap  # noqa: E402
 from msg_adapters import (  # noqa: E402
     add_seconds,
     beacons_to_pose_array,

@@ -5,11 +5,11 @@ import pytest
 
 from brm_ros.config import load_node_parameters
 from brm_ros.nodes import nav2_protocol as nav2
-from brm_ros.nodes.planner_core import INACTIVE, INVALID_PLANNER, PlannerCore, PlanRequest
+from brm_ros.nodes.planner_state import INACTIVE, INVALID_PLANNER, PlannerState, PlanRequest
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
-from brm_ros.planning.roadmap import RoadmapParams
-from brm_ros.planning.search import METHODS
-from test_planner_core import BEACONS, GOAL, POCKET, SMALL, START, corridor_map
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
+from brm_ros.planning.search.dispatch import METHODS
+from test_planner_state import BEACONS, GOAL, POCKET, SMALL, START, corridor_map
 
 DEFAULT_COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 #: Nav2's ComputePathToPose error codes (nav2_msgs 1.3 / 1.4, the issue's list).
@@ -20,7 +20,7 @@ NAV2_CODES = {"NONE": 0, "UNKNOWN": 200, "INVALID_PLANNER": 201, "TF_ERROR": 202
 
 @pytest.fixture(scope="module")
 def core():
-    core = PlannerCore(SMALL)
+    core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
     assert core.keeper.wait_until_idle(60)

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from brm_ros.planning.occupancy_map import MapError, OccupancyMap, load_map_yaml
+from brm_ros.planning.world.occupancy_map import MapError, OccupancyMap, load_map_yaml
 
 DEFAULT_KEYS = {
     "image": "map.pgm",

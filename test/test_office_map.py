@@ -14,9 +14,9 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from brm_ros.planning.beacons import load_beacons_yaml
-from brm_ros.planning.collision import inflate, line_of_sight
-from brm_ros.planning.occupancy_map import load_map_yaml
+from brm_ros.planning.world.beacons import load_beacons_yaml
+from brm_ros.planning.world.collision import inflate, line_of_sight
+from brm_ros.planning.world.occupancy_map import load_map_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 MAPS = REPO / "config" / "maps"

@@ -113,9 +113,9 @@ def test_the_model_sections_are_the_core_dataclasses():
 
 
 def test_the_choices_are_the_planning_and_simulation_tuples():
-    from brm_ros.planning.measures import BLOCKS, MEASURES
-    from brm_ros.planning.sampling import DEFAULT_TILE_SIZE, SAMPLERS
-    from brm_ros.planning.search import METHODS
+    from brm_ros.planning.search.measures import BLOCKS, MEASURES
+    from brm_ros.planning.roadmap.sampling import DEFAULT_TILE_SIZE, SAMPLERS
+    from brm_ros.planning.search.dispatch import METHODS
     from brm_ros.sim.simulation import STEER_SOURCES
 
     assert PLANNER["roadmap.sampler"].choices == SAMPLERS
@@ -127,13 +127,13 @@ def test_the_choices_are_the_planning_and_simulation_tuples():
 
 
 def _roadmap_fields():
-    from brm_ros.planning.roadmap import RoadmapParams
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
     return [f.name for f in fields(RoadmapParams)]
 
 
 @pytest.mark.parametrize("name", _roadmap_fields())
 def test_roadmap_params_defaults_are_the_schema_defaults(name):
-    from brm_ros.planning.roadmap import RoadmapParams
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
     assert getattr(RoadmapParams(), name) == PLANNER[f"roadmap.{name}"].default
 
 
@@ -376,7 +376,7 @@ def as_plain(value):
     return list(value) if not isinstance(value, (str, bool, int, float)) else value
 
 
-#: World sources of the planner: applied by loading files (test_planner_core covers them).
+#: World sources of the planner: applied by loading files (test_planner_state covers them).
 WORLD_SOURCES = {"map_yaml", "beacons_yaml", "beacons"}
 
 
@@ -411,7 +411,7 @@ def test_every_run_time_change_is_applied_or_refused_with_a_reason(name, context
 def live_value(node, name: str):
     """The value the running node uses (its settings or its live objects), as plain Python."""
     if node.get_name() == "brm_planner":
-        settings = node.core.settings
+        settings = node.state.settings
         if name.startswith("search."):
             return getattr(settings.search, name[len("search."):])
         if name == "max_planning_time":
@@ -419,7 +419,7 @@ def live_value(node, name: str):
         if name == "default_start_covariance":
             return list(np.diag(settings.default_start_covariance))
         if name.startswith(("motion.", "range.", "roadmap.")):
-            return node.core.params[name]
+            return node.state.params[name]
         return getattr(settings, name)
     settings = node.settings
     if node.get_name() == "brm_sim":
@@ -484,7 +484,7 @@ def test_one_model_file_reaches_all_three_nodes_through_ros(tmp_path):
         for name in NODE_SCHEMAS:
             nodes.append(make_node(name, context))
         planner, sim, localizer = nodes
-        assert planner.core.params["range.max_range"] == 6.5            # the node file wins over the model file
+        assert planner.state.params["range.max_range"] == 6.5            # the node file wins over the model file
         assert sim.settings.range_model.max_range == 7.5 == localizer.settings.range_model.max_range
         for node in nodes:
             assert node.get_parameter("motion.turn_floor").value == 0.0002

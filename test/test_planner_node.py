@@ -2,7 +2,7 @@
 
 Every test has its own rclpy context (the fixture), waits for discovery by
 spinning until a condition holds, and uses the small two-corridor map of
-test_planner_core (30 m x 14 m at 0.1 m, 4 beacons, 200 roadmap samples).
+test_planner_state (30 m x 14 m at 0.1 m, 4 beacons, 200 roadmap samples).
 """
 import json
 import math
@@ -27,16 +27,16 @@ from visualization_msgs.msg import Marker, MarkerArray
 from brm_ros.cli.plan import main as brm_plan
 from brm_ros.config import load_node_parameters
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
-from brm_ros.nodes.planner_core import PLANNER_DEFAULTS, arrival_times
+from brm_ros.nodes.planner_state import PLANNER_DEFAULTS, arrival_times
 from brm_ros.nodes.planner_node import COMMAND_QOS, LATCHED_QOS, PlannerNode
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
-from brm_ros.planning.roadmap import RoadmapParams
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 from brm_ros.sim.settings import config_directory
 from msg_adapters import (beacons_to_pose_array, cloud_to_covariances, gaussian_to_pose_with_covariance_stamped,
                           map_to_occupancy_grid, occupancy_grid_to_map, path_to_poses,
                           pose_with_covariance_stamped_to_gaussian, time_to_seconds)
-from test_planner_core import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid, corridor_map
+from test_planner_state import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid, corridor_map
 import ros_helpers
 
 DISCOVERY_TIMEOUT = 20.0
@@ -92,10 +92,10 @@ class System:
         """Publish a map message and beacons; wait until a roadmap for which ``is_this_world(graph)`` is in use."""
         self.probe.map_pub.publish(msg)
         self.probe.beacons_pub.publish(beacons_to_pose_array(Header(frame_id="map"), beacons))
-        core = self.planner.core
+        state = self.planner.state
 
         def ready():
-            graph, status = core.graph, core.keeper.status()
+            graph, status = state.graph, state.keeper.status()
             return (graph is not None and status.idle and graph.generation == status.requested
                     and is_this_world(graph))
         self.spin_until(ready, BUILD_TIMEOUT, "roadmap of the published map")
@@ -264,7 +264,7 @@ def test_on_map_files_the_node_gives_the_plan_of_brm_plan(start_system, tmp_path
     system = start_system(cli_args=["--ros-args", "--params-file", str(config_directory() / "brm_model.yaml"),
                                     "--params-file", str(params_file)])
     assert system.planner.get_parameter("roadmap.samples").value == SMALL["roadmap.samples"]
-    system.spin_until(lambda: system.planner.core.graph is not None, BUILD_TIMEOUT, "roadmap from the files")
+    system.spin_until(lambda: system.planner.state.graph is not None, BUILD_TIMEOUT, "roadmap from the files")
     path = system.call(GOAL)
     _, covariances, _ = cloud_to_covariances(system.latest("plan_covariance", path.header.stamp))
     np.testing.assert_allclose(path_to_poses(path), offline["waypoints"], rtol=0, atol=1e-12)
@@ -321,7 +321,7 @@ def test_goal_pose_plans_from_the_current_belief(start_system):
     system.publish_world()
     covariance = np.diag([0.03, 0.02, 0.004])
     system.probe.belief_pub.publish(belief_message([2.5, 3.0, 0.3], covariance))
-    system.spin_until(lambda: system.planner.core.belief is not None, what="belief")
+    system.spin_until(lambda: system.planner.state.belief is not None, what="belief")
     system.probe.goal_pub.publish(goal_message(GOAL))
     status = system.status_with("OK")
     assert values_of(status)["trigger"] == "goal" and values_of(status)["start_covariance"] == "belief"
@@ -338,7 +338,7 @@ def test_the_service_start_takes_the_covariance_of_a_nearby_belief(start_system)
     system.publish_world()
     covariance = np.diag([0.05, 0.04, 0.01])
     system.probe.initialpose_pub.publish(belief_message([2.0, 3.5, 0.0], covariance))
-    system.spin_until(lambda: system.planner.core.belief is not None, what="initial pose")
+    system.spin_until(lambda: system.planner.state.belief is not None, what="initial pose")
     for start, start_frame, expected_start, expected_covariance in (
             ([2.3, 3.7, 0.0], "map", [2.3, 3.7, 0.0], covariance),                 # within start_tolerance
             ([3.0, 3.5, 0.0], "map", [3.0, 3.5, 0.0], DEFAULT_COVARIANCE),         # farther
@@ -354,7 +354,7 @@ def test_a_map_update_blocking_the_corridor_reroutes_the_active_goal_and_the_nex
     system = start_system()
     system.publish_world()
     system.probe.belief_pub.publish(belief_message(START, DEFAULT_COVARIANCE))
-    system.spin_until(lambda: system.planner.core.belief is not None, what="belief")
+    system.spin_until(lambda: system.planner.state.belief is not None, what="belief")
     system.probe.goal_pub.publish(goal_message(GOAL))
     system.status_with("OK", trigger="goal")
     first = path_to_poses(system.latest("plan"))
@@ -444,10 +444,10 @@ def test_every_failure_gives_an_empty_path_and_its_reason_on_diagnostics(start_s
 def test_malformed_inputs_are_rejected_and_keep_the_last_good_state(start_system):
     system = start_system()
     good = system.publish_world()
-    core = system.planner.core
+    state = system.planner.state
     system.probe.belief_pub.publish(belief_message(START, DEFAULT_COVARIANCE))
-    system.spin_until(lambda: core.belief is not None, what="belief")
-    generation = core.graph.generation
+    system.spin_until(lambda: state.belief is not None, what="belief")
+    generation = state.graph.generation
 
     short = map_to_occupancy_grid(corridor_map(), Header(frame_id="map"))
     short.data = short.data[:-7]
@@ -481,10 +481,10 @@ def test_malformed_inputs_are_rejected_and_keep_the_last_good_state(start_system
                      "must be finite", "positive semi-definite"):
         assert any(fragment in message for message in messages), fragment
     assert all(s.level == DiagnosticStatus.WARN for s in input_statuses())
-    assert core.graph.generation == generation and core.keeper.status().idle
-    assert np.array_equal(core.occupancy_map.data, occupancy_grid_to_map(good).data)
-    np.testing.assert_array_equal(core.beacons, BEACONS)
-    np.testing.assert_array_equal(core.belief.mean, START)
+    assert state.graph.generation == generation and state.keeper.status().idle
+    assert np.array_equal(state.occupancy_map.data, occupancy_grid_to_map(good).data)
+    np.testing.assert_array_equal(state.beacons, BEACONS)
+    np.testing.assert_array_equal(state.belief.mean, START)
     assert len(system.call(GOAL).poses) >= 2
 
 
@@ -503,11 +503,11 @@ def test_run_time_parameters(start_system):
     since = len(system.probe.statuses)
     assert len(system.call(GOAL).poses) >= 2
     assert values_of(system.status_with("OK", since))["method"] == "shortest"
-    generation = planner.core.graph.generation
+    generation = planner.state.graph.generation
     assert planner.set_parameters([Parameter("range.max_range", value=7.0)])[0].successful
-    system.spin_until(lambda: planner.core.graph.generation > generation and planner.core.keeper.status().idle,
+    system.spin_until(lambda: planner.state.graph.generation > generation and planner.state.keeper.status().idle,
                       BUILD_TIMEOUT, "rebuilt roadmap")
-    assert planner.core.graph.inputs.model["range.max_range"] == 7.0
+    assert planner.state.graph.inputs.model["range.max_range"] == 7.0
     assert len(system.call(GOAL).poses) >= 2
 
 
@@ -530,7 +530,7 @@ def _cloud_covariances(cloud: PointCloud2) -> np.ndarray:
 
 def _map_server_message(map_yaml) -> OccupancyGrid:
     """What map_server publishes for a YAML: the cells, float32 resolution, tf2's yaw quaternion."""
-    from brm_ros.planning.occupancy_map import load_map_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
 
     document = yaml.safe_load(open(map_yaml))
     cells = load_map_yaml(map_yaml).data
@@ -563,7 +563,7 @@ def _generated_map_files(tmp_path):
 @pytest.mark.parametrize("which", ["office", "generated"])
 def test_a_map_and_beacons_on_topics_give_the_plan_of_brm_plan_on_the_files(start_system, tmp_path, capsys, which):
     """The node fed as Nav2 feeds it (/map from map_server, /beacons) plans what brm-plan plans on the files."""
-    from brm_ros.planning.beacons import load_beacons_yaml
+    from brm_ros.planning.world.beacons import load_beacons_yaml
 
     if which == "office":
         map_yaml, beacons_yaml = config_directory() / "maps" / "office.yaml", \

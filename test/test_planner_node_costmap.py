@@ -19,12 +19,12 @@ from brm_ros.nodes.planner_node import PlannerNode
 from brm_ros.config import load_node_parameters, load_parameters
 from brm_ros.parameters import node_schema
 from brm_ros.planning.errors import PlanningError
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
-from brm_ros.planning.roadmap import RoadmapParams
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 from brm_ros.resources import config_file
 from msg_adapters import beacons_to_pose_array, map_to_occupancy_grid, occupancy_grid_to_map, path_to_poses
-from test_planner_core import BEACONS, GOAL, SMALL, START, corridor_grid
+from test_planner_state import BEACONS, GOAL, SMALL, START, corridor_grid
 from test_planner_node import LATCHED_QOS, Probe, System, stop
 
 RESOLUTION = 0.1
@@ -84,7 +84,7 @@ def test_the_node_with_the_preset_plans_on_the_costmap_topic(ros_context):
     executor.add_node(probe.node)
     system = System(planner, probe, executor)
     try:
-        assert planner.core.params["roadmap.samples"] == SMALL["roadmap.samples"]
+        assert planner.state.params["roadmap.samples"] == SMALL["roadmap.samples"]
         system.spin_until(lambda: costmap.get_subscription_count() >= 1 and probe.client.service_is_ready()
                           and probe.beacons_pub.get_subscription_count() >= 1, what="discovery")
         msg = map_to_occupancy_grid(OccupancyMap(costmap_grid(), RESOLUTION, (0.0, 0.0, 0.0), "map"),
@@ -92,10 +92,10 @@ def test_the_node_with_the_preset_plans_on_the_costmap_topic(ros_context):
         msg.info.resolution = float(np.float32(msg.info.resolution))
         costmap.publish(msg)
         probe.beacons_pub.publish(beacons_to_pose_array(Header(frame_id="map"), BEACONS))
-        core = planner.core
-        system.spin_until(lambda: core.graph is not None and core.keeper.status().idle, 60.0,
+        state = planner.state
+        system.spin_until(lambda: state.graph is not None and state.keeper.status().idle, 60.0,
                           "roadmap on the costmap")
-        assert np.array_equal(core.graph.inputs.occupancy_map.data, costmap_grid())
+        assert np.array_equal(state.graph.inputs.occupancy_map.data, costmap_grid())
         poses = path_to_poses(system.call(GOAL))
         params = preset_parameters()
         world = world_from_parameters(occupancy_grid_to_map(msg), BEACONS, params)

@@ -6,7 +6,7 @@ executor, so each of its blocking calls runs in a helper thread while the
 test spins the planner until it returns. ``BasicNavigator`` lives in the
 default context, so this module's ``ros_context`` is the default one.
 
-Truth: the ``~/plan`` GetPlan service for the same request (the same core,
+Truth: the ``~/plan`` GetPlan service for the same request (the same planner state,
 an independent message path), and the offline ``BeliefPlanner`` on the map
 as the node decoded it.
 """
@@ -37,9 +37,9 @@ from brm_ros.nodes.executors import PromptMultiThreadedExecutor  # noqa: E402
 from brm_ros.nodes.qos import KEEP_ALL_QOS  # noqa: E402
 from brm_ros.nodes.planner_node import PlannerNode  # noqa: E402
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters  # noqa: E402
-from brm_ros.planning.roadmap import RoadmapParams  # noqa: E402
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams  # noqa: E402
 from msg_adapters import cloud_to_covariances, occupancy_grid_to_map, path_to_poses  # noqa: E402
-from test_planner_core import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid  # noqa: E402
+from test_planner_state import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid  # noqa: E402
 from test_planner_node import (DEFAULT_COVARIANCE, DISCOVERY_TIMEOUT, Probe, System, belief_message,  # noqa: E402
                                raw_pose, start_system, stop)
 
@@ -191,7 +191,7 @@ def test_use_start_false_plans_from_the_published_belief(start_system, navigator
     map_msg = system.publish_world()
     mean, covariance = np.array([2.5, 3.0, 0.3]), np.diag([0.04, 0.03, 0.01])
     system.probe.belief_pub.publish(belief_message(mean, covariance))
-    system.spin_until(lambda: system.planner.core.belief is not None, what="belief")
+    system.spin_until(lambda: system.planner.state.belief is not None, what="belief")
     path, result, status = get_path(system, navigator, GOAL, start=[9.0, 9.0, 0.0], use_start=False)
     assert status == GoalStatus.STATUS_SUCCEEDED
     _, offline = offline_planner(map_msg)
@@ -204,24 +204,24 @@ def test_use_start_false_plans_from_the_published_belief(start_system, navigator
 def test_a_goal_while_the_first_roadmap_builds_is_answered_at_once(start_system, navigator, monkeypatch):
     system = start_system()
     release = threading.Event()
-    core = system.planner.core
-    build = core.keeper._build
+    state = system.planner.state
+    build = state.keeper._build
 
     def gated(*args, **kwargs):
         assert release.wait(CALL_TIMEOUT)
         return build(*args, **kwargs)
     gated.incremental = True
-    monkeypatch.setattr(core.keeper, "_build", gated)
+    monkeypatch.setattr(state.keeper, "_build", gated)
     from msg_adapters import beacons_to_pose_array, map_to_occupancy_grid
-    from brm_ros.planning.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
     system.probe.map_pub.publish(map_to_occupancy_grid(OccupancyMap(corridor_grid(), 0.1, (0.0, 0.0, 0.0), "map"),
                                                        Header(frame_id="map")))
     system.probe.beacons_pub.publish(beacons_to_pose_array(Header(frame_id="map"), BEACONS))
-    system.spin_until(lambda: core.keeper.status().building is not None, what="build started")
+    system.spin_until(lambda: state.keeper.status().building is not None, what="build started")
     _, result, status = get_path(system, navigator, GOAL)
     assert result.error_code == ComputePathToPose.Result.UNKNOWN and "ROADMAP_BUILDING" in result.error_msg
     release.set()
-    system.spin_until(lambda: core.graph is not None, what="roadmap")
+    system.spin_until(lambda: state.graph is not None, what="roadmap")
     path, result, status = get_path(system, navigator, GOAL)
     assert status == GoalStatus.STATUS_SUCCEEDED and len(path.poses) >= 2
 
@@ -230,7 +230,7 @@ def test_a_goal_while_the_first_roadmap_builds_is_answered_at_once(start_system,
 def test_cancel_ends_the_goal_canceled_and_the_node_keeps_serving(start_system, navigator, monkeypatch):
     system = start_system()
     system.publish_world()
-    planner = system.planner.core.graph.planner
+    planner = system.planner.state.graph.planner
     entered, release = threading.Event(), threading.Event()
     plan = planner.plan
 
@@ -270,7 +270,7 @@ def test_200_concurrent_goals_during_a_map_swap_are_all_answered(start_system):
     goal = ComputePathToPose.Goal(start=stamped(*START), goal=stamped(*GOAL), use_start=True)
     sent = [client.send_goal_async(goal) for _ in range(100)]
     from msg_adapters import map_to_occupancy_grid
-    from brm_ros.planning.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
     blocked = corridor_grid(block_north=True)
     system.probe.map_pub.publish(map_to_occupancy_grid(OccupancyMap(blocked, 0.1, (0.0, 0.0, 0.0), "map"),
                                                        Header(frame_id="map")))
@@ -278,8 +278,8 @@ def test_200_concurrent_goals_during_a_map_swap_are_all_answered(start_system):
     system.spin_until(lambda: all(f.done() for f in sent), CALL_TIMEOUT, "200 goals accepted")
     results = [f.result().get_result_async() for f in sent]
     system.spin_until(lambda: all(f.done() for f in results), 4 * CALL_TIMEOUT, "200 results")
-    core = system.planner.core
-    system.spin_until(lambda: core.keeper.status().idle and np.array_equal(core.graph.inputs.occupancy_map.data,
+    state = system.planner.state
+    system.spin_until(lambda: state.keeper.status().idle and np.array_equal(state.graph.inputs.occupancy_map.data,
                                                                            blocked), CALL_TIMEOUT, "swap")
     after = path_to_poses(system.call(GOAL))
     assert all(f.result().status == GoalStatus.STATUS_SUCCEEDED for f in results)
@@ -354,9 +354,9 @@ def test_autostart_false_waits_for_a_lifecycle_manager_and_basic_navigator_sees_
     executor.add_node(probe.node)
     system = System(planner, probe, executor)
     try:
-        assert planner.core is None and state(system) == "unconfigured"
+        assert planner.state is None and state(system) == "unconfigured"
         assert lifecycle(system, Transition.TRANSITION_CONFIGURE) and state(system) == "inactive"
-        system.spin_until(lambda: planner.core.graph is not None, CALL_TIMEOUT, "roadmap built while inactive")
+        system.spin_until(lambda: planner.state.graph is not None, CALL_TIMEOUT, "roadmap built while inactive")
         _, result, status = get_path(system, navigator, GOAL)
         assert status == GoalStatus.STATUS_ABORTED and result.error_code == ComputePathToPose.Result.UNKNOWN
         assert "inactive" in result.error_msg
@@ -378,9 +378,9 @@ def test_autostart_false_waits_for_a_lifecycle_manager_and_basic_navigator_sees_
         # cleanup frees the roadmap; configure + activate serve again
         assert lifecycle(system, Transition.TRANSITION_DEACTIVATE)
         assert lifecycle(system, Transition.TRANSITION_CLEANUP) and state(system) == "unconfigured"
-        assert planner.core is None and planner.nav2_actions is None
+        assert planner.state is None and planner.nav2_actions is None
         assert lifecycle(system, Transition.TRANSITION_CONFIGURE) and lifecycle(system, Transition.TRANSITION_ACTIVATE)
-        system.spin_until(lambda: planner.core.graph is not None, CALL_TIMEOUT, "roadmap after cleanup")
+        system.spin_until(lambda: planner.state.graph is not None, CALL_TIMEOUT, "roadmap after cleanup")
         path, _, status = get_path(system, navigator, GOAL)
         assert status == GoalStatus.STATUS_SUCCEEDED
         np.testing.assert_array_equal(path_to_poses(path), path_to_poses(again))
@@ -393,7 +393,7 @@ def test_bad_parameters_fail_configure_with_the_reason_and_the_node_stays_unconf
                                                                     Parameter("map_yaml", value="/no/such.yaml")])
     try:
         assert planner.trigger_configure() != rclpy.lifecycle.TransitionCallbackReturn.SUCCESS
-        assert planner.core is None and "map_yaml" in str(planner._configure_error)
+        assert planner.state is None and "map_yaml" in str(planner._configure_error)
     finally:
         planner.destroy_node()
     with pytest.raises(ValueError, match="map_yaml"):                   # autostart: the constructor says why

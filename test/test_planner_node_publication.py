@@ -12,7 +12,7 @@ from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.planner_node import LATCHED_QOS, MARKER_CATCH_UP_S, PlannerNode
 from msg_adapters import path_to_poses
 
-from test_planner_core import GOAL, SMALL
+from test_planner_state import GOAL, SMALL
 from test_planner_node import (DISCOVERY_TIMEOUT, Probe, System, belief_message, goal_message, stop, values_of,
                                DEFAULT_COVARIANCE)
 
@@ -87,7 +87,7 @@ def test_replans_publish_the_path_then_companions_and_one_status_each(ros_contex
     try:
         system.publish_world()
         system.probe.belief_pub.publish(belief_message([2.0, 3.5, 0.0], DEFAULT_COVARIANCE))
-        system.spin_until(lambda: system.planner.core.belief is not None, what="belief")
+        system.spin_until(lambda: system.planner.state.belief is not None, what="belief")
         since = len(system.probe.statuses)
         system.probe.goal_pub.publish(goal_message(GOAL))
         status = system.status_with("OK", since, trigger="goal")

@@ -5,9 +5,9 @@ from nav_msgs.srv import GetPlan
 from std_msgs.msg import Header
 
 from brm_ros.nodes.planner_node import SERVICE_QOS
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from msg_adapters import map_to_occupancy_grid
-from test_planner_core import GOAL, START, corridor_grid
+from test_planner_state import GOAL, START, corridor_grid
 from test_planner_node import BUILD_TIMEOUT, DISCOVERY_TIMEOUT, plan_request, start_system  # noqa: F401 (a fixture)
 
 CALLS = 1000
@@ -37,12 +37,12 @@ def test_a_thousand_rapid_calls_while_the_map_is_replaced(start_system):
     system.spin_until(client.service_is_ready, DISCOVERY_TIMEOUT, "burst client")
 
     served_while_building = []
-    plan = planner.core.plan
+    plan = planner.state.plan
 
     def recording_plan(request):
-        served_while_building.append(planner.core.keeper.status().building is not None)
+        served_while_building.append(planner.state.keeper.status().building is not None)
         return plan(request)
-    planner.core.plan = recording_plan
+    planner.state.plan = recording_plan
 
     maps = [map_to_occupancy_grid(OccupancyMap(grid, 0.1, (0.0, 0.0, 0.0), "map"), Header(frame_id="map"))
             for grid in (corridor_grid(block_south=True), corridor_grid(), corridor_grid(block_north=True))]
@@ -65,12 +65,12 @@ def test_a_thousand_rapid_calls_while_the_map_is_replaced(start_system):
     assert all(answer is not None for answer in answers)
     for answer, has_path in zip(answers, expected):
         assert (len(answer.poses) >= 2) == has_path
-    assert planner.core.keeper.status().requested >= 3                # the map was replaced during the burst
+    assert planner.state.keeper.status().requested >= 3                # the map was replaced during the burst
     assert any(served_while_building), "no call was served while a roadmap was being built"
     assert sum(planner.outcomes.values()) == CALLS
     assert planner.outcomes["OK"] == sum(expected)
     # still alive and consistent afterwards
-    system.spin_until(lambda: planner.core.keeper.status().idle, BUILD_TIMEOUT, "last rebuild")
+    system.spin_until(lambda: planner.state.keeper.status().idle, BUILD_TIMEOUT, "last rebuild")
     assert len(system.call(GOAL).poses) >= 2
     print(f"{CALLS} calls in {elapsed:.1f} s, {sum(served_while_building)} served during a rebuild, "
-          f"{planner.core.keeper.status().requested} roadmaps requested")
+          f"{planner.state.keeper.status().requested} roadmaps requested")

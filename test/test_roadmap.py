@@ -5,11 +5,11 @@ import pytest
 import reference_models as ref
 
 from brm_ros.core import star_product
-from brm_ros.planning import collision
-from brm_ros.planning.edges import discretise_edges, edge_transfers
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap, candidate_pairs
-from brm_ros.planning.sampling import medial_axis_cells
+from brm_ros.planning.world import collision
+from brm_ros.planning.roadmap.edges import discretise_edges, edge_transfers
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap, candidate_pairs
+from brm_ros.planning.roadmap.sampling import medial_axis_cells
 from planning_fixtures import random_world, two_corridor_world
 
 
@@ -145,7 +145,7 @@ def test_sphere_traced_line_of_sight_equals_exact_traversal():
 
 
 def test_line_of_sight_equals_the_reference_on_the_grid():
-    """World.line_of_sight against a per-cell clipping of the segment on the raw grid (test/reference_models.py),
+    """PlanningWorld.line_of_sight against a per-cell clipping of the segment on the raw grid (test/reference_models.py),
     beacons in free space and mounted in wall cells; pairs within 1 µm of a corner are left out (counted)."""
     world = random_world(9, beacons=10)
     grid = world.occupancy_map
@@ -204,12 +204,12 @@ def test_bad_roadmap_params_name_the_field(field, value):
 
 def test_world_clones_carry_every_attribute_but_the_changed_ones():
     """with_beacons / with_map copy the whole world (no hand-kept field list that a new field could miss)."""
-    from brm_ros.planning.occupancy_map import OccupancyMap
-    from brm_ros.planning.world import World
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.planning_world import PlanningWorld
 
     data = np.zeros((40, 60), np.int8)
     data[10:30, 25:28] = 100
-    world = World(OccupancyMap(data, 0.1, (1.0, 2.0, 0.3)), np.array([[2.0, 3.0], [4.0, 5.0]]), robot_radius=0.15)
+    world = PlanningWorld(OccupancyMap(data, 0.1, (1.0, 2.0, 0.3)), np.array([[2.0, 3.0], [4.0, 5.0]]), robot_radius=0.15)
     world.free_regions()
     moved = world.with_beacons(np.array([[3.0, 3.0]]), [7])
     assert moved.beacon_ids == (7,) and moved.beacons.shape == (1, 2)
@@ -219,7 +219,7 @@ def test_world_clones_carry_every_attribute_but_the_changed_ones():
     changed = data.copy()
     changed[10:30, 40:43] = 100
     rebuilt = world.with_map(OccupancyMap(changed, 0.1, (1.0, 2.0, 0.3)))
-    fresh = World(OccupancyMap(changed, 0.1, (1.0, 2.0, 0.3)), world.beacons, robot_radius=0.15)
+    fresh = PlanningWorld(OccupancyMap(changed, 0.1, (1.0, 2.0, 0.3)), world.beacons, robot_radius=0.15)
     assert set(vars(rebuilt)) >= set(vars(fresh))
     for name in ("obstacles", "inflated", "distance", "clearance"):
         np.testing.assert_array_equal(getattr(rebuilt, name), getattr(fresh, name), err_msg=name)

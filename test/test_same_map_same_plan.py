@@ -13,8 +13,8 @@ import yaml
 from PIL import Image
 
 from brm_ros import BeliefPlanner
-from brm_ros.planning.collision import inflate
-from brm_ros.planning.occupancy_map import MapError, OccupancyMap, canonical_resolution, load_map_yaml
+from brm_ros.planning.world.collision import inflate
+from brm_ros.planning.world.occupancy_map import MapError, OccupancyMap, canonical_resolution, load_map_yaml
 from brm_ros.planning.planner import (RoadmapParams, SearchParams, default_start_covariance, resolve_parameters,
                                       world_from_parameters)
 from brm_ros.resources import config_file
@@ -103,7 +103,7 @@ def planner_on(occupancy_map, beacons, **overrides) -> BeliefPlanner:
 
 
 def office():
-    from brm_ros.planning.beacons import load_beacons_yaml
+    from brm_ros.planning.world.beacons import load_beacons_yaml
 
     _, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
     return load_map_yaml(config_file("maps/office.yaml")), beacons
@@ -182,7 +182,7 @@ def test_a_map_recorded_in_a_bag_gives_the_plan_of_the_file(tmp_path):
 def test_the_roadmap_alone_shrugs_off_the_float32_rounding(monkeypatch, name):
     """Without the canonical resolution, 0.05 vs 0.05000000074505806 (1.5e-8 relative): nodes within 1e-6 m,
     the same edges, readings and route; so the robustness does not rest on the rounding alone."""
-    import brm_ros.planning.occupancy_map as occupancy_map_module
+    import brm_ros.planning.world.occupancy_map as occupancy_map_module
 
     monkeypatch.setattr(occupancy_map_module, "canonical_resolution", float)
     if name == "office":
@@ -209,7 +209,7 @@ def test_a_beacon_on_a_cell_corner_counts_the_same_walls_whatever_the_round_off(
     """The localizer's wall count (and the planner's line of sight) treat the four cells around a beacon on a
     cell corner as its own: a map origin off by 1e-9 m, or a float32 resolution, changes nothing."""
     from brm_ros.core.walls import count_wall_crossings
-    from brm_ros.planning.world import World
+    from brm_ros.planning.world.planning_world import PlanningWorld
 
     data = np.zeros((40, 40), np.int8)
     data[:, 20:23] = 100                      # a wall 3 cells thick from x = 1.0 to 1.15 m
@@ -219,7 +219,7 @@ def test_a_beacon_on_a_cell_corner_counts_the_same_walls_whatever_the_round_off(
     for origin_x, resolution in ((0.0, 0.05), (1e-9, 0.05), (-1e-9, 0.05), (0.0, float(np.float32(0.05)))):
         grid = OccupancyMap(data, resolution, (origin_x, 0.0, 0.0))
         counts.append(count_wall_crossings(grid, grid.obstacle_mask(), points, np.repeat(beacon, 3, axis=0)))
-        seen.append(World(grid, beacon, robot_radius=0.0).line_of_sight(points, np.repeat(beacon, 3, axis=0)))
+        seen.append(PlanningWorld(grid, beacon, robot_radius=0.0).line_of_sight(points, np.repeat(beacon, 3, axis=0)))
     for other in counts[1:]:
         np.testing.assert_array_equal(other, counts[0])
     for other in seen[1:]:

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 import reference_models as ref
-from brm_ros.planning.measures import make_measure
+from brm_ros.planning.search.measures import make_measure
 from brm_ros.planning.planner import BeliefPlanner, plan_steps, step_covariances
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from brm_ros.planning.search import plan_query
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
 from planning_fixtures import edge_heading, random_world, reference_turn, two_corridor_world
 
 START_COV = np.diag([0.02, 0.02, 0.005])
@@ -246,9 +246,9 @@ def test_search_failures_have_reasons():
     # Wall off the east end completely: the goal side is unreachable.
     data = world.occupancy_map.data.copy()
     data[:, 250:253] = 100
-    from brm_ros.planning.occupancy_map import OccupancyMap
-    from brm_ros.planning.world import World
-    cut = World(OccupancyMap(data, 0.1), world.beacons, range_model=world.range_model)
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.planning_world import PlanningWorld
+    cut = PlanningWorld(OccupancyMap(data, 0.1), world.beacons, range_model=world.range_model)
     roadmap = build_roadmap(cut, RoadmapParams(sampler="uniform", samples=200, seed=1))
     with pytest.raises(PlanningError, match="NO_VALID_PATH: the goal .* is not connected to the start in the map"):
         attach_query(roadmap, [2.0, 3.5, 0.0], [28.0, 3.5])

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from brm_ros.core.motion_model import ControlNoise, motion, wrap_angle
-from brm_ros.planning.collision import points_free
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.collision import points_free
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.controller import FollowerParameters, WaypointFollower, control_toward
 from brm_ros.sim.simulation import Simulation, seeded_generators
 from brm_ros.core.range_model import RangeModel

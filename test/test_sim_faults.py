@@ -13,7 +13,7 @@ from scipy import stats
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.core.walls import count_wall_crossings, grid_wall_count
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.contact import footprint_contact
 from brm_ros.sim.controller import FollowerParameters
 from brm_ros.sim.faults import BeaconFaults, FaultParameters, fault_generator

@@ -25,8 +25,8 @@ from std_msgs.msg import Header
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.nodes.localizer_node import LocalizerNode, beacon_index_from_frame
 from brm_ros.nodes.sim_node import SimNode
-from brm_ros.planning.beacons import load_beacons_yaml
-from brm_ros.planning.occupancy_map import load_map_yaml
+from brm_ros.planning.world.beacons import load_beacons_yaml
+from brm_ros.planning.world.occupancy_map import load_map_yaml
 from brm_ros.sim.settings import config_directory
 from msg_adapters import (gaussian_to_pose_with_covariance_stamped, pose_to_xytheta,
                           pose_with_covariance_stamped_to_gaussian, poses_to_path, time_to_seconds)

@@ -9,7 +9,7 @@ from scipy import stats
 
 import reference_models as ref
 from brm_ros.core.range_model import RangeModel
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.uwb import grid_line_of_sight, reading_limits, sample_ranges
 
 

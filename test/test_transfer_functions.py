@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from brm_ros.core import star_product as sp
-from brm_ros.core import transfer as tr
+from brm_ros.core import symplectic as tr
 from brm_ros.core.range_model import RangeModel
 from trajectories import (information_reference, joseph_reference, random_covariance, random_trajectory,
                           relative_error)

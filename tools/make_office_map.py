@@ -189,7 +189,7 @@ def beacons_yaml_text() -> str:
         "#     - {id: 0, x: 1.0, y: 2.0}   # id optional, defaults to the list index",
         "#     - [3.5, 2.0]                # a bare [x, y] pair is accepted too",
         "# A file may also be just a list of [x, y] pairs. Ids must be unique.",
-        "# Read with brm_ros.planning.beacons.load_beacons_yaml.",
+        "# Read with brm_ros.planning.world.beacons.load_beacons_yaml.",
         "beacons:",
     ]
     lines += [f"  - {{id: {i}, x: {x}, y: {y}}}" for i, (x, y) in enumerate(BEACONS)]
@@ -226,8 +226,8 @@ def render_png(map_yaml: Path, beacons_yaml: Path, png: Path) -> None:
     import matplotlib.pyplot as plt
 
     sys.path.insert(0, str(REPO))
-    from brm_ros.planning.beacons import load_beacons_yaml
-    from brm_ros.planning.occupancy_map import load_map_yaml
+    from brm_ros.planning.world.beacons import load_beacons_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
 
     grid = load_map_yaml(map_yaml)
     ids, xy = load_beacons_yaml(beacons_yaml)

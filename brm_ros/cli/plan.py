@@ -22,13 +22,13 @@ import numpy as np
 from ..config import default_model_file, default_params_file, load_node_parameters
 from ..parameters import node_schema
 from ..parameters.covariance import covariance_matrix
-from ..planning.beacons import load_beacons_yaml
-from ..planning.occupancy_map import load_map_yaml
-from ..planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance, plan_steps,
+from brm_ros.planning.world.beacons import load_beacons_yaml
+from brm_ros.planning.world.occupancy_map import load_map_yaml
+from brm_ros.planning.planner import (BeliefPlanner, PlanningError, SearchParams, default_start_covariance, plan_steps,
                                 world_from_parameters)
-from ..planning.roadmap import RoadmapParams
-from ..planning.collision_risk import sigma_multiplier
-from ..planning.search import METHODS, Plan
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
+from brm_ros.planning.search.collision_risk import sigma_multiplier
+from brm_ros.planning.search.dispatch import METHODS, Plan
 from ..resources import config_file
 
 #: The bundled default scenario, relative to the config folder of the install.
@@ -161,7 +161,7 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     total = time.perf_counter() - clock
 
     if args.plot:
-        from ..planning.plotting import plot_plans
+        from brm_ros.planning.plotting import plot_plans
 
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
         delta = search.max_collision_probability

@@ -12,7 +12,7 @@ the upper-right block of S0 ⋆ S_edge::
 
     Σ_L = X + W (I - Σ0 Y)⁻¹ Σ0 Z,   S_edge = [[W, X], [Y, Z]]
 
-Unlike the symplectic product (:mod:`brm_ros.core.transfer`), every inverse
+Unlike the symplectic product (:mod:`brm_ros.core.symplectic`), every inverse
 here is of I + (PSD)(PSD), so composing hundreds of steps with strong
 measurements stays accurate to float64 round-off. This is the form the
 planner stores per edge.

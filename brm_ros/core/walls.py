@@ -14,7 +14,7 @@ count as free (the map says nothing there).
 
 Only numpy: the grid is any object with ``world_to_local`` (world metres to
 continuous cell coordinates ``(u, v)``), ``width`` and ``height``, e.g.
-:class:`brm_ros.planning.occupancy_map.OccupancyMap`.
+:class:`brm_ros.planning.world.occupancy_map.OccupancyMap`.
 """
 from __future__ import annotations
 

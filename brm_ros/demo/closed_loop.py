@@ -333,7 +333,7 @@ def _planned_profile(planner, plan_poses: np.ndarray, goal) -> Optional[Predicte
     start and goal to the same roadmap gives the query the plan was searched on.
     """
     outcome = planner.last_outcome
-    graph = planner.core.graph
+    graph = planner.state.graph
     if outcome is None or outcome.plan is None or graph is None or outcome.generation != graph.generation:
         return None
     waypoints = outcome.plan.waypoints
@@ -375,14 +375,14 @@ def demo_figure(results: Sequence[RunResult], map_yaml: str | Path, beacons_yaml
     """
     import matplotlib.pyplot as plt
 
-    from ..planning.beacons import load_beacons_yaml
-    from ..planning.occupancy_map import load_map_yaml
-    from ..planning.plotting import METHOD_COLOURS
-    from ..planning.world import World
+    from brm_ros.planning.world.beacons import load_beacons_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
+    from brm_ros.planning.plotting import METHOD_COLOURS
+    from brm_ros.planning.world.planning_world import PlanningWorld
     from .figures import draw_method_map, draw_sigma_profile
 
     occupancy_map = load_map_yaml(map_yaml)
-    world = World(occupancy_map, load_beacons_yaml(beacons_yaml)[1])
+    world = PlanningWorld(occupancy_map, load_beacons_yaml(beacons_yaml)[1])
     width, height = occupancy_map.size_m
     columns = max(len(results), 1)
     panel_width = 8.0

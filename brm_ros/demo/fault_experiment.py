@@ -28,7 +28,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..planning.plotting import METHOD_COLOURS
+from brm_ros.planning.plotting import METHOD_COLOURS
 from . import office_experiment
 from .fault_sets import DROPOUT, FAULT_SETS, LOCALIZERS
 

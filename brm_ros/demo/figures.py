@@ -78,7 +78,7 @@ def draw_method_map(ax, world, method: str, profile: PredictedProfile, waypoints
     Parameters
     ----------
     ax : matplotlib Axes
-    world : World
+    world : PlanningWorld
         Map and beacons (:func:`brm_ros.planning.plotting.draw_world`).
     method : str
     profile : PredictedProfile
@@ -93,7 +93,7 @@ def draw_method_map(ax, world, method: str, profile: PredictedProfile, waypoints
     title : str, optional
     """
     from ..core.ellipse import ellipse_polygon
-    from ..planning.plotting import draw_world
+    from brm_ros.planning.plotting import draw_world
 
     draw_world(ax, world)
     waypoints = np.asarray(waypoints, float)

@@ -37,9 +37,9 @@ def indoor_plans(methods: Sequence[str] = ("brm", "shortest"), drop_beacon=None)
 
     ``drop_beacon``: plan without this beacon (the planner's answer once ``/beacons`` drops it).
     """
-    from ..planning.query import attach_query
-    from ..planning.roadmap import RoadmapParams, build_roadmap
-    from ..planning.search import plan_query
+    from brm_ros.planning.roadmap.query import attach_query
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.search.dispatch import plan_query
 
     config = indoor.config()
     world, start, goal = example_world(config)

@@ -50,7 +50,7 @@ from ..core.walls import grid_wall_count
 from ..localization.ekf_localizer import EkfLocalizer
 from ..localization.fusion import StreamFusion
 from ..localization.settings import localizer_settings_from
-from ..planning.plotting import METHOD_COLOURS
+from brm_ros.planning.plotting import METHOD_COLOURS
 from ..resources import config_file
 from ..sim.settings import sim_settings_from
 from ..sim.world import build_simulation, load_world
@@ -273,11 +273,11 @@ def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] =
     query : Query
     plans : dict of str to Plan
     """
-    from ..planning.beacons import load_beacons_yaml
-    from ..planning.occupancy_map import load_map_yaml
-    from ..planning.planner import (BeliefPlanner, SearchParams, default_start_covariance,
+    from brm_ros.planning.world.beacons import load_beacons_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
+    from brm_ros.planning.planner import (BeliefPlanner, SearchParams, default_start_covariance,
                                     world_from_parameters)
-    from ..planning.roadmap import RoadmapParams
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 
     params = load_node_parameters("brm_planner")
     ids, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
@@ -408,7 +408,7 @@ def make_figure(experiment: MonteCarlo):
 
 def draw_runs_map(ax, experiment: MonteCarlo) -> None:
     """Every run's true path on the office map, with each plan dashed."""
-    from ..planning.plotting import draw_world
+    from brm_ros.planning.plotting import draw_world
 
     draw_world(ax, _world())
     for method in experiment.plans:
@@ -443,11 +443,11 @@ def draw_final_errors(ax, experiment: MonteCarlo) -> None:
 
 
 def _world():
-    from ..planning.beacons import load_beacons_yaml
-    from ..planning.occupancy_map import load_map_yaml
-    from ..planning.world import World
+    from brm_ros.planning.world.beacons import load_beacons_yaml
+    from brm_ros.planning.world.occupancy_map import load_map_yaml
+    from brm_ros.planning.world.planning_world import PlanningWorld
 
-    return World(load_map_yaml(config_file("maps/office.yaml")),
+    return PlanningWorld(load_map_yaml(config_file("maps/office.yaml")),
                  load_beacons_yaml(config_file("maps/office_beacons.yaml"))[1])
 
 

@@ -98,15 +98,15 @@ def predicted_profile(query, plan) -> PredictedProfile:
 
     Parameters
     ----------
-    query : brm_ros.planning.query.Query
+    query : brm_ros.planning.roadmap.query.Query
         The query the plan was searched on.
-    plan : brm_ros.planning.search.Plan
+    plan : brm_ros.planning.search.dispatch.Plan
 
     Returns
     -------
     PredictedProfile
     """
-    from ..planning.planner import plan_steps
+    from brm_ros.planning.planner import plan_steps
 
     steps = plan_steps(query, plan)
     before = np.array([step["pose_before"] for step in steps], float).reshape(-1, 3)

@@ -101,7 +101,7 @@ def build(cfg: ExampleConfig):
 
     Returns
     -------
-    world : World
+    world : PlanningWorld
         Street lights (outside the dark goal pocket) first, the gateway's beacons last.
     start : ndarray, shape (3,)
         Bottom-right corner, heading north.

@@ -22,10 +22,10 @@ import numpy as np
 
 from ..core.motion_model import ControlNoise
 from ..core.range_model import RangeModel
-from ..planning.query import attach_query
-from ..planning.roadmap import RoadmapParams, build_roadmap
-from ..planning.search import plan_query
-from ..planning.world import World
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from ..sim.controller import FollowerParameters
 from .execute import execute_plan, seed_int, trial_seed
 from .runner import finish, format_table, run_trials, write_csv
@@ -56,7 +56,7 @@ class ExampleConfig:
     methods: tuple = METHODS        # the first is drawn solid, the others dashed
 
 
-#: name -> function(config) -> (World, start pose (3,), goal (2,)); filled by the experiment modules.
+#: name -> function(config) -> (PlanningWorld, start pose (3,), goal (2,)); filled by the experiment modules.
 WORLD_BUILDERS: dict[str, Callable] = {}
 
 
@@ -70,8 +70,8 @@ def range_model(config: ExampleConfig) -> RangeModel:
     return RangeModel(max_range=config.max_range, line_of_sight=True)
 
 
-def make_world(config: ExampleConfig, occupancy_map, beacons) -> World:
-    return World(occupancy_map, beacons, ControlNoise(), range_model(config), robot_radius=config.robot_radius)
+def make_world(config: ExampleConfig, occupancy_map, beacons) -> PlanningWorld:
+    return PlanningWorld(occupancy_map, beacons, ControlNoise(), range_model(config), robot_radius=config.robot_radius)
 
 
 def execution_trial(task: tuple) -> dict:
@@ -108,7 +108,7 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
     plans = {m: plan_query(query, START_COVARIANCE, m, measure="trace", block=config.measure_block)
              for m in config.methods}
     figure = os.path.join(out_dir, f"{config.name}.png")
-    from ..planning.plotting import plot_plans
+    from brm_ros.planning.plotting import plot_plans
 
     names = {"brm": "BRM", "minmax": "min-max BRM", "shortest": "PRM shortest path"}
     others = ", ".join(names[m] for m in config.methods[1:])
@@ -120,7 +120,7 @@ def run_example(config: ExampleConfig, executor, out_dir: str, title: str):
     trials_csv = os.path.join(out_dir, "trials.csv")
     write_csv(trials_csv, rows)
     summary = []
-    from ..planning.planner import step_covariances
+    from brm_ros.planning.planner import step_covariances
 
     for m in config.methods:
         plan = plans[m]
@@ -189,8 +189,8 @@ def plot_sigma_profile(path: str, query, plans: list, summary: list[dict], rows:
     """
     import matplotlib.pyplot as plt
 
-    from ..planning.planner import step_covariances
-    from ..planning.plotting import METHOD_COLOURS
+    from brm_ros.planning.planner import step_covariances
+    from brm_ros.planning.plotting import METHOD_COLOURS
 
     figure, ax = plt.subplots(figsize=(10, 4.4))
     for plan, row in zip(plans, summary):

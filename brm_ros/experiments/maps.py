@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 WALL = 100
 

@@ -52,11 +52,11 @@ import numpy as np
 
 from ..core.motion_model import ControlNoise
 from ..core.range_model import RangeModel
-from ..planning.occupancy_map import OccupancyMap
-from ..planning.query import attach_query
-from ..planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from ..planning.search import plan_query
-from ..planning.world import World
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from .execute import EXPERIMENT_FOLLOWER, execute_plan, seed_int, trial_seed
 
 METHODS = ("brm", "shortest")
@@ -149,9 +149,9 @@ def _free_map(size: float, resolution: float) -> OccupancyMap:
 
 
 def plan_layout(config: QualityConfig, index: int, level: float):
-    """World, query and the two plans of one (layout, level). Returns (world, query, {method: Plan}, layout)."""
+    """PlanningWorld, query and the two plans of one (layout, level). Returns (world, query, {method: Plan}, layout)."""
     spec = layout(config, index)
-    world = World(_free_map(config.size, config.resolution), spec["beacons"], ControlNoise(),
+    world = PlanningWorld(_free_map(config.size, config.resolution), spec["beacons"], ControlNoise(),
                   config.range_model(level), robot_radius=0.2)
     params = RoadmapParams(samples=config.samples, sampler="uniform", k=config.k, seed=spec["roadmap_seed"],
                            step_length=config.step_length, turn_step=config.turn_step)
@@ -270,7 +270,7 @@ def plot(config: QualityConfig, summary: list[dict], path: str, xlabel: str, tit
     """Left: mean ± SEM (the paper's statistic). Right: median and quartiles of the runs (robust)."""
     import matplotlib.pyplot as plt
 
-    from ..planning.plotting import METHOD_COLOURS
+    from brm_ros.planning.plotting import METHOD_COLOURS
 
     labels = {"brm": "BRM", "shortest": "PRM shortest path"}
     figure, axes = plt.subplots(1, 2, figsize=(12, 4.6))
@@ -307,8 +307,8 @@ def plot_layout(config: QualityConfig, level: float, path: str, index: int = 0) 
     """The paper's Fig. 4: one layout, its beacon trajectories and both plans with ellipses."""
     import matplotlib.pyplot as plt
 
-    from ..planning.planner import step_covariances
-    from ..planning.plotting import draw_plan, draw_world
+    from brm_ros.planning.planner import step_covariances
+    from brm_ros.planning.plotting import draw_plan, draw_world
 
     world, query, plans, spec = plan_layout(config, index, level)
     figure, ax = plt.subplots(figsize=(7.5, 7.8))

@@ -35,10 +35,10 @@ from scipy.sparse.csgraph import shortest_path
 
 from ..core.motion_model import ControlNoise
 from ..core.range_model import RangeModel
-from ..planning.query import attach_query
-from ..planning.roadmap import PlanningError, RoadmapParams, build_roadmap
-from ..planning.search import plan_query
-from ..planning.world import World
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from .execute import seed_int, trial_seed
 from .quality import START_COVARIANCE, _free_map
 from .runner import finish, format_table, run_trials, write_csv
@@ -104,7 +104,7 @@ def speed_trial(task: tuple) -> list[dict]:
     margin = 0.05 * size
     beacons = np.random.default_rng(beacon_seq).uniform(margin, size - margin, (cfg.beacons, 2))
     model = RangeModel(std_slope=0.0, std_offset=cfg.std_offset, max_range=cfg.max_range, line_of_sight=False)
-    world = World(_free_map(size, cfg.resolution), beacons, ControlNoise(), model, robot_radius=0.2)
+    world = PlanningWorld(_free_map(size, cfg.resolution), beacons, ControlNoise(), model, robot_radius=0.2)
     samples = max(10, int(round(cfg.node_density * size * size)))
     clock = time.perf_counter()
     roadmap = build_roadmap(world, RoadmapParams(samples=samples, sampler="uniform", k=cfg.k,

@@ -18,10 +18,10 @@ from typing import Optional
 
 import numpy as np
 
-from brm_ros.planning.incremental import update_beacons, update_map
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.incremental import update_beacons, update_map
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
-from brm_ros.planning.roadmap import RoadmapParams
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 
 
 # --------------------------------------------------------------------------- world and graph
@@ -54,7 +54,7 @@ def build_belief_planner(inputs: WorldInputs, progress: Optional[Callable[[str, 
     """Build the roadmap of ``inputs`` exactly as ``brm-plan`` does (same parameters, same seed).
 
     With the ``previous`` graph built from the same model parameters, a map or
-    beacon change is applied incrementally (:mod:`brm_ros.planning.incremental`):
+    beacon change is applied incrementally (:mod:`brm_ros.planning.roadmap.incremental`):
     only the affected tiles, edges and transfers are recomputed, and the result
     is the graph a full build would give, bit for bit.
     """

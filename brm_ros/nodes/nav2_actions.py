@@ -3,7 +3,7 @@
 Thin glue, only when ``nav2_msgs`` is importable (:data:`NAV2_AVAILABLE`;
 without it :data:`NAV2_UNAVAILABLE_REASON` says why). A goal becomes one
 :class:`~brm_ros.nodes.plan_outcomes.PlanRequest` (through poses: one per
-leg), the core plans it in a worker thread while the goal's executor thread
+leg), the planner state plans it in a worker thread while the goal's executor thread
 watches for a cancel request, and the outcome goes through the node's
 ``report`` like a ``~/plan`` call: the same Path (poses and stamps), the
 same companions (``~/plan_covariance``, ``~/goal_belief``, markers,
@@ -75,7 +75,7 @@ class Nav2PlannerActions:
     Parameters
     ----------
     node : rclpy.node.Node
-    core : PlannerCore
+    state : PlannerState
         Plans the requests (``plan``, ``plan_through``).
     report : callable
         ``report(outcome, publish) -> Path`` (:data:`Report`).
@@ -92,13 +92,13 @@ class Nav2PlannerActions:
         ``nav2_msgs`` is not importable (check :data:`NAV2_AVAILABLE` first).
     """
 
-    def __init__(self, node: Node, core: Any, report: Report, publish_queued: Callable[[], None],
+    def __init__(self, node: Node, state: Any, report: Report, publish_queued: Callable[[], None],
                  to_pose_name: str = "compute_path_to_pose",
                  through_poses_name: str = "compute_path_through_poses") -> None:
         if not NAV2_AVAILABLE:
             raise RuntimeError(NAV2_UNAVAILABLE_REASON)
         self._node = node
-        self._core = core
+        self._state = state
         self._report = report
         self._publish_queued = publish_queued
         self._pool = concurrent.futures.ThreadPoolExecutor(PLANNING_WORKERS, thread_name_prefix="brm_nav2_plan")
@@ -161,13 +161,13 @@ class Nav2PlannerActions:
         request = self._to_pose_request(goal_handle.request)
         if isinstance(request, PlanOutcome):
             return self._finish(goal_handle, ComputePathToPose, request)
-        return self._finish(goal_handle, ComputePathToPose, self._run(goal_handle, self._core.plan, request))
+        return self._finish(goal_handle, ComputePathToPose, self._run(goal_handle, self._state.plan, request))
 
     def _execute_through_poses(self, goal_handle):
         legs = self._through_poses_requests(goal_handle.request)
         if isinstance(legs, PlanOutcome):
             return self._finish(goal_handle, ComputePathThroughPoses, legs)
-        return self._finish(goal_handle, ComputePathThroughPoses, self._run(goal_handle, self._core.plan_through,
+        return self._finish(goal_handle, ComputePathThroughPoses, self._run(goal_handle, self._state.plan_through,
                                                                             legs))
 
     def _run(self, goal_handle, plan: Callable, request) -> Optional[PlanOutcome]:

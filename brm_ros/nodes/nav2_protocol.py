@@ -14,7 +14,7 @@ from typing import Optional
 
 from brm_ros.nodes.plan_outcomes import (INACTIVE, INTERNAL_ERROR, INVALID_FRAME, INVALID_PLANNER, NO_BEACONS,
                                          NO_BELIEF, NO_MAP, OK, ROADMAP_BUILDING, ROADMAP_FAILED)
-from brm_ros.planning.search import METHODS
+from brm_ros.planning.search.dispatch import METHODS
 
 #: The ``planner_id`` of Nav2's default planner configuration (``planner_plugins: ["GridBased"]``).
 NAV2_DEFAULT_PLANNER_ID = "GridBased"

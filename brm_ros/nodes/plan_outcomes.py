@@ -14,7 +14,7 @@ import numpy as np
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.validation import finite_array
 from brm_ros.planning.planner import SearchParams
-from brm_ros.planning.search import Plan
+from brm_ros.planning.search.dispatch import Plan
 
 
 # --------------------------------------------------------------------------- failure codes

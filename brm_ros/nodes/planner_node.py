@@ -1,6 +1,6 @@
 """``brm_planner``: Belief Roadmap planning as a ROS 2 node.
 
-Thin glue around :class:`brm_ros.nodes.planner_core.PlannerCore` (state,
+Thin glue around :class:`brm_ros.nodes.planner_state.PlannerState` (state,
 validation, replanning decisions, background roadmap builds) and
 :mod:`msg_adapters` (every message conversion).
 
@@ -71,7 +71,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from brm_ros.nodes.nav2_actions import NAV2_AVAILABLE, NAV2_UNAVAILABLE_REASON, Nav2PlannerActions
-from brm_ros.nodes.planner_core import QUERY_TRIGGERS, GraphEvent, PlanOutcome, PlannerCore, planner_settings_from
+from brm_ros.nodes.planner_state import QUERY_TRIGGERS, GraphEvent, PlanOutcome, PlannerState, planner_settings_from
 from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes
 from brm_ros.parameters import node_schema
 from msg_adapters import (
@@ -134,7 +134,7 @@ class PlannerNode(LifecycleNode):
 
     Attributes
     ----------
-    core : PlannerCore
+    state : PlannerState
         State, graph and decisions (tests and benchmarks may read it).
     outcomes : collections.Counter
         Requests served, by outcome code.
@@ -173,7 +173,7 @@ class PlannerNode(LifecycleNode):
         self._stale_markers: Optional[Publication] = None
         self._diagnostics_lock = threading.Lock()
         self._closing = False
-        self.core: Optional[PlannerCore] = None
+        self.state: Optional[PlannerState] = None
         self.nav2_actions: Optional[Nav2PlannerActions] = None
         self._entities: list = []                       # (destroy, entity) of what configure created
         self._configure_error: Optional[Exception] = None
@@ -203,13 +203,13 @@ class PlannerNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Serve requests (``~/plan``, the Nav2 actions, ``/goal_pose``)."""
-        self.core.set_serving(True)
+        self.state.set_serving(True)
         self.get_logger().info("active: serving requests")
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop serving: requests get INACTIVE (Nav2: UNKNOWN, "inactive"); inputs are still taken."""
-        self.core.set_serving(False)
+        self.state.set_serving(False)
         self.get_logger().info("inactive: requests are refused until activated")
         return super().on_deactivate(state)
 
@@ -232,9 +232,9 @@ class PlannerNode(LifecycleNode):
 
     def _teardown(self) -> None:
         """Stop the roadmap thread and the action servers; destroy the configured entities."""
-        core, self.core = self.core, None
-        if core is not None:
-            core.close()
+        state, self.state = self.state, None
+        if state is not None:
+            state.close()
         actions, self.nav2_actions = self.nav2_actions, None
         if actions is not None:
             actions.destroy()
@@ -272,9 +272,9 @@ class PlannerNode(LifecycleNode):
             callback_group=self._publish_group))
 
         self._closing = False
-        self.core = PlannerCore(params, log=self._log, on_graph_event=self._queue_graph_event)
-        self.core.set_serving(False)                     # until activated
-        topics = self.core.settings.topics
+        self.state = PlannerState(params, log=self._log, on_graph_event=self._queue_graph_event)
+        self.state.set_serving(False)                     # until activated
+        topics = self.state.settings.topics
         group = self._input_group
         subscribe = lambda *args, **kwargs: keep(self.destroy_subscription,  # noqa: E731
                                                  self.create_subscription(*args, **kwargs))
@@ -293,16 +293,16 @@ class PlannerNode(LifecycleNode):
         self._heartbeat = keep(self.destroy_timer, self.create_timer(
             BUILD_HEARTBEAT_S, self._guarded("heartbeat", self._log_long_build), callback_group=group))
         if NAV2_AVAILABLE:
-            self.nav2_actions = Nav2PlannerActions(self, self.core, self._report, self.publish_queued,
+            self.nav2_actions = Nav2PlannerActions(self, self.state, self._report, self.publish_queued,
                                                    str(params["compute_path_to_pose_action"]),
                                                    str(params["compute_path_through_poses_action"]))
             actions = (f"actions {self.nav2_actions.to_pose_name} and {self.nav2_actions.through_poses_name}")
         else:
             actions = "no Nav2 actions"
             self.get_logger().info(f"Nav2 actions off: {NAV2_UNAVAILABLE_REASON}")
-        settings = self.core.settings
-        map_source = settings.map_yaml if self.core.occupancy_map is not None else topics["map_topic"]
-        beacon_source = (settings.beacons_yaml or "the beacons parameter") if self.core.beacons is not None \
+        settings = self.state.settings
+        map_source = settings.map_yaml if self.state.occupancy_map is not None else topics["map_topic"]
+        beacon_source = (settings.beacons_yaml or "the beacons parameter") if self.state.beacons is not None \
             else topics["beacons_topic"]
         self.get_logger().info(f"planning in frame {settings.frame_id!r} with {settings.search.method} / "
                                f"{settings.search.measure}; map from {map_source}, beacons from {beacon_source}; "
@@ -318,7 +318,7 @@ class PlannerNode(LifecycleNode):
     def _on_map(self, msg: OccupancyGrid) -> None:
         try:
             occupancy_map = occupancy_grid_to_map(msg)
-            generation = self.core.set_map(occupancy_map)
+            generation = self.state.set_map(occupancy_map)
         except ValueError as error:
             self._reject("map", error)
             return
@@ -330,7 +330,7 @@ class PlannerNode(LifecycleNode):
         try:
             self._check_frame(msg.header.frame_id, "beacons")
             beacons = pose_array_to_beacons(msg)
-            generation = self.core.set_beacons(beacons)
+            generation = self.state.set_beacons(beacons)
         except ValueError as error:
             self._reject("beacons", error)
             return
@@ -341,20 +341,20 @@ class PlannerNode(LifecycleNode):
         try:
             self._check_frame(msg.header.frame_id, "belief")
             mean, covariance = pose_with_covariance_stamped_to_gaussian(msg)
-            request = self.core.set_belief(mean, covariance)
+            request = self.state.set_belief(mean, covariance)
         except ValueError as error:
             self._reject("belief", error)
             return
         if request is not None:
-            self._report(self.core.plan(request))
+            self._report(self.state.plan(request))
 
     def _on_goal(self, msg: PoseStamped) -> None:
         try:
             goal = pose_to_xytheta(msg.pose, field="pose")
         except ValueError as error:
-            self._report(self.core.failure("goal", "INVALID_POSE", str(error)))
+            self._report(self.state.failure("goal", "INVALID_POSE", str(error)))
             return
-        self._report(self.core.plan(self.core.set_goal(goal[:2], msg.header.frame_id)))
+        self._report(self.state.plan(self.state.set_goal(goal[:2], msg.header.frame_id)))
 
     # ------------------------------------------------------------- service
     def _on_plan_service(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
@@ -371,8 +371,8 @@ class PlannerNode(LifecycleNode):
             start_frame = request.start.header.frame_id
             start = pose_to_xytheta(request.start.pose, field="start.pose") if start_frame else None
         except ValueError as error:
-            return self.core.failure("service", "INVALID_POSE", str(error))
-        return self.core.plan(self.core.service_request(goal[:2], request.goal.header.frame_id, start,
+            return self.state.failure("service", "INVALID_POSE", str(error))
+        return self.state.plan(self.state.service_request(goal[:2], request.goal.header.frame_id, start,
                                                         start_frame))
 
     # ------------------------------------------------------------- outputs
@@ -465,7 +465,7 @@ class PlannerNode(LifecycleNode):
         if plan is not None and not self._superseded(item):
             self._goal_belief_pub.publish(gaussian_to_pose_with_covariance_stamped(header, waypoints[-1],
                                                                                    covariances[-1]))
-        if self.core.settings.publish_markers and not self._superseded(item):
+        if self.state.settings.publish_markers and not self._superseded(item):
             if self._markers_pub.get_subscription_count() > 0:
                 self._publish_markers(item)
             else:
@@ -488,7 +488,7 @@ class PlannerNode(LifecycleNode):
         if item is None or self._markers_pub.get_subscription_count() == 0:
             return
         with self._publication_lock:
-            if not self._superseded(item) and self.core.settings.publish_markers:
+            if not self._superseded(item) and self.state.settings.publish_markers:
                 self._publish_markers(item)
             else:
                 with self._queue_lock:
@@ -541,24 +541,24 @@ class PlannerNode(LifecycleNode):
             self._publish_status("roadmap", level, event.message, values)
             swapped = swapped or event.kind == "ready"
         if swapped:
-            request = self.core.on_graph_ready()
+            request = self.state.on_graph_ready()
             if request is not None:
-                self._report(self.core.plan(request))
+                self._report(self.state.plan(request))
 
     def _log_long_build(self) -> None:
-        status = self.core.keeper.status()
+        status = self.state.keeper.status()
         if status.building is not None and status.build_elapsed_s >= BUILD_HEARTBEAT_S:
             self.get_logger().info(f"roadmap #{status.building} still building: {status.phase} done, "
                                    f"{status.build_elapsed_s:.0f} s so far")
 
     # ------------------------------------------------------------- parameters
     def _apply_parameters(self, changes: dict) -> Optional[str]:
-        """A run-time change: the core applies it as a whole or raises ``ValueError`` (refused, with the reason)."""
-        if self.core is None:                              # unconfigured: checked now, read at configure
+        """A run-time change: the planner state applies it as a whole or raises ``ValueError`` (refused, with the reason)."""
+        if self.state is None:                              # unconfigured: checked now, read at configure
             current = {name: self.get_parameter(name).value for name in self._schema.names}
             planner_settings_from({**current, **changes})
             return f"parameters {', '.join(sorted(changes))} set (read at configure)"
-        update = self.core.update_parameters(changes)
+        update = self.state.update_parameters(changes)
         if not update.names:
             return None
         return (f"parameters {', '.join(update.names)} changed"

@@ -15,7 +15,7 @@ import numpy as np
 from brm_ros.config import control_noise_from, range_model_from
 from brm_ros.parameters import PLANNER_NODE, covariance_from_list, node_schema
 from brm_ros.planning.planner import SearchParams
-from brm_ros.planning.roadmap import RoadmapParams
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 
 NODE_NAME = "brm_planner"
 #: Input topic names (read-only after start-up).

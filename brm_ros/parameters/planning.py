@@ -1,7 +1,7 @@
 """``roadmap.*`` (paper Alg. 1) and ``search.*`` (Alg. 2 / 3) parameters of the planner.
 
 The defaults here are the node's and ``brm-plan``'s; the planning dataclasses
-(:class:`~brm_ros.planning.roadmap.RoadmapParams`,
+(:class:`~brm_ros.planning.roadmap.belief_roadmap.RoadmapParams`,
 :class:`~brm_ros.planning.planner.SearchParams`) must agree, and a test checks
 that they do. The choices (samplers, methods, measures) are checked against
 the planning modules' tuples the same way. This module imports nothing from

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eigh
 
-from ..core.validation import covariance_array, finite_array
+from brm_ros.core.validation import covariance_array, finite_array
 
 
 @dataclass(frozen=True)

@@ -13,17 +13,17 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from ..config import control_noise_from, range_model_from
-from ..parameters.covariance import covariance_from_list, covariance_matrix
-from .measures import make_measure
-from .occupancy_map import OccupancyMap
-from .query import AttachCache, Query, attach_query
-from . import compiled_search
-from .errors import PlanningError
-from .roadmap import BeliefRoadmap, Progress, RoadmapParams, build_roadmap
-from .plan import Plan, plan_steps, step_covariances
-from .search import METHODS, plan_query
-from .world import World
+from brm_ros.config import control_noise_from, range_model_from
+from brm_ros.parameters.covariance import covariance_from_list, covariance_matrix
+from brm_ros.planning.search.measures import make_measure
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.query import AttachCache, Query, attach_query
+from brm_ros.planning.search import compiled_search
+from brm_ros.planning.errors import PlanningError
+from brm_ros.planning.roadmap.belief_roadmap import BeliefRoadmap, Progress, RoadmapParams, build_roadmap
+from brm_ros.planning.search.plan import Plan, plan_steps, step_covariances
+from brm_ros.planning.search.dispatch import METHODS, plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class SearchParams:
     method : str
         ``brm``, ``brm-ekf``, ``minmax``, ``shortest`` or ``exact``.
     measure, measure_block : str
-        See :func:`brm_ros.planning.measures.make_measure`.
+        See :func:`brm_ros.planning.search.measures.make_measure`.
     max_planning_time : float
         Seconds (0 = no limit).
     max_collision_probability : float
@@ -102,9 +102,9 @@ class SearchParams:
 
 
 def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[str, Any],
-                          beacon_ids=None) -> World:
-    """A :class:`World` with the models and obstacle settings of a parameter set."""
-    return World(occupancy_map, np.asarray(beacons, float).reshape(-1, 2),
+                          beacon_ids=None) -> PlanningWorld:
+    """A :class:`PlanningWorld` with the models and obstacle settings of a parameter set."""
+    return PlanningWorld(occupancy_map, np.asarray(beacons, float).reshape(-1, 2),
                  noise=control_noise_from(params), range_model=range_model_from(params),
                  robot_radius=float(params.get("roadmap.robot_radius", 0.2)),
                  unknown_is_occupied=bool(params.get("roadmap.unknown_is_occupied", True)),
@@ -153,14 +153,14 @@ class BeliefPlanner:
     attach_cache: AttachCache = field(default_factory=AttachCache, repr=False, compare=False)
 
     @classmethod
-    def build(cls, world: World, roadmap_params: RoadmapParams = RoadmapParams(),
+    def build(cls, world: PlanningWorld, roadmap_params: RoadmapParams = RoadmapParams(),
               search: SearchParams = SearchParams(), progress: Optional[Progress] = None,
               start_covariance=None, notice: Optional[Callable[[str], None]] = None) -> "BeliefPlanner":
         """Sample and connect the roadmap and compute every edge transfer.
 
         ``notice`` is told one line if the compiled search has to be compiled
         (the first run after an install, several seconds; see
-        :func:`~brm_ros.planning.compiled_search.warm_up`).
+        :func:`~brm_ros.planning.search.compiled_search.warm_up`).
         """
         clock = time.perf_counter()
         roadmap = build_roadmap(world, roadmap_params, progress)
@@ -202,8 +202,8 @@ class BeliefPlanner:
         ValueError
             Unreadable files, unknown or ambiguous parameter names, bad values.
         """
-        from .beacons import load_beacons_yaml
-        from .occupancy_map import load_map_yaml
+        from brm_ros.planning.world.beacons import load_beacons_yaml
+        from brm_ros.planning.world.occupancy_map import load_map_yaml
 
         values = resolve_parameters(params, overrides)
         beacon_ids, beacons = load_beacons_yaml(beacons_yaml)
@@ -212,7 +212,7 @@ class BeliefPlanner:
                          progress, start_covariance=default_start_covariance(values), notice=notice)
 
     @property
-    def world(self) -> World:
+    def world(self) -> PlanningWorld:
         return self.roadmap.world
 
     def attach(self, start_pose, goal_xy) -> Query:
@@ -249,7 +249,7 @@ class BeliefPlanner:
         search : SearchParams, optional
             Search settings instead of :attr:`search` (constraints, exact-search options).
         compiled : bool, optional
-            See :func:`~brm_ros.planning.search.plan_query`.
+            See :func:`~brm_ros.planning.search.dispatch.plan_query`.
 
         Returns
         -------
@@ -282,9 +282,9 @@ class BeliefPlanner:
         Returns
         -------
         UpdateStats
-            What was recomputed (:func:`brm_ros.planning.incremental.update_beacons`).
+            What was recomputed (:func:`brm_ros.planning.roadmap.incremental.update_beacons`).
         """
-        from .incremental import update_beacons
+        from brm_ros.planning.roadmap.incremental import update_beacons
 
         self.roadmap, stats = update_beacons(self.roadmap, beacons, beacon_ids)
         return stats
@@ -295,10 +295,10 @@ class BeliefPlanner:
         Returns
         -------
         UpdateStats
-            What was resampled and recomputed (:func:`brm_ros.planning.incremental.update_map`).
+            What was resampled and recomputed (:func:`brm_ros.planning.roadmap.incremental.update_map`).
         """
-        from .incremental import update_map
-        from .occupancy_map import load_map_yaml
+        from brm_ros.planning.roadmap.incremental import update_map
+        from brm_ros.planning.world.occupancy_map import load_map_yaml
 
         if not isinstance(occupancy_map, OccupancyMap):
             occupancy_map = load_map_yaml(occupancy_map)
@@ -341,8 +341,8 @@ def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = Non
     ValueError
         An unknown or ambiguous name.
     """
-    from ..config import load_node_parameters
-    from ..parameters import node_schema
+    from brm_ros.config import load_node_parameters
+    from brm_ros.parameters import node_schema
 
     schema = node_schema("brm_planner")
     if params is None or isinstance(params, Mapping):

@@ -5,9 +5,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..core.ellipse import ellipse_polygon
-from .query import Query
-from .plan import Plan, step_covariances
+from brm_ros.core.ellipse import ellipse_polygon
+from brm_ros.planning.roadmap.query import Query
+from brm_ros.planning.search.plan import Plan, step_covariances
 
 #: Colours per method in every figure.
 METHOD_COLOURS = {"brm": "tab:blue", "brm-ekf": "tab:cyan", "minmax": "tab:purple", "shortest": "tab:red",

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 WALL = 100
 

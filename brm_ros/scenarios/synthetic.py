@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 
 def rectangles_map(size_m: float = 100.0, resolution: float = 0.1, obstacles: int = 40,

@@ -3,7 +3,7 @@
 The robot is a disc of radius ``r`` about its true position. It touches an
 obstacle when the cell under its centre lies within ``r`` of the centre of an
 obstacle cell (inclusive): the rule the planner inflates obstacles by
-(:func:`brm_ros.planning.collision.inflate`), so a robot that stays on a plan
+(:func:`brm_ros.planning.world.collision.inflate`), so a robot that stays on a plan
 made with ``roadmap.robot_radius >= r`` never touches, and one that leaves it
 touches where the planner's free space ends. Leaving the grid is contact too
 (the map says nothing beyond it).

@@ -20,8 +20,8 @@ import numpy as np
 
 from brm_ros.core.range_model import LineOfSight, RangeModel, beacon_distances, visible_beacons
 from brm_ros.core.validation import finite_array
-from brm_ros.planning.collision import segments_free
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.collision import segments_free
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 #: Reported ``max_range`` margin: readings up to the mean reading at
 #: ``model.max_range`` plus this many noise standard deviations.

@@ -7,8 +7,8 @@ from typing import Optional
 
 import numpy as np
 
-from brm_ros.planning.beacons import load_beacons_yaml
-from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml
+from brm_ros.planning.world.beacons import load_beacons_yaml
+from brm_ros.planning.world.occupancy_map import OccupancyMap, load_map_yaml
 
 from brm_ros.core.walls import grid_wall_count
 
@@ -20,7 +20,7 @@ from .uwb import grid_line_of_sight
 
 
 @dataclass(frozen=True)
-class SimWorld:
+class SimulatedWorld:
     """Map and beacons of a simulation.
 
     Attributes
@@ -41,7 +41,7 @@ class SimWorld:
     beacons: np.ndarray
 
 
-def load_world(settings: SimSettings) -> SimWorld:
+def load_world(settings: SimSettings) -> SimulatedWorld:
     """Read the map and beacon files named by the settings.
 
     Raises
@@ -58,10 +58,10 @@ def load_world(settings: SimSettings) -> SimWorld:
     beacons_path = resolve_config_path(settings.beacons_yaml)
     if beacons_path is not None:
         ids, beacons = load_beacons_yaml(beacons_path)
-    return SimWorld(grid, blocked, list(ids), np.asarray(beacons, dtype=float).reshape(-1, 2))
+    return SimulatedWorld(grid, blocked, list(ids), np.asarray(beacons, dtype=float).reshape(-1, 2))
 
 
-def build_simulation(settings: SimSettings, world: SimWorld) -> Simulation:
+def build_simulation(settings: SimSettings, world: SimulatedWorld) -> Simulation:
     """A seeded :class:`Simulation`: true start drawn from ``N(initial_pose, diag(initial_pose_variance))``.
 
     Active faults get the seed's fault stream, and with a map the wall

@@ -6,7 +6,7 @@
 #     - {id: 0, x: 1.0, y: 2.0}   # id optional, defaults to the list index
 #     - [3.5, 2.0]                # a bare [x, y] pair is accepted too
 # A file may also be just a list of [x, y] pairs. Ids must be unique.
-# Read with brm_ros.planning.beacons.load_beacons_yaml.
+# Read with brm_ros.planning.world.beacons.load_beacons_yaml.
 beacons:
   - {id: 0, x: 0.175, y: 16.0}
   - {id: 1, x: 5.0, y: 7.0}

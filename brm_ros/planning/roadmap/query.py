@@ -15,12 +15,12 @@ from typing import Optional
 
 import numpy as np
 
-from ..core.validation import finite_array
-from .compiled_transfers import query_edge_transfers
-from .edges import EdgeSteps, concatenate_steps, discretise_edges
-from .errors import PlanningError
-from .roadmap import BeliefRoadmap
-from .turns import propagate_turns, turn_angle
+from brm_ros.core.validation import finite_array
+from brm_ros.planning.roadmap.query_transfers import query_edge_transfers
+from brm_ros.planning.roadmap.edges import EdgeSteps, concatenate_steps, discretise_edges
+from brm_ros.planning.errors import PlanningError
+from brm_ros.planning.roadmap.belief_roadmap import BeliefRoadmap
+from brm_ros.planning.roadmap.turns import propagate_turns, turn_angle
 
 
 @dataclass
@@ -200,7 +200,7 @@ class QueryEnd:
     The start's end holds the edges start → its k nearest connectable nodes,
     the goal's the edges from the goal's k nearest connectable nodes → goal.
     Each edge's steps and transfer depend only on its own end points
-    (:func:`~brm_ros.planning.compiled_transfers.query_edge_transfers` composes
+    (:func:`~brm_ros.planning.roadmap.query_transfers.query_edge_transfers` composes
     each edge on its own), so a query assembled from two ends equals the one
     computed in one go.
 
@@ -443,7 +443,7 @@ def bridge_ends(roadmap: BeliefRoadmap, start_xy: np.ndarray, goal_xy: np.ndarra
     An end whose region holds nodes gets a grid path to the nearest of them;
     an end in a region without nodes (then the other end is in it too, see
     :func:`check_connected_in_map`) gets a grid path to the other end. The
-    path's waypoints (:func:`~brm_ros.planning.connectivity.shortcut`, at
+    path's waypoints (:func:`~brm_ros.planning.roadmap.connectivity.shortcut`, at
     least one) become nodes, connected like the bridges of a build.
 
     Returns
@@ -453,8 +453,8 @@ def bridge_ends(roadmap: BeliefRoadmap, start_xy: np.ndarray, goal_xy: np.ndarra
     prefer : dict
         ``{"start": ids, "goal": ids}``: the bridge node next to each end.
     """
-    from .connectivity import Bridge, bridge_extension, path_between, path_to_nearest_node
-    from .roadmap import extend_roadmap, max_hop
+    from brm_ros.planning.roadmap.connectivity import Bridge, bridge_extension, path_between, path_to_nearest_node
+    from brm_ros.planning.roadmap.belief_roadmap import extend_roadmap, max_hop
 
     world = roadmap.world
     bridges, ends = [], []

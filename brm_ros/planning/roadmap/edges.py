@@ -9,7 +9,7 @@ between two UWB sweeps.
 
 The turn at p onto θ is not part of the edge: it depends on the heading the
 robot arrives with, so the searches apply it from each label's arrival heading
-(:mod:`brm_ros.planning.turns`), and one transfer per edge serves every
+(:mod:`brm_ros.planning.roadmap.turns`), and one transfer per edge serves every
 arrival.
 """
 from __future__ import annotations
@@ -18,11 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.motion_model import linearize_motion
-from ..core.composition import tree_reduce
-from ..core.star_product import star, step_layer
-from ..core.validation import finite_array, positive
-from .world import World
+from brm_ros.core.motion_model import linearize_motion
+from brm_ros.core.composition import tree_reduce
+from brm_ros.core.star_product import star, step_layer
+from brm_ros.core.validation import finite_array, positive
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 
 @dataclass(frozen=True)
@@ -63,12 +63,12 @@ def straight_step_counts(lengths_m: np.ndarray, step_length: float) -> np.ndarra
     return np.maximum(1, np.ceil(np.asarray(lengths_m) / step_length - 1e-9)).astype(np.int64)
 
 
-def discretise_edges(world: World, starts, ends, step_length: float) -> EdgeSteps:
+def discretise_edges(world: PlanningWorld, starts, ends, step_length: float) -> EdgeSteps:
     """EKF steps of the straight edges ``starts[e] → ends[e]``.
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     starts, ends : array_like, shape (E, 2)
         Edge end points (m).
     step_length : float
@@ -107,7 +107,7 @@ def _along(start: np.ndarray, end: np.ndarray, delta: np.ndarray, k: np.ndarray,
     return np.where((k == n)[:, None], end, point)
 
 
-def discretise_edge_pairs(world: World, a, b, step_length: float) -> EdgeSteps:
+def discretise_edge_pairs(world: PlanningWorld, a, b, step_length: float) -> EdgeSteps:
     """EKF steps of both directions of undirected edges: ``a[p] → b[p]`` then ``b[p] → a[p]``.
 
     The two directions pass through the same n + 1 points, so beacon visibility
@@ -117,7 +117,7 @@ def discretise_edge_pairs(world: World, a, b, step_length: float) -> EdgeSteps:
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     a, b : array_like, shape (P, 2)
     step_length : float
 

@@ -20,7 +20,7 @@ A walk W from the start to the goal costs
 the shortest walk, used for the constrained ``shortest`` baseline). A walk is
 feasible when every node after the start has measure(Σ) ≤ ``max_uncertainty``,
 every edge is admissible from the belief at its start (the collision
-probability bound, :mod:`brm_ros.planning.collision_risk`), and it has at most
+probability bound, :mod:`brm_ros.planning.search.collision_risk`), and it has at most
 ``max_edges`` edges when that hop limit is given.
 
 Monotonicity (the lemma everything rests on)
@@ -43,7 +43,7 @@ f(Σ) = u(GΣGᵀ + R) with u(Σ̄) = (I + Σ̄M)⁻¹Σ̄ = (Σ̄⁻¹ + M)⁻�
 States: a node and the edge the robot arrived on
 ------------------------------------------------
 What happens after a node depends on the heading the robot arrives with: the
-turn onto the next edge (:mod:`brm_ros.planning.turns`) is that of the pair
+turn onto the next edge (:mod:`brm_ros.planning.roadmap.turns`) is that of the pair
 (arrival edge, next edge). So labels live on the states (node, arrival edge)
 (the start: its own state with the requested heading), and only labels of the
 same state are compared: two labels at one node that arrived along different
@@ -131,10 +131,10 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ..core.star_product import apply_scattering
-from .measures import Measure
-from .propagation import admissible
-from .query import Query, turn_onto_edges
+from brm_ros.core.star_product import apply_scattering
+from brm_ros.planning.search.measures import Measure
+from brm_ros.planning.search.propagation import admissible
+from brm_ros.planning.roadmap.query import Query, turn_onto_edges
 
 #: Relative round-off allowance τ of the "exact" dominance tests.
 ROUND_OFF = 1e-12

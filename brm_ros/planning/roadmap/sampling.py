@@ -15,7 +15,7 @@ cells, at least one; the last row and column of tiles may be smaller). Tile
 a tile depend only on the seed, the tile index and the grid inside the tile
 (plus, for ``medial_axis``, the global ridge restricted to the tile). A map
 change therefore only resamples the tiles whose *candidate cells* or node
-count changed (see :mod:`brm_ros.planning.incremental`); every other tile gives
+count changed (see :mod:`brm_ros.planning.roadmap.incremental`); every other tile gives
 bit-identical nodes.
 
 Each sampler defines its candidate cells per tile:
@@ -45,7 +45,7 @@ build.
 
 Within a tile, ``n_t`` candidate cells are drawn with replacement and the node
 is jittered inside its cell (± 0.45 cells, ± 0.2 on the medial axis); nodes
-are ordered by tile, then by draw. Every node satisfies :meth:`World.is_free`.
+are ordered by tile, then by draw. Every node satisfies :meth:`PlanningWorld.is_free`.
 """
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ from typing import Optional
 import numpy as np
 from scipy import ndimage
 
-from .world import World
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 SAMPLERS = ("uniform", "medial_axis", "beacon_biased")
 
@@ -103,7 +103,7 @@ class TileGrid:
         return reduce.reduce(reduce.reduce(blocks, axis=3), axis=1).reshape(-1)
 
 
-def tile_grid(world: World, tile_size: float) -> TileGrid:
+def tile_grid(world: PlanningWorld, tile_size: float) -> TileGrid:
     """Tiles of ``tile_size`` metres (rounded to whole cells, at least one) over the world's grid."""
     cells = max(1, int(round(float(tile_size) / world.occupancy_map.resolution)))
     return TileGrid(cells, world.occupancy_map.height, world.occupancy_map.width)
@@ -116,7 +116,7 @@ def tile_offsets(seed: int, count: int) -> np.ndarray:
 
 # --- candidate cells -------------------------------------------------------------------------
 
-def medial_axis_mask(world: World) -> np.ndarray:
+def medial_axis_mask(world: PlanningWorld) -> np.ndarray:
     """(H, W) bool: free cells on the ridge of the obstacle distance map (see :func:`medial_axis_cells`)."""
     free = ~world.inflated
     distance = world.distance if world.obstacles.any() else ndimage.distance_transform_edt(~world.obstacles)
@@ -130,7 +130,7 @@ def medial_axis_mask(world: World) -> np.ndarray:
     return ridge & free
 
 
-def medial_axis_cells(world: World) -> np.ndarray:
+def medial_axis_cells(world: PlanningWorld) -> np.ndarray:
     """(K, 2) (row, col) of free cells on the ridge of the obstacle distance map.
 
     A cell is on the ridge when its distance to the nearest obstacle is not
@@ -141,12 +141,12 @@ def medial_axis_cells(world: World) -> np.ndarray:
     return np.argwhere(medial_axis_mask(world))
 
 
-def beacon_coverage(world: World, cells: np.ndarray, stride: int = 8) -> np.ndarray:
+def beacon_coverage(world: PlanningWorld, cells: np.ndarray, stride: int = 8) -> np.ndarray:
     """Number of beacons visible from each cell, evaluated on a coarse lattice.
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     cells : ndarray, shape (F, 2)
         (row, col) of the cells to weigh.
     stride : int
@@ -185,7 +185,7 @@ class Candidates:
     area: np.ndarray
 
 
-def candidates(world: World, sampler: str, tiles: TileGrid) -> Candidates:
+def candidates(world: PlanningWorld, sampler: str, tiles: TileGrid) -> Candidates:
     """Candidate cells, weights and free area per tile of ``sampler`` on ``world``."""
     if sampler not in SAMPLERS:
         raise ValueError(f"sampler: unknown sampler {sampler!r} (choose from {', '.join(SAMPLERS)})")
@@ -283,7 +283,7 @@ def calibrate_density(samples: int, area: np.ndarray, offsets: np.ndarray) -> fl
 
 # --- drawing ---------------------------------------------------------------------------------
 
-def _local_to_world(world: World, local_uv: np.ndarray) -> np.ndarray:
+def _local_to_world(world: PlanningWorld, local_uv: np.ndarray) -> np.ndarray:
     """Grid-local (u, v) in cells → world (x, y)."""
     ox, oy, yaw = world.occupancy_map.origin
     res = world.occupancy_map.resolution
@@ -292,13 +292,13 @@ def _local_to_world(world: World, local_uv: np.ndarray) -> np.ndarray:
     return np.column_stack([ox + c * lx - s * ly, oy + s * lx + c * ly])
 
 
-def draw_tiles(world: World, tiles: TileGrid, which: np.ndarray, counts: np.ndarray,
+def draw_tiles(world: PlanningWorld, tiles: TileGrid, which: np.ndarray, counts: np.ndarray,
                cand: Candidates, seed: int, sampler: str) -> list[np.ndarray]:
     """Nodes of the tiles ``which`` (each (n_t, 2)), from each tile's own generator.
 
     The generator of tile t is ``default_rng((seed, t))``; its first draw is u_t
     (the count's rounding offset), then cells and jitter are drawn. A jittered
-    position that :meth:`World.is_free` rejects (it cannot happen for a point
+    position that :meth:`PlanningWorld.is_free` rejects (it cannot happen for a point
     strictly inside a free cell, but rounding is not assumed away) is redrawn
     from the same generator.
     """
@@ -344,7 +344,7 @@ def draw_tiles(world: World, tiles: TileGrid, which: np.ndarray, counts: np.ndar
     return out
 
 
-def _draw_positions(world: World, cells: np.ndarray, p: Optional[np.ndarray], count: int,
+def _draw_positions(world: PlanningWorld, cells: np.ndarray, p: Optional[np.ndarray], count: int,
                     rng: np.random.Generator, jitter: float) -> np.ndarray:
     """``count`` cells of ``cells`` (with replacement, weighted by ``p``) jittered inside the cell."""
     if count <= 0 or len(cells) == 0:
@@ -389,13 +389,13 @@ class TileSampling:
     candidates: Candidates
 
 
-def sample_tiles(world: World, samples: int, sampler: str, seed: int, tile_size: float = DEFAULT_TILE_SIZE,
+def sample_tiles(world: PlanningWorld, samples: int, sampler: str, seed: int, tile_size: float = DEFAULT_TILE_SIZE,
                  density: Optional[float] = None) -> tuple[np.ndarray, TileSampling]:
     """Nodes of every tile (see the module docstring) and the sampling record.
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     samples : int
         Total node count wanted when ``density`` is not given (then met exactly,
         unless the map has no free cell).

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.star_product import _inverse
-from ..core.motion_model import ControlNoise, linearize_motion, wrap_angle
+from brm_ros.core.star_product import _inverse
+from brm_ros.core.motion_model import ControlNoise, linearize_motion, wrap_angle
 
 
 def turn_angle(heading_in, heading_out) -> np.ndarray:

@@ -40,7 +40,7 @@ Per-edge tables: the block bound (why one check per edge suffices)
 ------------------------------------------------------------------
 A transfer gives Σ only at the edge's end, but the step covariances are
 Σ_t = F_t(Σ0) with F_t the composition of the first t EKF steps, and F_t is
-monotone in the PSD order (see :mod:`brm_ros.planning.exact_search`). So any
+monotone in the PSD order (see :mod:`brm_ros.planning.search.exact_search`). So any
 start D ⪰ Σ0 bounds every step of the edge at once:
 λ_max(F_t(Σ0)_xy) ≤ λ_max(F_t(D)_xy). The tables use the diagonal starts
 D(p, q) = diag(p, p, q), p a position variance (m²) and q a heading variance
@@ -140,8 +140,8 @@ from typing import Optional
 import numpy as np
 from scipy import ndimage
 
-from ..core.star_product import _inverse
-from .edges import EdgeSteps
+from brm_ros.core.star_product import _inverse
+from brm_ros.planning.roadmap.edges import EdgeSteps
 
 #: Geometric grid of start variances, for position (m²) and heading (rad²) alike: GRID[j] = S_MIN · S_RATIO**j.
 S_MIN = 1e-8

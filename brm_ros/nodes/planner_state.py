@@ -5,11 +5,11 @@ graph; :mod:`brm_ros.nodes.planner_node` only converts messages and calls in.
 
 * **Parameters** (declared in :data:`brm_ros.parameters.PLANNER`, validated by
   :func:`~brm_ros.nodes.planner_settings.planner_settings_from`):
-  :meth:`PlannerCore.update_parameters` applies a run-time change
+  :meth:`PlannerState.update_parameters` applies a run-time change
   atomically or rejects it with a reason.
 * **Graph lifecycle** (:class:`~brm_ros.nodes.graph_keeper.GraphKeeper`, its
   own module): background rebuilds, coalesced, swapped atomically.
-* **Requests and replanning** (:class:`PlannerCore`): which start belief a
+* **Requests and replanning** (:class:`PlannerState`): which start belief a
   request uses, which failure code it gets, and when a topic-driven replan is
   due (new goal, new graph, new belief).
 
@@ -39,11 +39,11 @@ from brm_ros.nodes.planner_settings import (MODEL_PREFIXES, PLANNER_DEFAULTS, RE
                                             WORLD_SOURCE_PARAMETERS, PlannerSettings, beacons_from_flat_list,
                                             model_parameters, planner_parameters, planner_settings_from)
 from brm_ros.nodes.planner_settings import plain as _plain
-from brm_ros.planning.beacons import load_beacons_yaml
+from brm_ros.planning.world.beacons import load_beacons_yaml
 from brm_ros.planning.monitoring import Deviation, plan_deviation
-from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml
-from brm_ros.planning.roadmap import PlanningError
-from brm_ros.planning.search import Plan
+from brm_ros.planning.world.occupancy_map import OccupancyMap, load_map_yaml
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError
+from brm_ros.planning.search.dispatch import Plan
 from brm_ros.sim.settings import resolve_config_path
 
 # The graph lifecycle and the request/outcome types live in their own modules; re-exported here.
@@ -53,7 +53,7 @@ from brm_ros.nodes.plan_outcomes import (INACTIVE, INTERNAL_ERROR, INVALID_FRAME
                                          NO_BEACONS, NO_BELIEF, NO_MAP, OK, QUERY_TRIGGERS, ROADMAP_BUILDING,
                                          ROADMAP_FAILED, TRIGGERS, Belief, Log, PlanOutcome, PlanRequest,
                                          arrival_times)
-from brm_ros.planning.search import METHODS
+from brm_ros.planning.search.dispatch import METHODS
 
 
 # --------------------------------------------------------------------------- parameters
@@ -69,7 +69,7 @@ class ParameterUpdate:
     loaded: tuple = ()
 
 
-class PlannerCore:
+class PlannerState:
     """The planner node's state: parameters, world inputs, belief, goal and graph.
 
     Parameters
@@ -562,7 +562,7 @@ __all__ = [
     "Belief", "Graph", "GraphEvent", "GraphKeeper", "INACTIVE", "INTERNAL_ERROR", "INVALID_FRAME",
     "INVALID_PLANNER", "KeeperStatus", "QUERY_TRIGGERS",
     "NO_BEACONS", "NO_BELIEF", "NO_MAP", "OK", "PLANNER_DEFAULTS", "ParameterUpdate", "PlanOutcome",
-    "PlanRequest", "PlannerCore", "PlannerSettings", "READ_ONLY_PARAMETERS", "ROADMAP_BUILDING",
+    "PlanRequest", "PlannerState", "PlannerSettings", "READ_ONLY_PARAMETERS", "ROADMAP_BUILDING",
     "ROADMAP_FAILED", "TRIGGERS", "WorldInputs", "arrival_times", "beacons_from_flat_list",
     "build_belief_planner", "model_parameters", "planner_settings_from",
 ]

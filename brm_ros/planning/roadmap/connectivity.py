@@ -8,7 +8,7 @@ property.
 
 Free-space regions
     The connected components of the free cells of the inflated grid, 4-connected
-    (:meth:`World.free_regions`). Two cells that share an edge are joined by the
+    (:meth:`PlanningWorld.free_regions`). Two cells that share an edge are joined by the
     straight segment between their centres, which touches only those two cells
     (:mod:`.collision`'s supercover), so every region is connected by
     collision-free straight motions; two cells that share only a corner are not
@@ -23,7 +23,7 @@ Joining components (:func:`join_paths`)
     the farthest point visible by a free straight segment, no hop longer than
     ``max_hop``), whose interior points become *bridge nodes*
     (:func:`bridge_extension`, added by
-    :func:`brm_ros.planning.roadmap.extend_roadmap`), connected along the polyline and to their k nearest
+    :func:`brm_ros.planning.roadmap.belief_roadmap.extend_roadmap`), connected along the polyline and to their k nearest
     connectable nodes, with a transfer per edge like every roadmap edge.
 
 The join is a deterministic function of the sampled roadmap and the world, so
@@ -38,8 +38,8 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from . import jit
-from .world import World
+from brm_ros.planning import jit
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 def roadmap_components(node_count: int, source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Component of every node of a graph with the given (directed, symmetric) edges. Shape (N,), int."""
@@ -232,7 +232,7 @@ class Bridge:
     last_node: int
 
 
-def join_paths(world: World, nodes: np.ndarray, components: np.ndarray) -> list[Bridge]:
+def join_paths(world: PlanningWorld, nodes: np.ndarray, components: np.ndarray) -> list[Bridge]:
     """Grid polylines that join every two roadmap components sharing a free-space region.
 
     While a region holds nodes of several components, the one with the fewest
@@ -242,7 +242,7 @@ def join_paths(world: World, nodes: np.ndarray, components: np.ndarray) -> list[
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     nodes : ndarray, shape (N, 2)
         Node positions (each on a free cell).
     components : ndarray of int, shape (N,)
@@ -289,7 +289,7 @@ def join_paths(world: World, nodes: np.ndarray, components: np.ndarray) -> list[
     return bridges
 
 
-def path_to_nearest_node(world: World, xy: np.ndarray, nodes: np.ndarray) -> Bridge | None:
+def path_to_nearest_node(world: PlanningWorld, xy: np.ndarray, nodes: np.ndarray) -> Bridge | None:
     """A grid polyline from ``xy`` to the geodesically nearest node in its free-space region.
 
     Returns
@@ -313,7 +313,7 @@ def path_to_nearest_node(world: World, xy: np.ndarray, nodes: np.ndarray) -> Bri
     return Bridge(points, -1, best)
 
 
-def path_between(world: World, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+def path_between(world: PlanningWorld, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """A grid polyline from point ``a`` to point ``b`` (shape (P, 2)), None in different regions."""
     labels = world.free_regions()[0]
     cells = world.occupancy_map.world_to_cell(np.stack([a, b]))
@@ -324,12 +324,12 @@ def path_between(world: World, a: np.ndarray, b: np.ndarray) -> np.ndarray | Non
     return np.concatenate([np.reshape(a, (1, 2)), world.occupancy_map.cell_to_world(path), np.reshape(b, (1, 2))])
 
 
-def shortcut(world: World, points: np.ndarray, max_hop: float) -> np.ndarray:
+def shortcut(world: PlanningWorld, points: np.ndarray, max_hop: float) -> np.ndarray:
     """Few waypoints along a collision-free polyline: each the farthest point reachable by a free straight hop.
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     points : ndarray, shape (P, 2)
         A polyline whose consecutive segments are free.
     max_hop : float
@@ -381,7 +381,7 @@ class Extension:
     segments: tuple = ()
 
 
-def bridge_extension(world: World, nodes: np.ndarray, bridges: list[Bridge], k: int, max_hop: float,
+def bridge_extension(world: PlanningWorld, nodes: np.ndarray, bridges: list[Bridge], k: int, max_hop: float,
                      query_ends: bool = False) -> Extension:
     """New nodes and edges that realise ``bridges`` on a roadmap with ``nodes``.
 

@@ -2,8 +2,10 @@
 import numpy as np
 import pytest
 
-from brm_ros.planning import compiled_transfers, jit
-from brm_ros.planning.edges import discretise_edges, edge_transfers
+from brm_ros.planning.roadmap import query_transfers
+
+from brm_ros.planning import jit
+from brm_ros.planning.roadmap.edges import discretise_edges, edge_transfers
 from planning_fixtures import random_world
 
 pytestmark = pytest.mark.skipif(not jit.available(), reason="numba is not importable here")
@@ -24,7 +26,7 @@ def _apply(S, covariance):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_compiled_transfers_are_the_star_products_and_the_ekf(seed):
+def test_query_transfers_are_the_star_products_and_the_ekf(seed):
     world = random_world(seed, beacons=5)
     rng = np.random.default_rng(seed)
     free = []
@@ -35,7 +37,7 @@ def test_compiled_transfers_are_the_star_products_and_the_ekf(seed):
     free = np.array(free)
     steps = discretise_edges(world, free[:12], free[12:], 0.2)       # some dark steps (M = 0), some lit
     assert (~np.any(steps.M != 0.0, axis=(1, 2))).any() and np.any(steps.M != 0.0)
-    fast = compiled_transfers.query_edge_transfers(steps)
+    fast = query_transfers.query_edge_transfers(steps)
     np.testing.assert_allclose(fast, edge_transfers(steps), rtol=1e-11, atol=1e-12)
     start = np.diag([0.3, 0.2, 0.05])
     for e in range(12):

@@ -2,7 +2,7 @@
 
 ``propagate`` functions take a batch of nodes with their labels' covariances
 and arrival headings and return the belief after every out-edge of each; the
-turn (:mod:`brm_ros.planning.turns`) is common, the drive is either one
+turn (:mod:`brm_ros.planning.roadmap.turns`) is common, the drive is either one
 transfer application per edge (``drive_by_transfer``, the BRM) or the edge's
 sequential EKF steps (``drive_by_ekf``, the paper's speed baseline).
 """
@@ -12,11 +12,11 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..core import ekf
-from ..core.star_product import apply_scattering
-from .collision_risk import QueryRisk, turns_admissible
-from .query import Query, turn_onto_edges
-from .turns import turn_angle, turn_step_count
+from brm_ros.core import ekf
+from brm_ros.core.star_product import apply_scattering
+from brm_ros.planning.search.collision_risk import QueryRisk, turns_admissible
+from brm_ros.planning.roadmap.query import Query, turn_onto_edges
+from brm_ros.planning.roadmap.turns import turn_angle, turn_step_count
 
 #: ``propagate(query, nodes (w,), covariances (w, 3, 3), headings (w,)) ->
 #: [(edge_ids (d,), targets (d,), covariances (d, 3, 3)), ...]``: the beliefs after
@@ -72,7 +72,7 @@ def admissible(query: Query, risk: QueryRisk, edge_ids: np.ndarray, sources: np.
     headings : ndarray, shape (d,)
         Arrival headings.
     turned : ndarray, shape (d, 3, 3)
-        Σ after the turn (:func:`~brm_ros.planning.query.turn_onto_edges`).
+        Σ after the turn (:func:`~brm_ros.planning.roadmap.query.turn_onto_edges`).
     """
     if not risk.active or len(edge_ids) == 0:
         return np.ones(len(edge_ids), bool)

@@ -7,12 +7,12 @@ from typing import Optional
 
 import numpy as np
 
-from ..core import ekf
-from . import compiled_search
-from .measures import Measure
-from .propagation import Drive, drive_by_transfer
-from .query import Query, turn_onto_edges
-from .turns import turn_steps
+from brm_ros.core import ekf
+from brm_ros.planning.search import compiled_search
+from brm_ros.planning.search.measures import Measure
+from brm_ros.planning.search.propagation import Drive, drive_by_transfer
+from brm_ros.planning.roadmap.query import Query, turn_onto_edges
+from brm_ros.planning.roadmap.turns import turn_steps
 
 
 @dataclass
@@ -24,7 +24,7 @@ class Plan:
     method : str
     nodes : list of int
         Query node ids, start first, goal last (the query's numbering: roadmap
-        nodes, then the start and the goal; see :class:`~brm_ros.planning.query.Query`).
+        nodes, then the start and the goal; see :class:`~brm_ros.planning.roadmap.query.Query`).
     edges : list of int
         Query edge ids, one per leg.
     waypoints : ndarray, shape (K, 3)
@@ -103,7 +103,7 @@ def plan_steps(query: Query, plan: Plan) -> list[dict]:
     """Every EKF step along a plan, one continuous trajectory, with what is needed to re-run the filter.
 
     From the requested start pose: at each waypoint the turn in place onto the
-    next edge (:mod:`brm_ros.planning.turns`: steps with D = C = 0, a sweep
+    next edge (:mod:`brm_ros.planning.roadmap.turns`: steps with D = C = 0, a sweep
     after each when the turn takes sweeps), then the edge's straight steps.
     Every step's ``pose_before`` is the previous step's ``pose_after``.
 
@@ -173,7 +173,7 @@ def follow_path(query: Query, nodes: tuple[int, ...], start_covariance: np.ndarr
     """Propagate the belief along a node path (turn at each node, then the edge) and package it as a :class:`Plan`.
 
     ``compiled`` (transfer drives only): the compiled kernels of
-    :mod:`brm_ros.planning.compiled_search`, the arithmetic of the compiled
+    :mod:`brm_ros.planning.search.compiled_search`, the arithmetic of the compiled
     search; else this numpy reference. ``edges``: the path's edge ids when the
     search has them (else looked up between consecutive nodes).
     """

@@ -34,7 +34,7 @@ from scipy.ndimage import distance_transform_edt
 
 from brm_ros.core.walls import ENDPOINT_EPS
 from brm_ros.planning import jit
-from brm_ros.planning.occupancy_map import MapError, OccupancyMap
+from brm_ros.planning.world.occupancy_map import MapError, OccupancyMap
 
 #: Cells are grown by this many cells before intersecting (robust corner hits).
 TOUCH_EPS = 1e-9

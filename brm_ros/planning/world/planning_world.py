@@ -14,11 +14,11 @@ from typing import Optional
 import numpy as np
 from scipy import ndimage
 
-from ..core.motion_model import ControlNoise
-from ..core.range_model import RangeModel, measurement_information, visible_beacons
-from ..core.validation import finite_array, nonnegative
-from . import collision
-from .occupancy_map import OccupancyMap
+from brm_ros.core.motion_model import ControlNoise
+from brm_ros.core.range_model import RangeModel, measurement_information, visible_beacons
+from brm_ros.core.validation import finite_array, nonnegative
+from brm_ros.planning.world import collision
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 
 #: Cells sharing an edge (the connectivity of free space for straight motions).
@@ -134,7 +134,7 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
 
 
 @dataclass(frozen=True)
-class World:
+class PlanningWorld:
     """Occupancy map, beacons and models, with the obstacle masks derived once.
 
     Parameters
@@ -191,7 +191,7 @@ class World:
         """4-connected regions of the free (not inflated) cells: labels (H, W) int32, 0 blocked, and their count.
 
         Cells sharing an edge are joined by the straight segment between their centres, which touches
-        only those two cells; cells sharing only a corner are not (see :mod:`brm_ros.planning.connectivity`).
+        only those two cells; cells sharing only a corner are not (see :mod:`brm_ros.planning.roadmap.connectivity`).
         Computed on first use and kept.
         """
         regions = getattr(self, "_regions", None)
@@ -201,7 +201,7 @@ class World:
             object.__setattr__(self, "_regions", regions)
         return regions
 
-    def with_beacons(self, beacons, beacon_ids=None) -> "World":
+    def with_beacons(self, beacons, beacon_ids=None) -> "PlanningWorld":
         """The same world with other beacons (masks are reused, not recomputed)."""
         beacons = finite_array("beacons", np.reshape(beacons, (-1, 2)), trailing_shape=(2,))
         ids = tuple(range(len(beacons))) if beacon_ids is None else tuple(int(i) for i in beacon_ids)
@@ -209,7 +209,7 @@ class World:
             raise ValueError(f"beacon_ids: {len(ids)} ids for {len(beacons)} beacons")
         return self._clone(beacons=beacons, beacon_ids=ids)
 
-    def _clone(self, **changes) -> "World":
+    def _clone(self, **changes) -> "PlanningWorld":
         """A shallow copy with some attributes replaced: every field and derived mask is carried over unless
         named, so a field added later cannot be forgotten here (``__post_init__`` is not run again)."""
         clone = copy.copy(self)
@@ -217,8 +217,8 @@ class World:
             object.__setattr__(clone, name, value)
         return clone
 
-    def with_map(self, occupancy_map: OccupancyMap) -> "World":
-        """The same beacons and models on another grid: masks equal to ``World(occupancy_map, ...)``'s.
+    def with_map(self, occupancy_map: OccupancyMap) -> "PlanningWorld":
+        """The same beacons and models on another grid: masks equal to ``PlanningWorld(occupancy_map, ...)``'s.
 
         For a grid of the same shape and resolution, the inflated mask is recomputed only
         around the cells whose obstacle state changed. That is exact: a cell
@@ -231,7 +231,7 @@ class World:
         """
         if (occupancy_map.data.shape != self.occupancy_map.data.shape
                 or occupancy_map.resolution != self.occupancy_map.resolution):
-            return World(occupancy_map, self.beacons, self.noise, self.range_model, self.robot_radius,
+            return PlanningWorld(occupancy_map, self.beacons, self.noise, self.range_model, self.robot_radius,
                          self.unknown_is_occupied, self.occupied_min, self.beacon_ids)
         obstacles = occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         changed = obstacles != self.obstacles

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.yaw_quaternion import yaw_through_quaternion
+from brm_ros.core.yaw_quaternion import yaw_through_quaternion
 
 
 class MapError(ValueError):

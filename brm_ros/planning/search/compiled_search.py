@@ -1,8 +1,8 @@
-"""The label searches of :mod:`brm_ros.planning.label_search` (paper Alg. 2 and 3) as one compiled loop.
+"""The label searches of :mod:`brm_ros.planning.search.label_search` (paper Alg. 2 and 3) as one compiled loop.
 
 Why
 ---
-The reference implementation (:func:`brm_ros.planning.label_search.label_search`)
+The reference implementation (:func:`brm_ros.planning.search.label_search.label_search`)
 is a Python queue loop around vectorised numpy calls; on a 2,000-node roadmap
 it spends most of its time in interpreter and numpy call overhead, not in the
 few hundred flops of one relaxation (turn, 3 × 3 scattering apply, measure).
@@ -62,8 +62,10 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import compiled_transfers, jit
-from .query import Query
+from brm_ros.planning.roadmap import query_transfers
+
+from brm_ros.planning import jit
+from brm_ros.planning.roadmap.query import Query
 
 #: Measure codes of the kernel.
 TRACE, DETERMINANT, MAX_EIGENVALUE = 0, 1, 2
@@ -85,7 +87,7 @@ def _compiled():
     """The jitted search kernel, built on first use; the helpers first, as the kernel calls them."""
     global _kernel
     if _kernel is None:
-        compiled_transfers.compile_helpers()        # the pivoted 3 × 3 inverse of the general sweep update
+        query_transfers.compile_helpers()        # the pivoted 3 × 3 inverse of the general sweep update
         module = globals()
         for name in _HELPERS:
             module[name] = jit.njit(module[name])
@@ -147,7 +149,7 @@ def _sweep_update(cov: np.ndarray, info: np.ndarray, info_kind: int, work: np.nd
             for m in range(3):
                 total += cov[i, m] * info[m, j]
             system[i, j] = total
-    compiled_transfers._inverse_pivoted(system, inverse)
+    query_transfers._inverse_pivoted(system, inverse)
     for i in range(3):
         for j in range(i, 3):
             total = 0.0
@@ -234,7 +236,7 @@ def _drive(S: np.ndarray, a00: float, a01: float, a02: float, a11: float, a12: f
 
 def _measure6(c00: float, c01: float, c02: float, c11: float, c12: float, c22: float, kind: int,
               size: int) -> float:
-    """The measure of a symmetric Σ given by its upper triangle (:mod:`brm_ros.planning.measures`)."""
+    """The measure of a symmetric Σ given by its upper triangle (:mod:`brm_ros.planning.search.measures`)."""
     if kind == 0:
         return c00 + c11 + c22 if size == 3 else c00 + c11
     if kind == 1:
@@ -253,7 +255,7 @@ def _turn_batch(c00, c01, c02, c11, c12, c22, steps, reads, delta, heading: floa
     ones still turning at step k, and those taking a sweep, are prefixes: the
     inner loops run over independent candidates without data-dependent
     branches (the CPU overlaps them; one candidate's sweeps are a serial
-    chain). The model is :func:`brm_ros.planning.turns.propagate_turns`'s:
+    chain). The model is :func:`brm_ros.planning.roadmap.turns.propagate_turns`'s:
     n = max(round(|T| / turn_step), 1) steps of T / n, each adding the floors
     (rotated to the step's mid heading unless they are equal) and the heading
     noise, then one sweep of the node's M when round(|T| / turn_step) ≥ 1.
@@ -528,7 +530,7 @@ def follow(query: Query, nodes, edges, start_covariance: np.ndarray) -> np.ndarr
 
     The search kernel run on the path alone (a chain: one out-edge per node),
     so a plan's covariances are, bit for bit, the labels its search compared
-    (:func:`brm_ros.planning.plan.follow_path` is the reference); one kernel
+    (:func:`brm_ros.planning.search.plan.follow_path` is the reference); one kernel
     to compile instead of two.
     """
     nodes = np.asarray(nodes, np.int64)
@@ -601,7 +603,7 @@ def _warm_up_now() -> None:
     with _warm_lock:
         if _warm:
             return
-        compiled_transfers.warm_up()                # the start's new edges (attach)
+        query_transfers.warm_up()                # the start's new edges (attach)
         kernel = _compiled()
         # Two nodes, one edge each way: the argument types of every real call.
         kernel(2, 0, 1, np.eye(3), 0.0, np.array([0, 1, 2], np.int64), np.array([1, 0], np.int64),
@@ -620,7 +622,7 @@ def label_search(query: Query, start_covariance: np.ndarray, measure: str, block
     """Compiled Alg. 2 / 3 on an attached query: (path, expansions, the path's query edge ids), or None if the
     goal is never reached.
 
-    Same contract as :func:`brm_ros.planning.label_search.label_search` (see the module
+    Same contract as :func:`brm_ros.planning.search.label_search.label_search` (see the module
     docstring for what is supported); ``labels_out`` receives the same
     ``{"path", "covariance", "edge"}`` labels.
     """

@@ -7,11 +7,11 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .errors import PlanningError, no_path
-from .label_search import deadline_check
-from .plan import follow_path
-from .propagation import admissible, drive_by_transfer
-from .query import Query, turn_onto_edges
+from brm_ros.planning.errors import PlanningError, no_path
+from brm_ros.planning.search.label_search import deadline_check
+from brm_ros.planning.search.plan import follow_path
+from brm_ros.planning.search.propagation import admissible, drive_by_transfer
+from brm_ros.planning.roadmap.query import Query, turn_onto_edges
 
 
 def shortest_path(query: Query) -> tuple[tuple[int, ...], int]:

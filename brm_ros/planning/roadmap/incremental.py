@@ -10,7 +10,7 @@ read-only.
 
 "Full build" means ``build_roadmap(new_world, roadmap.params,
 density=roadmap.density)``: the node density (nodes per m² of free area) of
-the first build is kept across updates (:mod:`brm_ros.planning.sampling`), so
+the first build is kept across updates (:mod:`brm_ros.planning.roadmap.sampling`), so
 after a map change the node count follows the free area instead of staying at
 ``params.samples``.
 
@@ -48,14 +48,14 @@ Why the result is bit-identical
     (a kept pair has the same end points in the same orientation, because
     kept nodes keep their relative order); information per step (the sum runs
     over the visible beacons in beacon order); transfers per edge
-    (:func:`~brm_ros.planning.edges.edge_transfers` pads with exact identity
+    (:func:`~brm_ros.planning.roadmap.edges.edge_transfers` pads with exact identity
     layers and keeps every batch large enough that the same inverse formula
     is always used). Whatever the update does not recompute has unchanged
     inputs; whatever it recomputes goes through the same functions. The
     geometric filters only decide what to *re-evaluate*; they are conservative
     (one cell of margin) and the re-evaluation itself is exact.
 
-Bridge nodes (:mod:`brm_ros.planning.connectivity`)
+Bridge nodes (:mod:`brm_ros.planning.roadmap.connectivity`)
     A map update removes the bridge nodes and their edges, updates the sampled
     roadmap as above, and joins its components again (a change can split or
     join free-space regions); a full build joins the same sampled roadmap the
@@ -76,15 +76,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.range_model import MIN_BEARING_DISTANCE
-from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
-from .geometry2d import (box_box_distance, point_box_distance, point_segment_distance, segments_meet_boxes,
+from brm_ros.core.range_model import MIN_BEARING_DISTANCE
+from brm_ros.planning.roadmap.edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
+from brm_ros.planning.world.geometry2d import (box_box_distance, point_box_distance, point_segment_distance, segments_meet_boxes,
                          segments_meet_boxes_pairwise, triangles_meet_box)
-from .occupancy_map import OccupancyMap
-from .roadmap import (BeliefRoadmap, build_roadmap, candidate_pairs, directed_order, edge_lengths, join_components,
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.roadmap.belief_roadmap import (BeliefRoadmap, build_roadmap, candidate_pairs, directed_order, edge_lengths, join_components,
                       without_bridges)
-from .sampling import TileGrid, TileSampling, candidates, draw_tiles, nominal_counts, tile_grid
-from .world import World
+from brm_ros.planning.roadmap.sampling import TileGrid, TileSampling, candidates, draw_tiles, nominal_counts, tile_grid
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 #: Per-step arrays of :class:`EdgeSteps`.
 STEP_FIELDS = ("states_before", "controls", "states_after", "G", "R", "M", "visible")
@@ -243,7 +243,7 @@ def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tupl
                                 edge_count=updated.edge_count, seconds=seconds)
 
 
-def _match_beacons(old: World, new: World, by_id: bool) -> tuple[np.ndarray, np.ndarray]:
+def _match_beacons(old: PlanningWorld, new: PlanningWorld, by_id: bool) -> tuple[np.ndarray, np.ndarray]:
     """Indices (old, new) of unchanged beacons, ``new`` ascending."""
     available: dict = {}
     for i, (beacon_id, xy) in enumerate(zip(old.beacon_ids, old.beacons)):
@@ -400,7 +400,7 @@ class _PairDiff:
     rechecked: int
 
 
-def _diff_pairs(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, old_to_new: np.ndarray,
+def _diff_pairs(roadmap: BeliefRoadmap, world: PlanningWorld, nodes: np.ndarray, old_to_new: np.ndarray,
                 changed_inflated: np.ndarray, tiles: TileGrid) -> _PairDiff:
     """Candidate pairs of ``nodes``, diffed against the old ones (old pairs in the new numbering)."""
     params = roadmap.params
@@ -436,7 +436,7 @@ def _diff_pairs(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, old_to_
                      int(recheck.sum()))
 
 
-def _directed_edges(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, diff: _PairDiff, rows: np.ndarray,
+def _directed_edges(roadmap: BeliefRoadmap, world: PlanningWorld, nodes: np.ndarray, diff: _PairDiff, rows: np.ndarray,
                     rows_visible: np.ndarray, rows_M: np.ndarray):
     """The free pairs as directed edges in full-build order, with their steps and transfers.
 
@@ -483,14 +483,14 @@ def _directed_edges(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, dif
     return source, target, steps, transfers, int(from_new.sum()), len(kept), len(recompute)
 
 
-def _world_on(world: World, occupancy_map: OccupancyMap) -> World:
+def _world_on(world: PlanningWorld, occupancy_map: OccupancyMap) -> PlanningWorld:
     """``world`` with another occupancy grid (all masks computed from scratch)."""
-    return World(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
+    return PlanningWorld(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
                  robot_radius=world.robot_radius, unknown_is_occupied=world.unknown_is_occupied,
                  occupied_min=world.occupied_min, beacon_ids=world.beacon_ids)
 
 
-def _resample(roadmap: BeliefRoadmap, world: World, cand, counts: np.ndarray, resample: np.ndarray):
+def _resample(roadmap: BeliefRoadmap, world: PlanningWorld, cand, counts: np.ndarray, resample: np.ndarray):
     """New nodes (kept tiles' nodes copied, ``resample`` tiles drawn again), old → new index (-1: dropped)."""
     sampling: TileSampling = roadmap.sampling
     tiles = sampling.tiles
@@ -524,7 +524,7 @@ def _renumbered_keys(pairs: np.ndarray, old_to_new: np.ndarray, n_new: int) -> t
     return i[mapped] * n_new + j[mapped], mapped
 
 
-def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, reverse: np.ndarray,
+def _sight_patches(roadmap: BeliefRoadmap, world: PlanningWorld, forward: np.ndarray, reverse: np.ndarray,
                    a_uv: np.ndarray, b_uv: np.ndarray, lo: np.ndarray, hi: np.ndarray):
     """Steps of reused edges whose beacon visibility changed, with their new visibility and information.
 
@@ -681,7 +681,7 @@ def _pair_steps(steps: EdgeSteps, forward: np.ndarray, reverse: np.ndarray) -> t
     return step, mirror
 
 
-def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> np.ndarray:
+def _pairwise_visible(world: PlanningWorld, points: np.ndarray, beacons: np.ndarray) -> np.ndarray:
     """(P,) bool: beacon p gives a reading at point p — :func:`visible_beacons` for one pair each."""
     model = world.range_model
     offset = points - beacons

@@ -13,11 +13,11 @@ from typing import Any, Callable, Mapping, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..core.validation import finite_array, nonnegative, positive
-from .errors import PlanningError  # noqa: F401 - re-exported for older imports
-from .edges import EdgeSteps, concatenate_steps, discretise_edge_pairs, edge_transfers, select_edges
-from .sampling import DEFAULT_TILE_SIZE, SAMPLERS, TileSampling, sample_tiles
-from .world import World
+from brm_ros.core.validation import finite_array, nonnegative, positive
+from brm_ros.planning.errors import PlanningError  # noqa: F401 - re-exported for older imports
+from brm_ros.planning.roadmap.edges import EdgeSteps, concatenate_steps, discretise_edge_pairs, edge_transfers, select_edges
+from brm_ros.planning.roadmap.sampling import DEFAULT_TILE_SIZE, SAMPLERS, TileSampling, sample_tiles
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 #: ``progress(phase: str, fraction: float)`` callback for long builds.
 Progress = Callable[[str, float], None]
@@ -36,7 +36,7 @@ class RoadmapParams:
     samples : int
         Mean poses sampled in free space (exactly this many on a first build;
         it fixes the node density, nodes per m² of free area, that
-        incremental updates keep: see :mod:`brm_ros.planning.sampling`).
+        incremental updates keep: see :mod:`brm_ros.planning.roadmap.sampling`).
     sampler : str
         ``uniform``, ``medial_axis`` or ``beacon_biased``.
     k : int
@@ -50,14 +50,14 @@ class RoadmapParams:
         edge (the robot's speed divided by its range rate).
     turn_step : float
         Angle turned in place between two UWB sweeps (rad): the turn rate
-        divided by the range rate (see :mod:`brm_ros.planning.turns`).
+        divided by the range rate (see :mod:`brm_ros.planning.roadmap.turns`).
     tile_size : float
         Side (m) of the sampling tiles: each tile has its own random generator
         and node count, so a map change resamples only the tiles it touches.
     join_components : bool
         After sampling and connecting, join every two roadmap components that
         share a free-space region with bridge nodes along a grid path
-        (:mod:`brm_ros.planning.connectivity`): the roadmap is then connected
+        (:mod:`brm_ros.planning.roadmap.connectivity`): the roadmap is then connected
         wherever the inflated free space is.
     """
 
@@ -102,7 +102,7 @@ class BeliefRoadmap:
 
     Attributes
     ----------
-    world : World
+    world : PlanningWorld
     params : RoadmapParams
     nodes : ndarray, shape (N, 2)
     edge_source, edge_target : ndarray of int, shape (E,)
@@ -121,13 +121,13 @@ class BeliefRoadmap:
         nodes were given (``build_roadmap(..., nodes=...)``).
     bridge_nodes : int
         The last ``bridge_nodes`` nodes were added to join components
-        (:mod:`brm_ros.planning.connectivity`); the others were sampled (or given).
+        (:mod:`brm_ros.planning.roadmap.connectivity`); the others were sampled (or given).
     caches : dict
         Tables derived from this roadmap by other modules, by name (e.g. the
         collision bound's edge tables); a new roadmap starts empty.
     """
 
-    world: World
+    world: PlanningWorld
     params: RoadmapParams
     nodes: np.ndarray
     edge_source: np.ndarray
@@ -192,7 +192,7 @@ class BeliefRoadmap:
 
     def components(self) -> np.ndarray:
         """Connected component of every node (edges are symmetric). Shape (N,), int."""
-        from .connectivity import roadmap_components
+        from brm_ros.planning.roadmap.connectivity import roadmap_components
 
         return roadmap_components(self.node_count, self.edge_source, self.edge_target)
 
@@ -245,14 +245,14 @@ def directed_order(pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return order, directed[order, 0], directed[order, 1]
 
 
-def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
+def build_roadmap(world: PlanningWorld, params: RoadmapParams = RoadmapParams(),
                   progress: Optional[Progress] = None, nodes: Optional[np.ndarray] = None,
                   *, density: Optional[float] = None) -> BeliefRoadmap:
     """Sample, connect, discretise and compute one transfer per edge (paper Alg. 1).
 
     Parameters
     ----------
-    world : World
+    world : PlanningWorld
     params : RoadmapParams
     progress : callable, optional
         ``progress(phase, fraction)`` after each phase.
@@ -261,7 +261,7 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     density : float, optional
         Sample at this node density (nodes per m² of free area) instead of the
         one that gives ``params.samples`` nodes: the density of an earlier
-        build, kept by incremental updates (:mod:`brm_ros.planning.incremental`).
+        build, kept by incremental updates (:mod:`brm_ros.planning.roadmap.incremental`).
 
     Returns
     -------
@@ -306,10 +306,10 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
 def join_components(roadmap: BeliefRoadmap) -> BeliefRoadmap:
     """The roadmap with bridge nodes joining every two components that share a free-space region.
 
-    See :mod:`brm_ros.planning.connectivity`. Returns ``roadmap`` itself when
+    See :mod:`brm_ros.planning.roadmap.connectivity`. Returns ``roadmap`` itself when
     nothing needs joining; the time spent is ``timing["join"]``.
     """
-    from .connectivity import bridge_extension, join_paths
+    from brm_ros.planning.roadmap.connectivity import bridge_extension, join_paths
 
     clock = time.perf_counter()
     bridges = join_paths(roadmap.world, roadmap.nodes, roadmap.components())
@@ -328,7 +328,7 @@ def max_hop(roadmap: BeliefRoadmap) -> float:
 
 
 def extend_roadmap(roadmap: BeliefRoadmap, extension) -> BeliefRoadmap:
-    """``roadmap`` with the nodes and edges of a :class:`~brm_ros.planning.connectivity.Extension` added.
+    """``roadmap`` with the nodes and edges of a :class:`~brm_ros.planning.roadmap.connectivity.Extension` added.
 
     Existing edges keep their steps and transfers; the new edges get theirs
     like any roadmap edge. The new nodes count as bridge nodes.

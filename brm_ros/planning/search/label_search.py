@@ -1,6 +1,6 @@
 """The paper's searches, Alg. 2 (BRM) and Alg. 3 (min-max BRM), as the readable reference loop.
 
-:mod:`brm_ros.planning.compiled_search` runs the same algorithm as one
+:mod:`brm_ros.planning.search.compiled_search` runs the same algorithm as one
 compiled loop; the tests hold the two to the same plans and expansions.
 """
 from __future__ import annotations
@@ -11,10 +11,10 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import PlanningError
-from .measures import Measure
-from .propagation import Propagate, propagate_by_transfer
-from .query import Query
+from brm_ros.planning.errors import PlanningError
+from brm_ros.planning.search.measures import Measure
+from brm_ros.planning.search.propagation import Propagate, propagate_by_transfer
+from brm_ros.planning.roadmap.query import Query
 
 
 def deadline_check(deadline: Optional[float]) -> None:

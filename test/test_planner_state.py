@@ -9,12 +9,12 @@ import pytest
 
 from brm_ros.config import load_node_parameters
 from brm_ros.nodes import graph_keeper
-from brm_ros.nodes import planner_core as pc
-from brm_ros.nodes.planner_core import (GraphKeeper, PlannerCore, PlanRequest, WorldInputs, arrival_times,
+from brm_ros.nodes import planner_state as pc
+from brm_ros.nodes.planner_state import (GraphKeeper, PlannerState, PlanRequest, WorldInputs, arrival_times,
                                         beacons_from_flat_list, build_belief_planner, planner_settings_from)
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
-from brm_ros.planning.roadmap import RoadmapParams
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 
 RESOLUTION = 0.1
 BEACONS = np.array([[8.0, 12.5], [15.0, 12.5], [22.0, 12.5], [26.5, 11.0]])
@@ -134,7 +134,7 @@ def test_flat_beacon_list():
 
 def test_a_rejected_parameter_change_changes_nothing():
     builder = GatedBuilder()
-    core = PlannerCore(SMALL, build=builder)
+    core = PlannerState(SMALL, build=builder)
     before = core.params
     for changes in ({"search.method": "minmax", "nominal_speed": -1.0}, {"frame_id": "odom"},
                     {"map_topic": "/other_map"}):
@@ -146,7 +146,7 @@ def test_a_rejected_parameter_change_changes_nothing():
 
 def test_search_changes_apply_without_a_rebuild_and_model_changes_rebuild():
     builder = GatedBuilder()
-    core = PlannerCore(SMALL, build=builder)
+    core = PlannerState(SMALL, build=builder)
     core.set_map(corridor_map())
     assert core.set_beacons(BEACONS) == 1
     update = core.update_parameters({"search.method": "shortest", "max_planning_time": 0.5})
@@ -163,7 +163,7 @@ def test_search_changes_apply_without_a_rebuild_and_model_changes_rebuild():
 
 def test_world_files_load_at_start_up_and_on_a_change(tmp_path):
     builder = GatedBuilder()
-    core = PlannerCore({"map_yaml": "maps/office.yaml", "beacons_yaml": "maps/office_beacons.yaml"},
+    core = PlannerState({"map_yaml": "maps/office.yaml", "beacons_yaml": "maps/office_beacons.yaml"},
                        build=builder)
     assert core.occupancy_map.width == 800 and core.occupancy_map.frame_id == "map"
     assert len(core.beacons) == 9 and core.keeper.status().requested == 1
@@ -174,7 +174,7 @@ def test_world_files_load_at_start_up_and_on_a_change(tmp_path):
         core.update_parameters({"map_yaml": str(tmp_path / "missing.yaml")})
     assert core.params["map_yaml"] == "maps/office.yaml"
     with pytest.raises(ValueError, match="map_yaml"):
-        PlannerCore({"map_yaml": str(tmp_path / "missing.yaml")}, build=builder)
+        PlannerState({"map_yaml": str(tmp_path / "missing.yaml")}, build=builder)
     close(core, builder)
 
 
@@ -237,7 +237,7 @@ def test_plans_are_served_from_the_last_graph_while_the_next_one_builds():
             assert gate.wait(20)
         return real_build(world_inputs, progress)
 
-    core = PlannerCore(SMALL, build=build)
+    core = PlannerState(SMALL, build=build)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
     assert core.keeper.wait_until_idle(30)
@@ -257,7 +257,7 @@ def test_plans_are_served_from_the_last_graph_while_the_next_one_builds():
 # ----------------------------------------------------------------------------- requests
 @pytest.fixture(scope="module")
 def built_core():
-    core = PlannerCore(SMALL)
+    core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
     assert core.keeper.wait_until_idle(30)
@@ -300,7 +300,7 @@ def test_frames_other_than_the_planning_frame_are_rejected(built_core):
 
 
 def test_timeout():
-    core = PlannerCore(SMALL)
+    core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
     assert core.keeper.wait_until_idle(30)
@@ -311,7 +311,7 @@ def test_timeout():
 
 def test_codes_before_a_graph_exists():
     builder = GatedBuilder(fail_on="")
-    core = PlannerCore(SMALL, build=builder)
+    core = PlannerState(SMALL, build=builder)
     request = core.service_request(GOAL, "map", START, "map")
     assert core.plan(request).code == pc.NO_MAP
     core.set_map(corridor_map())
@@ -342,7 +342,7 @@ def test_the_start_covariance_comes_from_a_nearby_belief(built_core):
 
 def test_bad_beliefs_and_worlds_are_rejected():
     builder = GatedBuilder()
-    core = PlannerCore(SMALL, build=builder)
+    core = PlannerState(SMALL, build=builder)
     for mean, covariance in (([math.nan, 0, 0], np.eye(3)), ([0, 0, 0], -np.eye(3)),
                              ([0, 0, 0], [[1, 2, 0], [0, 1, 0], [0, 0, 1]])):
         with pytest.raises(ValueError):
@@ -370,7 +370,7 @@ class FakeClock:
 def test_replanning_decisions():
     clock = FakeClock()
     builder = GatedBuilder()
-    core = PlannerCore({**SMALL, "replan_min_interval": 2.0}, build=builder, clock=clock)
+    core = PlannerState({**SMALL, "replan_min_interval": 2.0}, build=builder, clock=clock)
     assert core.on_graph_ready() is None                                  # no goal yet
     request = core.set_goal([28.0, 3.5])
     assert request.trigger == "goal" and request.start_pose is None
@@ -392,7 +392,7 @@ def test_replanning_decisions():
 
 
 def test_a_goal_without_a_belief_is_planned_when_the_first_belief_arrives(built_core):
-    core = PlannerCore(SMALL, build=lambda world_inputs, progress: built_core.graph.planner)
+    core = PlannerState(SMALL, build=lambda world_inputs, progress: built_core.graph.planner)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
     assert core.keeper.wait_until_idle(10)
@@ -408,7 +408,7 @@ def test_a_goal_without_a_belief_is_planned_when_the_first_belief_arrives(built_
 
 def test_a_goal_in_another_frame_is_not_kept(built_core):
     builder = GatedBuilder()
-    core = PlannerCore(SMALL, build=builder)
+    core = PlannerState(SMALL, build=builder)
     assert core.plan(core.set_goal(GOAL, "odom")).code == pc.INVALID_FRAME
     assert core.goal is None
     close(core, builder)
@@ -427,7 +427,7 @@ def test_arrival_times():
 def test_replanning_when_the_belief_leaves_the_plan_or_periodically(built_core):
     """Gates against the active plan's prediction, and a period, each trigger a belief replan."""
     clock = FakeClock()
-    core = PlannerCore({**SMALL, "replan_min_interval": 0.5, "replan_gate": 13.8,
+    core = PlannerState({**SMALL, "replan_min_interval": 0.5, "replan_gate": 13.8,
                         "replan_covariance_ratio": 4.0}, build=lambda world_inputs, progress: built_core.graph.planner,
                        clock=clock)
     core.set_map(corridor_map())
@@ -474,7 +474,7 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
 
     monkeypatch.setattr(graph_keeper, "update_map", recording(graph_keeper.update_map))
     monkeypatch.setattr(graph_keeper, "update_beacons", recording(graph_keeper.update_beacons))
-    core = PlannerCore(SMALL)
+    core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
     assert core.keeper.wait_until_idle(60)
@@ -489,7 +489,7 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
     assert graph.generation > first.generation
     # From scratch on the final inputs, at the node density of the first build
     # (kept fixed across updates, so a changed free area changes the node count).
-    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     world = world_from_parameters(graph.inputs.occupancy_map, graph.inputs.beacons, graph.inputs.model,
                                   beacon_ids=graph.inputs.beacon_ids)
     reference = build_roadmap(world, RoadmapParams.from_parameters(graph.inputs.model),
@@ -508,7 +508,7 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
 
 def test_a_map_received_with_float32_resolution_is_the_same_map():
     """/map carries the resolution as float32: 0.05 from a file and 0.05000000074505806 on the wire."""
-    core = PlannerCore(SMALL, build=lambda world_inputs, progress: fake_planner())
+    core = PlannerState(SMALL, build=lambda world_inputs, progress: fake_planner())
     grid = corridor_grid()
     assert core.set_map(OccupancyMap(grid, 0.1, (0.0, 0.0, 0.0), "map")) is None   # no beacons yet
     core.set_beacons(BEACONS)

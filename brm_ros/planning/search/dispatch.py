@@ -13,12 +13,12 @@
   propagated afterwards so that both can be compared.
 * ``exact``    — label-correcting best-first search keeping every label not
   dominated in the PSD order, revisits allowed: optimal on the roadmap for the
-  monotone measures (:mod:`brm_ros.planning.exact_search`), with an optional
+  monotone measures (:mod:`brm_ros.planning.search.exact_search`), with an optional
   length weight, uncertainty bound, hop limit and label budget.
 
 Collision-probability bound (``max_collision_probability`` δ < 1, every
 method): an edge exists for a search only when it is admissible from the
-belief at its start (:mod:`brm_ros.planning.collision_risk`): the label
+belief at its start (:mod:`brm_ros.planning.search.collision_risk`): the label
 searches see it through a filtered ``propagate``; ``exact`` tests it per
 label. ``shortest`` cannot use Dijkstra directly, because admissibility depends
 on the covariance at the edge's start, which Dijkstra does not track: the
@@ -38,17 +38,17 @@ from typing import Optional
 
 import numpy as np
 
-from ..core.validation import covariance_array
-from . import compiled_search
-from .baselines import admissible_shortest, shortest_path
-from .collision_risk import QueryRisk
-from .errors import PlanningError, no_path
-from .exact_search import exact_search
-from .label_search import deadline_check, label_search
-from .measures import make_measure
-from .plan import Plan, follow_path
-from .propagation import drive_by_ekf, drive_by_transfer, make_propagate
-from .query import Query
+from brm_ros.core.validation import covariance_array
+from brm_ros.planning.search import compiled_search
+from brm_ros.planning.search.baselines import admissible_shortest, shortest_path
+from brm_ros.planning.search.collision_risk import QueryRisk
+from brm_ros.planning.errors import PlanningError, no_path
+from brm_ros.planning.search.exact_search import exact_search
+from brm_ros.planning.search.label_search import deadline_check, label_search
+from brm_ros.planning.search.measures import make_measure
+from brm_ros.planning.search.plan import Plan, follow_path
+from brm_ros.planning.search.propagation import drive_by_ekf, drive_by_transfer, make_propagate
+from brm_ros.planning.roadmap.query import Query
 
 METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
 
@@ -87,7 +87,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         ``exact``: only walks of at most this many edges.
     compiled : bool, optional
         ``brm`` / ``minmax`` (and ``exact``'s incumbent): None (default) runs
-        the compiled loop (:mod:`brm_ros.planning.compiled_search`) where it
+        the compiled loop (:mod:`brm_ros.planning.search.compiled_search`) where it
         applies, False always the Python reference, True requires the
         compiled loop (INVALID_PARAMETER where it does not apply).
 

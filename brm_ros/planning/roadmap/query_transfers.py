@@ -2,7 +2,7 @@
 
 Attaching a start to the roadmap adds ~10 edges of ~10 EKF steps each, and
 their transfers are needed before the first expansion. The roadmap's
-:func:`brm_ros.planning.edges.edge_transfers` composes balanced trees of
+:func:`brm_ros.planning.roadmap.edges.edge_transfers` composes balanced trees of
 numpy star products, batched so that an incremental update reproduces a full
 build bit for bit; on a handful of edges that is ~0.8 ms of numpy call
 overhead. Here each edge is folded step by step in one numba loop (~0.05 ms):
@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import jit
-from .edges import EdgeSteps, edge_transfers
+from brm_ros.planning import jit
+from brm_ros.planning.roadmap.edges import EdgeSteps, edge_transfers
 
 _kernel = None
 
