@@ -35,11 +35,11 @@ WORKER = textwrap.dedent('''
     from brm_ros.planning.roadmap.query import attach_query
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     try:                                      # model file + planner file (this package)
-        from brm_ros.config import load_node_parameters
+        from brm_ros.nodes.schemas import load_node_parameters
         from brm_ros.resources import config_directory
         config, params = config_directory(), load_node_parameters("brm_planner")
     except ImportError:                       # an older checkout: one planner file
-        from brm_ros.config import load_parameters
+        from brm_ros.parameters.files import load_parameters
         from brm_ros.sim.settings import config_directory
         config = config_directory()
         params = load_parameters(config / "brm_planner.yaml")

@@ -18,7 +18,7 @@ import sys
 import numpy as np
 from scipy import stats
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.walls import grid_wall_count
 from brm_ros.demo.fault_sets import fault_overrides

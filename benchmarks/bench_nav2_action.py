@@ -72,7 +72,8 @@ except ImportError as error:                                           # pragma:
     sys.exit(f"bench_nav2_action: needs nav2_simple_commander and nav2_msgs ({error}); "
              "run ../shared/nav2-tools/install.sh .venv")
 
-from brm_ros.config import load_node_parameters, load_parameters  # noqa: E402
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import load_parameters  # noqa: E402
 from brm_ros.planning.world.beacons import load_beacons_yaml  # noqa: E402
 from brm_ros.planning.world.occupancy_map import OccupancyMap, load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402

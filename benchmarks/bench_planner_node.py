@@ -49,7 +49,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
-from brm_ros.config import load_node_parameters  # noqa: E402
+from brm_ros.nodes.schemas import load_node_parameters  # noqa: E402
 from brm_ros.planning.world.beacons import load_beacons_yaml  # noqa: E402
 from brm_ros.planning.world.occupancy_map import load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402

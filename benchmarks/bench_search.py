@@ -66,11 +66,11 @@ def make_world(spec: dict):
     from brm_ros.planning.planner import world_from_parameters
     from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
     try:                                      # model file + planner file (this package)
-        from brm_ros.config import load_node_parameters
+        from brm_ros.nodes.schemas import load_node_parameters
         from brm_ros.resources import config_directory
         config, params = config_directory(), load_node_parameters("brm_planner")
     except ImportError:                       # an older checkout: one planner file
-        from brm_ros.config import load_parameters
+        from brm_ros.parameters.files import load_parameters
         from brm_ros.sim.settings import config_directory
         config = config_directory()
         params = load_parameters(config / "brm_planner.yaml")

@@ -199,7 +199,7 @@ def test_splitting_a_straight_edge_by_a_node_leaves_the_prediction_unchanged(off
 
 def test_simulator_defaults_take_the_sweeps_the_planner_predicts():
     """One sweep per step_length of driving and per turn_step of turning, in the shipped configs."""
-    from brm_ros.config import load_node_parameters
+    from brm_ros.nodes.schemas import load_node_parameters
 
     planner = load_node_parameters("brm_planner")
     sim = load_node_parameters("brm_sim")

@@ -87,3 +87,91 @@ def test_no_import_cycles():
     known = modules()
     graph = {name: imports_of(name, path, known) for name, path in known.items()}
     assert cycles(graph) == []
+
+
+#: The packages from the bottom up. A module may import its own package and the layers below it, never a
+#: layer above, nor another package of its own layer (function-level imports count). Inside
+#: ``brm_ros.planning`` the paper's stages are layers too: world, roadmap, search, then the front
+#: door; its ``errors`` and ``jit`` helpers sit below them all.
+LAYERS = (
+    ("brm_ros.core", "brm_ros.resources"),                       # the paper's math; where the install is
+    ("brm_ros.parameters",),                                     # the parameter mechanism, shared model, files
+    ("brm_ros.planning.errors", "brm_ros.planning.jit"),
+    ("brm_ros.planning.world",),
+    ("brm_ros.planning.roadmap",),
+    ("brm_ros.planning.search",),
+    ("brm_ros.planning",),                                       # planner, plotting, monitoring, schema
+    ("brm_ros.localization", "brm_ros.sim", "brm_ros.scenarios", "msg_adapters"),
+    ("brm_ros.experiments", "brm_ros.bag"),
+    ("brm_ros.nodes",),
+    ("brm_ros.demo",),
+    ("brm_ros.cli",),
+    ("brm_ros",),                                                # the package's front door re-exports
+)
+
+
+def unit_of(module: str) -> str:
+    """The most specific entry of :data:`LAYERS` that ``module`` belongs to."""
+    best = ""
+    for layer in LAYERS:
+        for unit in layer:
+            if (module == unit or module.startswith(unit + ".")) and len(unit) > len(best):
+                best = unit
+    assert best, f"{module}: in no layer of LAYERS (add its package)"
+    return best
+
+
+def layer_of(unit: str) -> int:
+    return next(i for i, layer in enumerate(LAYERS) if unit in layer)
+
+
+def violations(graph: dict) -> list:
+    """Imports that reach up, or sideways into another unit of the same layer."""
+    found = []
+    for name, targets in graph.items():
+        own = unit_of(name)
+        for target in targets:
+            other = unit_of(target)
+            if other != own and layer_of(other) >= layer_of(own):
+                found.append(f"{name} -> {target}")
+    return sorted(found)
+
+
+def test_the_layer_check_finds_an_upward_import():
+    assert violations({"brm_ros.planning.world.collision": {"brm_ros.planning.search.plan"},
+                       "brm_ros.planning.search.plan": set()}) == [
+        "brm_ros.planning.world.collision -> brm_ros.planning.search.plan"]
+    assert violations({"brm_ros.sim.uwb": {"brm_ros.localization.nlos"}, "brm_ros.localization.nlos": set()})
+    assert violations({"brm_ros.cli.plan": {"brm_ros.planning.planner"}}) == []
+
+
+def test_every_import_goes_down_the_layers():
+    known = modules()
+    graph = {name: imports_of(name, path, known) for name, path in known.items()}
+    assert violations(graph) == []
+
+
+def test_the_package_graph_has_no_cycle():
+    known = modules()
+    units = {}
+    for name, path in known.items():
+        for target in imports_of(name, path, known):
+            if unit_of(target) != unit_of(name):
+                units.setdefault(unit_of(name), set()).add(unit_of(target))
+    for unit in {unit_of(name) for name in known}:
+        units.setdefault(unit, set())
+    assert cycles(units) == []
+
+
+def test_importing_a_layer_loads_nothing_above_it():
+    """At run time too: the front door's names are loaded on first use, not by ``import brm_ros``."""
+    import subprocess
+    import sys
+    code = ("import sys, brm_ros.parameters, brm_ros.core.ekf; "
+            "print(' '.join(m for m in sys.modules if m.startswith('brm_ros')))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                            cwd=ROOT).stdout.split()
+    assert {unit_of(m) for m in loaded} <= {"brm_ros", "brm_ros.core", "brm_ros.resources", "brm_ros.parameters"}
+    used = subprocess.run([sys.executable, "-c", "from brm_ros import BeliefPlanner; print(BeliefPlanner.__name__)"],
+                          capture_output=True, text=True, check=True, cwd=ROOT).stdout.strip()
+    assert used == "BeliefPlanner"

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 import reference_models as ref
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.localization.ekf_localizer import EkfLocalizer

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.range_model import RangeModel
 from brm_ros.core.walls import grid_wall_count

@@ -3,7 +3,7 @@ serving on and off, and paths through poses with the belief carried across legs.
 import numpy as np
 import pytest
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.nodes import nav2_protocol as nav2
 from brm_ros.nodes.planner_state import INACTIVE, INVALID_PLANNER, PlannerState, PlanRequest
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters

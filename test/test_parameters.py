@@ -20,15 +20,23 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 from rclpy.parameter import Parameter as RosParameter
 
-from brm_ros import parameters as schema_module
-from brm_ros.config import load_node_parameters, load_parameters
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import load_parameters
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.settings import localizer_settings_from
 from brm_ros.nodes.planner_settings import planner_settings_from
-from brm_ros.parameters import (BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, LOCALIZER, MODEL_SECTIONS, NODE_SCHEMAS,
-                                PLANNER, SIM, STRING, Parameter, covariance_from_list)
-from brm_ros.parameters.docs import parameters_markdown
+from brm_ros.localization.schema import LOCALIZER
+from brm_ros.localization import schema as localizer_schema
+from brm_ros.nodes.schemas import node_schemas
+from brm_ros.planning import schema as planner_schema
+from brm_ros.sim import schema as sim_schema
+
+NODE_SCHEMAS = node_schemas()
+from brm_ros.parameters import BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, MODEL_SECTIONS, STRING, Parameter, covariance_from_list
+from brm_ros.planning.schema import PLANNER
+from brm_ros.sim.schema import SIM
+from brm_ros.nodes.parameter_docs import parameters_markdown
 from brm_ros.sim.settings import config_directory, sim_settings_from
 
 REPO = Path(__file__).resolve().parent.parent
@@ -306,9 +314,9 @@ def test_a_node_declares_exactly_its_schema_with_descriptors(name, context):
 def test_a_parameter_added_once_is_declared_validated_and_documented(context, monkeypatch):
     extra = Parameter("test_extra_margin", DOUBLE, 0.25, "a parameter that exists only in this test", "m",
                       low=0.0)
-    for node_name in NODE_SCHEMAS:
-        section = NODE_SCHEMAS[node_name].sections[-1].key
-        monkeypatch.setitem(NODE_SCHEMAS, node_name, NODE_SCHEMAS[node_name].with_parameter(section, extra))
+    for owner, name in ((planner_schema, "PLANNER"), (sim_schema, "SIM"), (localizer_schema, "LOCALIZER")):
+        schema = getattr(owner, name)                   # added once, where the node's schema is declared
+        monkeypatch.setattr(owner, name, schema.with_parameter(schema.sections[-1].key, extra))
     # Validation, in every node's settings function and the file loader.
     for settings_from in (planner_settings_from, sim_settings_from, localizer_settings_from):
         settings_from({"test_extra_margin": 1})
@@ -328,7 +336,6 @@ def test_a_parameter_added_once_is_declared_validated_and_documented(context, mo
         assert node.get_parameter("test_extra_margin").value == 3.0
     finally:
         node.destroy_node()
-    assert "test_extra_margin" not in schema_module.PLANNER       # the module's own schema is untouched
 
 
 def another_value(parameter: Parameter):

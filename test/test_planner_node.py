@@ -25,7 +25,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from brm_ros.cli.plan import main as brm_plan
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.planner_state import PLANNER_DEFAULTS, arrival_times
 from brm_ros.nodes.planner_node import COMMAND_QOS, LATCHED_QOS, PlannerNode

@@ -16,8 +16,9 @@ from std_msgs.msg import Header
 
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.planner_node import PlannerNode
-from brm_ros.config import load_node_parameters, load_parameters
-from brm_ros.parameters import node_schema
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import load_parameters
+from brm_ros.nodes.schemas import node_schema
 from brm_ros.planning.errors import PlanningError
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters

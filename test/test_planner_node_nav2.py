@@ -31,7 +31,7 @@ from nav2_simple_commander.robot_navigator import BasicNavigator  # noqa: E402
 from rclpy.action import ActionClient, ActionServer  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
-from brm_ros.config import load_node_parameters  # noqa: E402
+from brm_ros.nodes.schemas import load_node_parameters  # noqa: E402
 from brm_ros.nodes import planner_node as planner_node_module  # noqa: E402
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor  # noqa: E402
 from brm_ros.nodes.qos import KEEP_ALL_QOS  # noqa: E402

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.nodes import graph_keeper
 from brm_ros.nodes import planner_state as pc
 from brm_ros.nodes.planner_state import (GraphKeeper, PlannerState, PlanRequest, WorldInputs, arrival_times,

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from brm_ros.config import load_node_parameters, load_parameters
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import load_parameters
 from brm_ros.localization.settings import localizer_parameter_defaults, localizer_settings_from
 from brm_ros.sim.settings import config_directory, resolve_config_path, sim_parameter_defaults, sim_settings_from
 

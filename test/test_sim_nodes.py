@@ -195,7 +195,7 @@ def params_file_context():
 
 
 def test_shipped_params_files_load_through_ros(params_file_context):
-    from brm_ros.config import load_node_parameters
+    from brm_ros.nodes.schemas import load_node_parameters
     from brm_ros.localization.settings import localizer_settings_from
     from brm_ros.sim.settings import sim_settings_from
     sim = SimNode(context=params_file_context)
@@ -246,7 +246,7 @@ def test_a_beacon_that_dies_shows_on_diagnostics_after_the_timeout():
     """brm_sim with faults.dropout_beacon: the localizer's /diagnostics names the beacon beacon_timeout after."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    from brm_ros.config import load_node_parameters
+    from brm_ros.nodes.schemas import load_node_parameters
     from brm_ros.sim.settings import sim_settings_from
     from brm_ros.sim.world import build_simulation, load_world
 

@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from brm_ros.parameters.docs import parameters_markdown
+from brm_ros.nodes.parameter_docs import parameters_markdown
 
 #: The generated file.
 OUTPUT = Path(__file__).resolve().parent.parent / "doc" / "parameters.md"

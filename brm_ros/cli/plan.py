@@ -19,8 +19,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..config import default_model_file, default_params_file, load_node_parameters
-from ..parameters import node_schema
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import default_model_file, default_params_file
+from brm_ros.nodes.schemas import node_schema
 from ..parameters.covariance import covariance_matrix
 from brm_ros.planning.world.beacons import load_beacons_yaml
 from brm_ros.planning.world.occupancy_map import load_map_yaml

@@ -44,7 +44,7 @@ from typing import Optional, Sequence
 import numpy as np
 from scipy import stats
 
-from ..config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from ..core.motion_model import wrap_angle
 from ..core.walls import grid_wall_count
 from ..localization.ekf_localizer import EkfLocalizer

@@ -1,6 +1,6 @@
 """Parameters of the ``brm_localizer`` node, validated.
 
-The parameters are declared in :data:`brm_ros.parameters.LOCALIZER`; the
+The parameters are declared in :data:`brm_ros.localization.schema.LOCALIZER`; the
 ``motion.*`` and ``range.*`` model is the one of ``config/brm_model.yaml``,
 shared with the planner and the simulator, so the belief the localizer
 reports is the one the planner predicts.
@@ -12,13 +12,15 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from brm_ros.config import control_noise_from, range_model_from
+from brm_ros.parameters.model import control_noise_from, range_model_from
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.beacon_health import DEFAULT_BEACON_TIMEOUT
 from brm_ros.localization.nlos import NlosModel
-from brm_ros.parameters import LOCALIZER_NODE, covariance_from_list, node_schema
-from brm_ros.parameters.nodes import SENSOR_RELIABILITIES
+from brm_ros.localization import schema as localizer_schema
+from brm_ros.localization.schema import LOCALIZER_NODE
+from brm_ros.parameters import covariance_from_list
+from brm_ros.localization.schema import SENSOR_RELIABILITIES
 
 NODE_NAME = "brm_localizer"
 
@@ -28,7 +30,7 @@ LOCALIZER_DEFAULTS: dict[str, Any] = {p.name: p.default for p in LOCALIZER_NODE.
 
 def localizer_parameter_defaults() -> dict[str, Any]:
     """All ``brm_localizer`` parameter names with their defaults (model ones included)."""
-    return node_schema(NODE_NAME).defaults()
+    return localizer_schema.LOCALIZER.defaults()
 
 
 @dataclass(frozen=True)
@@ -71,7 +73,7 @@ def localizer_settings_from(params: Mapping[str, Any]) -> LocalizerSettings:
     ValueError
         Unknown names or bad values, naming the parameter.
     """
-    p = node_schema(NODE_NAME).complete(params)
+    p = localizer_schema.LOCALIZER.complete(params)
     return LocalizerSettings(
         **{name: p[name] for name in ("frame_id", "odom_topic", "range_topic", "beacons_topic",
                                       "initialpose_topic", "belief_topic", "range_frame_prefix", "gate",

@@ -46,7 +46,7 @@ from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
 from brm_ros.localization.settings import localizer_settings_from
 from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes, refuse_read_only
-from brm_ros.parameters import node_schema
+from brm_ros.nodes.schemas import node_schema
 from msg_adapters import (
     diagnostic_array,
     gaussian_to_pose_with_covariance_stamped,
@@ -94,7 +94,7 @@ class LocalizerNode(Node):
     def __init__(self, node_name: str = "brm_localizer", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self._schema = node_schema("brm_localizer")
-        self._params = declare_schema(self, self._schema)      # brm_ros.parameters.LOCALIZER: one declaration
+        self._params = declare_schema(self, self._schema)      # brm_ros.localization.schema.LOCALIZER: one declaration
         self.settings = localizer_settings_from(self._params)
         settings = self.settings
         localizer = EkfLocalizer(settings.initial_pose, settings.initial_covariance,

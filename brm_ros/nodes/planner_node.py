@@ -73,7 +73,7 @@ from visualization_msgs.msg import MarkerArray
 from brm_ros.nodes.nav2_actions import NAV2_AVAILABLE, NAV2_UNAVAILABLE_REASON, Nav2PlannerActions
 from brm_ros.nodes.planner_state import QUERY_TRIGGERS, GraphEvent, PlanOutcome, PlannerState, planner_settings_from
 from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes
-from brm_ros.parameters import node_schema
+from brm_ros.nodes.schemas import node_schema
 from msg_adapters import (
     covariance_markers,
     covariances_to_cloud,
@@ -155,7 +155,7 @@ class PlannerNode(LifecycleNode):
     def __init__(self, node_name: str = "brm_planner", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self._schema = node_schema("brm_planner")
-        params = declare_schema(self, self._schema)      # brm_ros.parameters.PLANNER: one declaration
+        params = declare_schema(self, self._schema)      # brm_ros.planning.schema.PLANNER: one declaration
         self.outcomes: Counter = Counter()
         self.rejected_inputs: Counter = Counter()
         self.last_outcome: Optional[PlanOutcome] = None

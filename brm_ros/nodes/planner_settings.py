@@ -1,6 +1,6 @@
 """The ``brm_planner`` parameters, validated as a whole (ROS-free).
 
-Every parameter is declared in :data:`brm_ros.parameters.PLANNER` (the shared
+Every parameter is declared in :data:`brm_ros.planning.schema.PLANNER` (the shared
 ``motion.*`` / ``range.*`` model, ``roadmap.*``, ``search.*`` and the node's
 own); :func:`planner_settings_from` checks a complete set against it and
 builds the typed :class:`PlannerSettings` the node's core works with.
@@ -12,8 +12,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from brm_ros.config import control_noise_from, range_model_from
-from brm_ros.parameters import PLANNER_NODE, covariance_from_list, node_schema
+from brm_ros.parameters.model import control_noise_from, range_model_from
+from brm_ros.nodes.schemas import node_schema
+from brm_ros.parameters import covariance_from_list
+from brm_ros.planning.schema import PLANNER_NODE
 from brm_ros.planning.planner import SearchParams
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 

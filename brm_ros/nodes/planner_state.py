@@ -3,7 +3,7 @@
 Everything the node decides lives here so that it can be tested without a ROS
 graph; :mod:`brm_ros.nodes.planner_node` only converts messages and calls in.
 
-* **Parameters** (declared in :data:`brm_ros.parameters.PLANNER`, validated by
+* **Parameters** (declared in :data:`brm_ros.planning.schema.PLANNER`, validated by
   :func:`~brm_ros.nodes.planner_settings.planner_settings_from`):
   :meth:`PlannerState.update_parameters` applies a run-time change
   atomically or rejects it with a reason.

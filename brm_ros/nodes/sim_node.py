@@ -50,7 +50,7 @@ from brm_ros.core.motion_model import control_noise_covariance
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.odometry import odometry_increment
 from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes, refuse_read_only
-from brm_ros.parameters import node_schema
+from brm_ros.nodes.schemas import node_schema
 from brm_ros.sim.settings import SimSettings, sim_settings_from
 from brm_ros.sim.simulation import SimulationStep
 from brm_ros.sim.uwb import RangeReadings, reading_limits
@@ -136,7 +136,7 @@ class SimNode(Node):
     def __init__(self, node_name: str = "brm_sim", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self._schema = node_schema("brm_sim")
-        self._params = declare_schema(self, self._schema)      # brm_ros.parameters.SIM: one declaration
+        self._params = declare_schema(self, self._schema)      # brm_ros.sim.schema.SIM: one declaration
         self.settings = sim_settings_from(self._params)
         settings = self.settings
         self.world = load_world(settings)

@@ -11,11 +11,17 @@ these parameters, and all three read them from one file,
 from __future__ import annotations
 
 from dataclasses import MISSING, fields
+from typing import Any, Mapping
 
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 
 from .spec import BOOL, DOUBLE, Parameter, Section
+
+#: The start covariance the planner assumes without a belief, and the simulator draws from (m², m², rad²).
+START_VARIANCES = [0.01, 0.01, 0.0025]
+#: The start pose of the shipped office scenario (m, m, rad), shared by the simulator and the localizer.
+START_POSE = [3.0, 12.0, 0.0]
 
 #: unit, keyword arguments of :class:`Parameter` (bounds), description; by field name.
 _MOTION = {
@@ -70,3 +76,28 @@ RANGE = Section(
 MODEL_SECTIONS = (MOTION, RANGE)
 #: The dotted prefixes of the model parameters.
 MODEL_PREFIXES = ("motion.", "range.")
+
+
+def _section(params: Mapping[str, Any], prefix: str, cls):
+    known = {f.name for f in fields(cls)}
+    values = {}
+    for key, value in params.items():
+        if key.startswith(prefix + "."):
+            name = key[len(prefix) + 1:]
+            if name not in known:
+                raise ValueError(f"{key}: unknown parameter (known: {', '.join(sorted(known))})")
+            values[name] = value
+    try:
+        return cls(**values)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{prefix}.{error}") from None
+
+
+def control_noise_from(params: Mapping[str, Any]) -> ControlNoise:
+    """Build the :class:`ControlNoise` from ``motion.*`` parameters (defaults for the rest)."""
+    return _section(params, "motion", ControlNoise)
+
+
+def range_model_from(params: Mapping[str, Any]) -> RangeModel:
+    """Build the :class:`RangeModel` from ``range.*`` parameters (defaults for the rest)."""
+    return _section(params, "range", RangeModel)

@@ -8,7 +8,7 @@ start-up (read-only). The same declaration
   ``ParameterDescriptor`` from it),
 * validates a value, from ROS, a params file, the CLI or the Python API
   alike (:meth:`Parameter.check`, :meth:`Schema.check`),
-* documents it (:mod:`brm_ros.parameters.docs` writes ``doc/parameters.md``),
+* documents it (:mod:`brm_ros.nodes.parameter_docs` writes ``doc/parameters.md``),
 
 and the shipped YAML files are checked against it by the tests.
 """
@@ -307,3 +307,13 @@ class Schema:
         sections = tuple(replace(s, parameters=(*s.parameters, parameter)) if s.key == section_key else s
                          for s in self.sections)
         return replace(self, sections=sections)
+
+
+def frame_parameter(name: str, default: str, description: str) -> Parameter:
+    """A read-only, non-empty frame id parameter."""
+    return Parameter(name, STRING, default, description, nonempty=True, read_only=True)
+
+
+def topic_parameter(name: str, default: str, description: str) -> Parameter:
+    """A read-only, non-empty topic name parameter."""
+    return Parameter(name, STRING, default, description, nonempty=True, read_only=True)

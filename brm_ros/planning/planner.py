@@ -13,7 +13,7 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from brm_ros.config import control_noise_from, range_model_from
+from brm_ros.parameters.model import control_noise_from, range_model_from
 from brm_ros.parameters.covariance import covariance_from_list, covariance_matrix
 from brm_ros.planning.search.measures import make_measure
 from brm_ros.planning.world.occupancy_map import OccupancyMap
@@ -341,15 +341,19 @@ def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = Non
     ValueError
         An unknown or ambiguous name.
     """
-    from brm_ros.config import load_node_parameters
-    from brm_ros.parameters import node_schema
+    from brm_ros.parameters.files import read_node_files
+    from brm_ros.planning import schema as planner_schema
 
-    schema = node_schema("brm_planner")
+    schema = planner_schema.PLANNER
     if params is None or isinstance(params, Mapping):
-        values = load_node_parameters("brm_planner")        # the shipped model + planner files
+        values = schema.check(read_node_files("brm_planner")[0])        # the shipped model + planner files
         values.update(dict(params or {}))
     else:
-        values = load_node_parameters("brm_planner", params)
+        files = read_node_files("brm_planner", params)
+        try:
+            values = schema.check(files[0])
+        except ValueError as error:
+            raise ValueError(f"{error} (params files {files[1]}, {files[2]})") from None
     known = sorted(set(schema.names) | set(values))
     for name, value in (overrides or {}).items():
         dotted = name.replace("__", ".")

@@ -1,9 +1,9 @@
 """Parameters of the ``brm_sim`` node, validated.
 
-The parameters are declared in :data:`brm_ros.parameters.SIM` (name, type,
+The parameters are declared in :data:`brm_ros.sim.schema.SIM` (name, type,
 default, unit, range, description, read-only); the ROS node declares them
 from there, and ROS-free use reads the same files through
-:func:`brm_ros.config.load_node_parameters` (``config/brm_model.yaml`` for the
+:func:`brm_ros.nodes.schemas.load_node_parameters` (``config/brm_model.yaml`` for the
 shared ``motion.*`` / ``range.*`` model, then ``config/brm_sim.yaml``): the
 simulated robot *is* the planner's model.
 """
@@ -15,10 +15,12 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from brm_ros.config import control_noise_from, range_model_from
+from brm_ros.parameters.model import control_noise_from, range_model_from
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
-from brm_ros.parameters import SIM_NODE, covariance_from_list, node_schema
+from brm_ros.parameters import covariance_from_list
+from brm_ros.sim import schema as sim_schema
+from brm_ros.sim.schema import SIM_NODE
 from brm_ros.resources import config_directory, config_file
 
 from .controller import FollowerParameters
@@ -32,7 +34,7 @@ SIM_DEFAULTS: dict[str, Any] = {p.name: p.default for p in SIM_NODE.parameters}
 
 def sim_parameter_defaults() -> dict[str, Any]:
     """All ``brm_sim`` parameter names with their defaults (model ones included)."""
-    return node_schema(NODE_NAME).defaults()
+    return sim_schema.SIM.defaults()
 
 
 @dataclass(frozen=True)
@@ -107,7 +109,7 @@ def sim_settings_from(params: Mapping[str, Any]) -> SimSettings:
     ValueError
         Unknown names or bad values, naming the parameter.
     """
-    p = node_schema(NODE_NAME).complete(params)
+    p = sim_schema.SIM.complete(params)
     control_rate = p["control_rate"]
     variance = np.diag(covariance_from_list(p["initial_pose_variance"], "initial_pose_variance")).copy()
     try:

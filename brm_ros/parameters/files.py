@@ -1,25 +1,21 @@
-"""Reading the parameters files without ROS.
+"""Reading ROS 2 parameters files without ROS.
 
 The files are ROS 2 parameters files: ``config/brm_model.yaml`` holds the
 shared model (``/**: ros__parameters: motion: ... range: ...``), and
 ``config/<node>.yaml`` each node's own parameters (``brm_planner:
 ros__parameters: ...``). The nodes read them through ``--params-file`` (the
-model file first) and the offline tools here (:func:`load_node_parameters`),
+model file first) and the offline tools here (:func:`brm_ros.nodes.schemas.load_node_parameters`, which also checks them),
 so both use the same values. Nested keys are flattened to the dotted names
 ROS gives them (``motion.down_floor``).
 """
 from __future__ import annotations
 
-from dataclasses import fields
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
-from .core.motion_model import ControlNoise
-from .core.range_model import RangeModel
-from .parameters import node_schema
-from .resources import config_file
+from brm_ros.resources import config_file
 
 #: The planner's parameters file inside the config folder.
 PLANNER_PARAMS_FILE = "brm_planner.yaml"
@@ -101,9 +97,9 @@ def default_node_params_file(node_name: str) -> Path:
     return default_params_file().with_name(f"{node_name}.yaml")
 
 
-def load_node_parameters(node_name: str = "brm_planner", params_file: str | Path | None = None,
-                         model_file: str | Path | None = None, validate: bool = True) -> dict[str, Any]:
-    """The parameters a node started with the shipped files would have, without ROS.
+def read_node_files(node_name: str, params_file: str | Path | None = None,
+                    model_file: str | Path | None = None) -> tuple[dict[str, Any], Path, Path]:
+    """The values a node started with the shipped files would have, unchecked.
 
     Reads the model file, then the node's params file over it: what
     ``--params-file brm_model.yaml --params-file <node>.yaml`` gives the node.
@@ -116,52 +112,19 @@ def load_node_parameters(node_name: str = "brm_planner", params_file: str | Path
         The node's file; ``config/<node_name>.yaml`` when omitted.
     model_file : str or Path, optional
         The model file; ``config/brm_model.yaml`` when omitted.
-    validate : bool
-        Check every value against the node's schema (unknown names refused);
-        values come back in their canonical type (an int given for a double
-        is a float).
 
     Returns
     -------
-    dict
+    params : dict
         Dotted names to values: those of the two files (defaults are not filled in).
+    model_path, params_path : Path
+        The two files read (for error messages).
 
     Raises
     ------
     ValueError
-        Unreadable files, or (``validate``) an unknown or bad parameter.
+        Unreadable files.
     """
     model_path = Path(model_file) if model_file is not None else default_model_file()
     params_path = Path(params_file) if params_file is not None else default_node_params_file(node_name)
-    params = {**load_parameters(model_path, node_name), **load_parameters(params_path, node_name)}
-    if validate:
-        try:
-            params = node_schema(node_name).check(params)
-        except ValueError as error:
-            raise ValueError(f"{error} (params files {model_path}, {params_path})") from None
-    return params
-
-
-def _section(params: Mapping[str, Any], prefix: str, cls):
-    known = {f.name for f in fields(cls)}
-    values = {}
-    for key, value in params.items():
-        if key.startswith(prefix + "."):
-            name = key[len(prefix) + 1:]
-            if name not in known:
-                raise ValueError(f"{key}: unknown parameter (known: {', '.join(sorted(known))})")
-            values[name] = value
-    try:
-        return cls(**values)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{prefix}.{error}") from None
-
-
-def control_noise_from(params: Mapping[str, Any]) -> ControlNoise:
-    """Build the :class:`ControlNoise` from ``motion.*`` parameters (defaults for the rest)."""
-    return _section(params, "motion", ControlNoise)
-
-
-def range_model_from(params: Mapping[str, Any]) -> RangeModel:
-    """Build the :class:`RangeModel` from ``range.*`` parameters (defaults for the rest)."""
-    return _section(params, "range", RangeModel)
+    return {**load_parameters(model_path, node_name), **load_parameters(params_path, node_name)}, model_path, params_path
