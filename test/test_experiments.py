@@ -19,7 +19,6 @@ from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.experiments.execute import execute_plan, trial_seed
 from brm_ros.experiments.runner import read_csv
-from brm_ros.localization.ekf_localizer import EkfLocalizer
 
 WORKERS = "2"
 
@@ -74,20 +73,6 @@ def small_case():
     waypoints = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0], [22.0, 5.0]])
     model = RangeModel(max_range=9.0, line_of_sight=False)
     return waypoints, beacons, model
-
-
-def test_lean_localizer_reproduces_the_reference_localizer():
-    """The experiments' localizer equals EkfLocalizer over a whole closed-loop run (same readings, same path)."""
-    waypoints, beacons, model = small_case()
-    start, covariance = np.array([0.0, 0.0, 0.0]), np.diag([0.01, 0.01, 0.0025])
-    lean = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=5)
-    reference = execute_plan(waypoints, start, covariance, beacons, ControlNoise(), model, seed=5,
-                             localizer_class=EkfLocalizer)
-    assert lean.arrived and reference.arrived and lean.steps == reference.steps
-    assert lean.ranges_applied == reference.ranges_applied > 100
-    np.testing.assert_allclose(lean.true_poses, reference.true_poses, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(lean.believed_poses, reference.believed_poses, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(lean.final_covariance, reference.final_covariance, rtol=1e-9, atol=1e-15)
 
 
 def test_execution_is_seeded_and_ends_at_the_goal_within_the_belief():

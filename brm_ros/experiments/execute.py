@@ -25,16 +25,14 @@ sees the readings the planner predicted.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
 from brm_ros.core.motion_model import ControlNoise
-from brm_ros.core.range_model import MIN_BEARING_DISTANCE, LineOfSight, RangeModel
-from brm_ros.localization.ekf_localizer import DEFAULT_GATE, EkfLocalizer, RangeUpdateResult
-from brm_ros.localization.innovation import RangeInnovation
+from brm_ros.core.range_model import LineOfSight, RangeModel
+from brm_ros.localization.ekf_localizer import DEFAULT_GATE, EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
 from brm_ros.sim.controller import FollowerParameters
 from brm_ros.localization.nlos import NlosModel
@@ -45,51 +43,6 @@ from brm_ros.sim.simulation import Simulation, sample_initial_pose, seeded_gener
 EXPERIMENT_FOLLOWER = FollowerParameters(speed=1.0, max_turn_rate=1.0, waypoint_tolerance=0.1,
                                          heading_tolerance=0.05)
 EXPERIMENT_CONTROL_PERIOD = 0.2
-
-
-class LeanLocalizer(EkfLocalizer):
-    """:class:`EkfLocalizer` whose range update skips the per-call input validation.
-
-    The same gated scalar Joseph update (``localization.innovation``) written
-    out for one reading: the public path validates every argument of every
-    call (a PSD check with an eigendecomposition per reading), which is most
-    of the cost of a long Monte Carlo run. The inputs here come from the
-    simulator and the filter itself. ``test_experiments`` checks that a whole
-    closed-loop run with it equals the run with :class:`EkfLocalizer` (1e-9).
-    """
-
-    def update_range(self, beacon_xy, reading: float) -> RangeUpdateResult:
-        mean, covariance, model = self._mean, self._covariance, self.range_model
-        dx, dy = float(mean[0] - beacon_xy[0]), float(mean[1] - beacon_xy[1])
-        distance = math.hypot(dx, dy)
-        if distance <= MIN_BEARING_DISTANCE:
-            raise ValueError("mean: on top of the beacon, the range Jacobian is undefined")
-        scale = (1.0 + model.bias_slope) / distance
-        h = np.array([scale * dx, scale * dy, 0.0])
-        variance = (model.std_slope * distance + model.std_offset) ** 2
-        innovation = float(reading) - (distance + model.bias_slope * distance + model.bias_offset)
-        covariance_h = covariance @ h
-        S = float(h @ covariance_h) + variance
-        result = RangeInnovation(innovation, h[None, :], np.array([variance]), S, innovation * innovation / S)
-        if not result.nis <= self.gate:
-            return RangeUpdateResult(False, result)
-        gain = covariance_h / S
-        A = _IDENTITY - gain[:, None] * h[None, :]
-        updated = A @ covariance @ A.T + variance * (gain[:, None] * gain[None, :])
-        self._covariance = 0.5 * (updated + updated.T)
-        mean = mean + gain * innovation
-        mean[2] = _wrap(float(mean[2]))
-        self._mean = mean
-        return RangeUpdateResult(True, result)
-
-
-_IDENTITY = np.eye(3)
-
-
-def _wrap(angle: float) -> float:
-    """:func:`wrap_angle` for one float (same arithmetic: floor modulo, +π kept)."""
-    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 @dataclass(frozen=True)
@@ -145,7 +98,7 @@ def execute_plan(waypoints, start_pose, start_covariance, beacons, control_noise
                  follower: FollowerParameters = EXPERIMENT_FOLLOWER,
                  control_period: float = EXPERIMENT_CONTROL_PERIOD, max_steps: Optional[int] = None,
                  gate: float = DEFAULT_GATE, keep_covariances: bool = False,
-                 localizer_class: type = LeanLocalizer, faults: Optional[FaultParameters] = None,
+                 localizer_class: type = EkfLocalizer, faults: Optional[FaultParameters] = None,
                  wall_count=None, touches=None, nlos: Optional[NlosModel] = None) -> Execution:
     """Simulate and localise along a plan's waypoints; return the true outcome.
 
@@ -174,8 +127,8 @@ def execute_plan(waypoints, start_pose, start_covariance, beacons, control_noise
     keep_covariances : bool
         Also return the covariance after every step.
     localizer_class : type
-        :class:`LeanLocalizer` (default) or :class:`EkfLocalizer` (the
-        reference; same numbers to round-off, about 3× slower).
+        :class:`EkfLocalizer` (default) or a subclass of it (e.g. the
+        NLOS-aware one).
     faults : FaultParameters, optional
         Simulated faults (:mod:`brm_ros.sim.faults`); with ``wall_count``
         (NLOS) and ``touches`` (wall contact) on the world's map.
@@ -247,5 +200,5 @@ def seed_int(sequence: np.random.SeedSequence) -> int:
     return int(sequence.generate_state(1, np.uint32)[0] >> 1)
 
 
-__all__ = ["EXPERIMENT_CONTROL_PERIOD", "EXPERIMENT_FOLLOWER", "Execution", "LeanLocalizer", "execute_plan", "seed_int",
+__all__ = ["EXPERIMENT_CONTROL_PERIOD", "EXPERIMENT_FOLLOWER", "Execution", "execute_plan", "seed_int",
            "trial_seed"]

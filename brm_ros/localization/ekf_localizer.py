@@ -25,7 +25,7 @@ from brm_ros.core.motion_model import ControlNoise, linearize_motion, wrap_angle
 from brm_ros.core.range_model import RangeModel
 from brm_ros.core.validation import covariance_array, finite_array, positive
 
-from .innovation import RangeInnovation, apply_range_update, range_innovation, within_gate
+from .innovation import RangeInnovation, apply_range_update, range_innovation_unchecked, within_gate
 from .nlos import NlosModel, walls_to_beacon
 
 #: Default gate: the 99.73 % (3σ) point of χ²(1).
@@ -135,11 +135,16 @@ class EkfLocalizer:
         -------
         RangeUpdateResult
         """
+        beacon = finite_array("beacon_xy", beacon_xy)
+        if beacon.shape != (2,):
+            raise ValueError(f"beacon_xy: expected shape (2,), got {beacon.shape}")
+        reading = float(finite_array("reading", reading))
         extra_bias = extra_variance = 0.0
         if self.nlos is not None and self.wall_count is not None:
-            extra_bias, extra_variance = self.nlos.moments(walls_to_beacon(self.wall_count, self._mean, beacon_xy))
-        innovation = range_innovation(self._mean, self._covariance, beacon_xy, reading, self.range_model,
-                                      extra_bias, extra_variance)
+            extra_bias, extra_variance = self.nlos.moments(walls_to_beacon(self.wall_count, self._mean, beacon))
+        # The reading is checked here, at the boundary; the belief is the filter's own, valid by construction.
+        innovation = range_innovation_unchecked(self._mean, self._covariance, beacon, reading, self.range_model,
+                                                extra_bias, extra_variance)
         if not within_gate(innovation.nis, self.gate):
             return RangeUpdateResult(False, innovation)
         self._mean, self._covariance = apply_range_update(self._mean, self._covariance, innovation)

@@ -15,11 +15,11 @@ variance on top: ``h += extra_bias``, ``Q += extra_variance``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from brm_ros.core.ekf import joseph_update
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.range_model import MIN_BEARING_DISTANCE, RangeModel, range_jacobians
 from brm_ros.core.validation import covariance_array, finite_array
@@ -85,7 +85,26 @@ def range_innovation(mean, covariance, beacon_xy, reading: float, model: RangeMo
     if beacon.shape != (2,):
         raise ValueError(f"beacon_xy: expected shape (2,), got {beacon.shape}")
     reading = float(finite_array("reading", reading))
-    distance = float(np.hypot(*(mean[:2] - beacon)))
+    return range_innovation_unchecked(mean, covariance, beacon, reading, model, extra_bias, extra_variance)
+
+
+def range_innovation_unchecked(mean: np.ndarray, covariance: np.ndarray, beacon: np.ndarray, reading: float,
+                               model: RangeModel, extra_bias: float = 0.0,
+                               extra_variance: float = 0.0) -> RangeInnovation:
+    """:func:`range_innovation` for inputs already valid: a filter's own state and a checked reading.
+
+    Parameters are those of :func:`range_innovation`, as float arrays of the
+    right shapes (``mean`` (3,), ``covariance`` (3, 3) PSD, ``beacon`` (2,)) and a
+    finite ``reading``. The validation skipped here (a PSD check with an
+    eigendecomposition) was most of the cost of a reading.
+
+    Raises
+    ------
+    ValueError
+        A mean on top of the beacon, or a negative ``extra_variance``.
+    """
+    dx, dy = float(mean[0] - beacon[0]), float(mean[1] - beacon[1])
+    distance = math.hypot(dx, dy)
     if distance <= MIN_BEARING_DISTANCE:
         raise ValueError("mean: on top of the beacon, the range Jacobian is undefined")
     H, Q = range_jacobians(mean, beacon[None, :], model)
@@ -95,7 +114,8 @@ def range_innovation(mean, covariance, beacon_xy, reading: float, model: RangeMo
             raise ValueError(f"extra_variance: must be >= 0, got {extra_variance!r}")
         innovation -= float(extra_bias)
         Q = Q + float(extra_variance)
-    S = float(innovation_variance(covariance, H, Q)[0, 0])
+    h = H[0]
+    S = float(h @ covariance @ h) + float(Q[0])
     return RangeInnovation(innovation, H, Q, S, normalized_innovation_squared(innovation, S))
 
 
@@ -145,7 +165,16 @@ def apply_range_update(mean, covariance, update: RangeInnovation) -> tuple[np.nd
     covariance : ndarray, shape (3, 3)
         ``(I - KH) Σ (I - KH)ᵀ + K Q Kᵀ``.
     """
-    covariance, K = joseph_update(covariance, update.H, update.Q)
-    mean = np.asarray(mean, float) + K[:, 0] * update.innovation
+    # One scalar reading: K = Σ Hᵀ / S with the innovation's S, the Joseph form of
+    # brm_ros.core.ekf.joseph_update written for k = 1 (a test checks they agree).
+    covariance = np.asarray(covariance, float)
+    h = update.H[0]
+    gain = covariance @ h / update.S
+    A = _IDENTITY - gain[:, None] * h[None, :]
+    updated = A @ covariance @ A.T + float(update.Q[0]) * (gain[:, None] * gain[None, :])
+    mean = np.asarray(mean, float) + gain * update.innovation
     mean[2] = wrap_angle(mean[2])
-    return mean, covariance
+    return mean, 0.5 * (updated + updated.T)
+
+
+_IDENTITY = np.eye(3)

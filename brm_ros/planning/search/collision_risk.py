@@ -140,7 +140,7 @@ from typing import Optional
 import numpy as np
 from scipy import ndimage
 
-from brm_ros.core.star_product import _inverse
+from brm_ros.core import ekf
 from brm_ros.planning.roadmap.edges import EdgeSteps
 
 #: Geometric grid of start variances, for position (m²) and heading (rad²) alike: GRID[j] = S_MIN · S_RATIO**j.
@@ -414,7 +414,7 @@ class EdgeRiskTable:
         for t in range(int(lengths[0]) if lengths.size else 0):
             active = int(np.count_nonzero(lengths > t))
             index = offsets[:active] + t
-            current[:active] = _ekf_step(current[:active], store.G[index], store.R[index], store.M[index])
+            current[:active] = ekf.covariance_step(current[:active], store.G[index], store.R[index], store.M[index])
             clearance = self.step_clearance[index]
             spread = _lambda_max_xy(current[:active])
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -423,17 +423,6 @@ class EdgeRiskTable:
         out = np.empty_like(worst)
         out[order] = worst
         return out
-
-
-def _ekf_step(covariance: np.ndarray, G: np.ndarray, R: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """One EKF covariance step, (I + Σ̄M)⁻¹Σ̄ with Σ̄ = GΣGᵀ + R, by the adjugate 3 × 3 inverse.
-
-    I + Σ̄M has eigenvalues ≥ 1 (Σ̄M is similar to a PSD matrix), where the
-    adjugate is as accurate as LU and several times faster on small batches.
-    """
-    predicted = G @ covariance @ np.swapaxes(G, -1, -2) + R
-    out = _inverse(np.eye(3) + predicted @ M) @ predicted
-    return 0.5 * (out + np.swapaxes(out, -1, -2))
 
 
 def _step_index(steps: EdgeSteps, edges: np.ndarray) -> np.ndarray:
