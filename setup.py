@@ -74,7 +74,7 @@ setup(
             "brm-bag = brm_ros.cli.bag:main",
             "brm-demo = brm_ros.cli.demo:main",
             "brm-experiments = brm_ros.cli.experiments:main",
-            "brm_planner = brm_ros.nodes.planner_node:main",
+            "brm_planner = brm_ros.nodes.planner.node:main",
             "brm_sim = brm_ros.nodes.sim_node:main",
             "brm_localizer = brm_ros.nodes.localizer_node:main",
         ],

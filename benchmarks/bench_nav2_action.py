@@ -3,7 +3,7 @@
 Nav2's planner benchmark draws random start/goal pairs on a map and reports,
 per planner, the success rate, the path length and the ``planning_time`` of
 the ``ComputePathToPose`` result. This does the same against ``brm_planner``
-(a child process: ``python -m brm_ros.nodes.planner_node`` with the shipped
+(a child process: ``python -m brm_ros.nodes.planner.node`` with the shipped
 parameters files) with ``nav2_simple_commander.BasicNavigator`` as the
 client (its ``_getPathImpl``, what ``getPath`` calls, for the full result),
 for the planner ids ``brm``, ``minmax`` and ``shortest``, on
@@ -161,7 +161,7 @@ def start_node(overrides: dict, extra_files: tuple = ()) -> subprocess.Popen:
     with tempfile.NamedTemporaryFile("w", prefix="bench_nav2_", suffix=".yaml", delete=False) as file:
         yaml.safe_dump({"brm_planner": {"ros__parameters": overrides}}, file)
     files = [config_file("brm_model.yaml"), config_file("brm_planner.yaml"), *extra_files, file.name]
-    command = [sys.executable, "-m", "brm_ros.nodes.planner_node", "--ros-args",
+    command = [sys.executable, "-m", "brm_ros.nodes.planner.node", "--ros-args",
                *[a for f in files for a in ("--params-file", str(f))], "--log-level", "brm_planner:=error"]
     return subprocess.Popen(command, env=os.environ.copy())
 

@@ -1,6 +1,6 @@
 """Benchmark: the brm_planner node over loopback DDS on the bundled office map.
 
-The node runs in a child process (``python -m brm_ros.nodes.planner_node``
+The node runs in a child process (``python -m brm_ros.nodes.planner.node``
 with the shipped ``config/brm_planner.yaml`` plus ``map_yaml`` /
 ``beacons_yaml`` of the office map, ``replan_on_belief`` on); this process is
 the client. Discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
@@ -148,7 +148,7 @@ def run(args) -> int:
                  "replan_on_belief": True, "replan_min_interval": 0.0, "publish_markers": not args.no_markers}
     with tempfile.NamedTemporaryFile("w", prefix="bench_planner_", suffix=".yaml", delete=False) as file:
         yaml.safe_dump({"brm_planner": {"ros__parameters": overrides}}, file)
-    command = [sys.executable, "-m", "brm_ros.nodes.planner_node", "--ros-args",
+    command = [sys.executable, "-m", "brm_ros.nodes.planner.node", "--ros-args",
                "--params-file", str(config_file("brm_model.yaml")),
                "--params-file", str(config_file("brm_planner.yaml")),
                "--params-file", file.name,

@@ -170,7 +170,7 @@ def replay(rate: float) -> tuple[Run, dict]:
 
     from brm_ros.bag import BagReader, Player
     from brm_ros.nodes.localizer_node import LocalizerNode
-    from brm_ros.nodes.planner_node import PlannerNode
+    from brm_ros.nodes.planner.node import PlannerNode
     from msg_adapters import pose_with_covariance_stamped_to_gaussian
 
     scenario = _scenario()

@@ -16,7 +16,6 @@ from scipy.spatial import cKDTree
 import reference_models as ref
 from brm_ros.demo import fault_experiment, office_experiment
 from brm_ros.demo.fault_sets import FAULT_SETS, fault_overrides
-from brm_ros.demo.figures import find_artist
 from brm_ros.resources import config_file
 
 REPO = Path(__file__).resolve().parent.parent

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from brm_ros.nodes.schemas import load_node_parameters
-from brm_ros.nodes import nav2_protocol as nav2
-from brm_ros.nodes.planner_state import INACTIVE, INVALID_PLANNER, PlannerState, PlanRequest
+from brm_ros.nodes.planner import nav2_protocol as nav2
+from brm_ros.nodes.planner.state import INACTIVE, INVALID_PLANNER, PlannerState, PlanRequest
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 from brm_ros.planning.search.dispatch import METHODS

@@ -25,7 +25,7 @@ from brm_ros.parameters.files import load_parameters
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.settings import localizer_settings_from
-from brm_ros.nodes.planner_settings import planner_settings_from
+from brm_ros.nodes.planner.settings import planner_settings_from
 from brm_ros.localization.schema import LOCALIZER
 from brm_ros.localization import schema as localizer_schema
 from brm_ros.nodes.schemas import node_schemas
@@ -284,7 +284,7 @@ NODE_OVERRIDES = {
 
 def make_node(name: str, context, **overrides):
     from brm_ros.nodes.localizer_node import LocalizerNode
-    from brm_ros.nodes.planner_node import PlannerNode
+    from brm_ros.nodes.planner.node import PlannerNode
     from brm_ros.nodes.sim_node import SimNode
 
     cls = {"brm_planner": PlannerNode, "brm_sim": SimNode, "brm_localizer": LocalizerNode}[name]

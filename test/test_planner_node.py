@@ -27,8 +27,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from brm_ros.cli.plan import main as brm_plan
 from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
-from brm_ros.nodes.planner_state import PLANNER_DEFAULTS, arrival_times
-from brm_ros.nodes.planner_node import COMMAND_QOS, LATCHED_QOS, PlannerNode
+from brm_ros.nodes.planner.state import PLANNER_DEFAULTS, arrival_times
+from brm_ros.nodes.planner.node import COMMAND_QOS, LATCHED_QOS, PlannerNode
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams

@@ -15,7 +15,7 @@ from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import Header
 
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
-from brm_ros.nodes.planner_node import PlannerNode
+from brm_ros.nodes.planner.node import PlannerNode
 from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.parameters.files import load_parameters
 from brm_ros.nodes.schemas import node_schema

@@ -32,10 +32,10 @@ from rclpy.action import ActionClient, ActionServer  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
 from brm_ros.nodes.schemas import load_node_parameters  # noqa: E402
-from brm_ros.nodes import planner_node as planner_node_module  # noqa: E402
+from brm_ros.nodes.planner import node as planner_node_module  # noqa: E402
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor  # noqa: E402
 from brm_ros.nodes.qos import KEEP_ALL_QOS  # noqa: E402
-from brm_ros.nodes.planner_node import PlannerNode  # noqa: E402
+from brm_ros.nodes.planner.node import PlannerNode  # noqa: E402
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters  # noqa: E402
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams  # noqa: E402
 from msg_adapters import cloud_to_covariances, occupancy_grid_to_map, path_to_poses  # noqa: E402

@@ -9,7 +9,7 @@ from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import Marker, MarkerArray
 
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
-from brm_ros.nodes.planner_node import LATCHED_QOS, MARKER_CATCH_UP_S, PlannerNode
+from brm_ros.nodes.planner.node import LATCHED_QOS, MARKER_CATCH_UP_S, PlannerNode
 from msg_adapters import path_to_poses
 
 from test_planner_state import GOAL, SMALL

@@ -4,7 +4,7 @@ import time
 from nav_msgs.srv import GetPlan
 from std_msgs.msg import Header
 
-from brm_ros.nodes.planner_node import SERVICE_QOS
+from brm_ros.nodes.planner.node import SERVICE_QOS
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from msg_adapters import map_to_occupancy_grid
 from test_planner_state import GOAL, START, corridor_grid

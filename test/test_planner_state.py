@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from brm_ros.nodes.schemas import load_node_parameters
-from brm_ros.nodes import graph_keeper
-from brm_ros.nodes import planner_state as pc
-from brm_ros.nodes.planner_state import (GraphKeeper, PlannerState, PlanRequest, WorldInputs, arrival_times,
+from brm_ros.nodes.planner import graph_keeper
+from brm_ros.nodes.planner import state as pc
+from brm_ros.nodes.planner.state import (GraphKeeper, PlannerState, PlanRequest, WorldInputs, arrival_times,
                                         beacons_from_flat_list, build_belief_planner, planner_settings_from)
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters

@@ -169,7 +169,7 @@ def run_demo(goal: Sequence[float] = (37.0, 12.0), methods: Sequence[str] = ("br
 
     from ..nodes.executors import PromptMultiThreadedExecutor
     from ..nodes.localizer_node import LocalizerNode
-    from ..nodes.planner_node import PlannerNode
+    from brm_ros.nodes.planner.node import PlannerNode
     from ..nodes.sim_node import SimNode
 
     out_dir = Path(out_dir)

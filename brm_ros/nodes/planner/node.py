@@ -1,6 +1,6 @@
 """``brm_planner``: Belief Roadmap planning as a ROS 2 node.
 
-Thin glue around :class:`brm_ros.nodes.planner_state.PlannerState` (state,
+Thin glue around :class:`brm_ros.nodes.planner.state.PlannerState` (state,
 validation, replanning decisions, background roadmap builds) and
 :mod:`msg_adapters` (every message conversion).
 
@@ -32,7 +32,7 @@ built only while ``~/plan_markers`` has a subscriber; one that subscribes
 later gets the current plan's markers within :data:`MARKER_CATCH_UP_S`.
 
 With ``nav2_msgs`` importable it also serves Nav2's ``ComputePathToPose`` and
-``ComputePathThroughPoses`` actions (:mod:`brm_ros.nodes.nav2_actions`), as
+``ComputePathThroughPoses`` actions (:mod:`brm_ros.nodes.planner.nav2_actions`), as
 Nav2's ``planner_server`` does.
 
 A managed (lifecycle) node: configure reads the parameters and files and
@@ -70,8 +70,8 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from brm_ros.nodes.nav2_actions import NAV2_AVAILABLE, NAV2_UNAVAILABLE_REASON, Nav2PlannerActions
-from brm_ros.nodes.planner_state import QUERY_TRIGGERS, GraphEvent, PlanOutcome, PlannerState, planner_settings_from
+from brm_ros.nodes.planner.nav2_actions import NAV2_AVAILABLE, NAV2_UNAVAILABLE_REASON, Nav2PlannerActions
+from brm_ros.nodes.planner.state import QUERY_TRIGGERS, GraphEvent, PlanOutcome, PlannerState, planner_settings_from
 from brm_ros.nodes.ros_parameters import declare_schema, handle_parameter_changes
 from brm_ros.nodes.schemas import node_schema
 from msg_adapters import (

@@ -1,20 +1,20 @@
 """The ``brm_planner`` node's state machine, without ROS.
 
 Everything the node decides lives here so that it can be tested without a ROS
-graph; :mod:`brm_ros.nodes.planner_node` only converts messages and calls in.
+graph; :mod:`brm_ros.nodes.planner.node` only converts messages and calls in.
 
 * **Parameters** (declared in :data:`brm_ros.planning.schema.PLANNER`, validated by
-  :func:`~brm_ros.nodes.planner_settings.planner_settings_from`):
+  :func:`~brm_ros.nodes.planner.settings.planner_settings_from`):
   :meth:`PlannerState.update_parameters` applies a run-time change
   atomically or rejects it with a reason.
-* **Graph lifecycle** (:class:`~brm_ros.nodes.graph_keeper.GraphKeeper`, its
+* **Graph lifecycle** (:class:`~brm_ros.nodes.planner.graph_keeper.GraphKeeper`, its
   own module): background rebuilds, coalesced, swapped atomically.
 * **Requests and replanning** (:class:`PlannerState`): which start belief a
   request uses, which failure code it gets, and when a topic-driven replan is
   due (new goal, new graph, new belief).
 
 Requests, outcomes and the node's failure codes are in
-:mod:`brm_ros.nodes.plan_outcomes`. Failure codes (``PlanOutcome.code``) are those of
+:mod:`brm_ros.nodes.planner.outcomes`. Failure codes (``PlanOutcome.code``) are those of
 :class:`~brm_ros.planning.errors.PlanningError` (``START_OUTSIDE_MAP``,
 ``START_OCCUPIED``, ``GOAL_OUTSIDE_MAP``, ``GOAL_OCCUPIED``, ``NO_VALID_PATH``,
 ``TIMEOUT``, ``INVALID_START_COVARIANCE``, ``INVALID_POSE``) and the node's
@@ -35,10 +35,10 @@ from typing import Any, Optional
 import numpy as np
 
 from brm_ros.core.validation import covariance_array, finite_array
-from brm_ros.nodes.planner_settings import (MODEL_PREFIXES, PLANNER_DEFAULTS, READ_ONLY_PARAMETERS,
+from brm_ros.nodes.planner.settings import (MODEL_PREFIXES, PLANNER_DEFAULTS, READ_ONLY_PARAMETERS,
                                             WORLD_SOURCE_PARAMETERS, PlannerSettings, beacons_from_flat_list,
                                             model_parameters, planner_parameters, planner_settings_from)
-from brm_ros.nodes.planner_settings import plain as _plain
+from brm_ros.nodes.planner.settings import plain as _plain
 from brm_ros.planning.world.beacons import load_beacons_yaml
 from brm_ros.planning.monitoring import Deviation, plan_deviation
 from brm_ros.planning.world.occupancy_map import OccupancyMap, load_map_yaml
@@ -47,9 +47,9 @@ from brm_ros.planning.search.dispatch import Plan
 from brm_ros.sim.settings import resolve_config_path
 
 # The graph lifecycle and the request/outcome types live in their own modules; re-exported here.
-from brm_ros.nodes.graph_keeper import (Builder, Graph, GraphEvent, GraphKeeper, KeeperStatus,  # noqa: F401
+from brm_ros.nodes.planner.graph_keeper import (Builder, Graph, GraphEvent, GraphKeeper, KeeperStatus,  # noqa: F401
                                         WorldInputs, _same_map, build_belief_planner)
-from brm_ros.nodes.plan_outcomes import (INACTIVE, INTERNAL_ERROR, INVALID_FRAME, INVALID_PLANNER,  # noqa: F401
+from brm_ros.nodes.planner.outcomes import (INACTIVE, INTERNAL_ERROR, INVALID_FRAME, INVALID_PLANNER,  # noqa: F401
                                          NO_BEACONS, NO_BELIEF, NO_MAP, OK, QUERY_TRIGGERS, ROADMAP_BUILDING,
                                          ROADMAP_FAILED, TRIGGERS, Belief, Log, PlanOutcome, PlanRequest,
                                          arrival_times)
@@ -57,7 +57,7 @@ from brm_ros.planning.search.dispatch import METHODS
 
 
 # --------------------------------------------------------------------------- parameters
-# Declared in brm_ros.parameters; validated in brm_ros.nodes.planner_settings (re-exported here).
+# Declared in brm_ros.parameters; validated in brm_ros.nodes.planner.settings (re-exported here).
 
 
 @dataclass(frozen=True)

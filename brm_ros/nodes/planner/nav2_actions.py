@@ -2,13 +2,13 @@
 
 Thin glue, only when ``nav2_msgs`` is importable (:data:`NAV2_AVAILABLE`;
 without it :data:`NAV2_UNAVAILABLE_REASON` says why). A goal becomes one
-:class:`~brm_ros.nodes.plan_outcomes.PlanRequest` (through poses: one per
+:class:`~brm_ros.nodes.planner.outcomes.PlanRequest` (through poses: one per
 leg), the planner state plans it in a worker thread while the goal's executor thread
 watches for a cancel request, and the outcome goes through the node's
 ``report`` like a ``~/plan`` call: the same Path (poses and stamps), the
 same companions (``~/plan_covariance``, ``~/goal_belief``, markers,
 ``/diagnostics``) with the Path's stamp. Error codes and ``planner_id``
-follow :mod:`brm_ros.nodes.nav2_protocol`.
+follow :mod:`brm_ros.nodes.planner.nav2_protocol`.
 
 Both servers are in one reentrant callback group: goals are served
 concurrently (one executor thread each), and a cancel request is taken
@@ -28,8 +28,8 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from brm_ros.nodes.qos import KEEP_ALL_QOS
-from brm_ros.nodes.nav2_protocol import method_for_planner_id, nav2_error_name
-from brm_ros.nodes.plan_outcomes import INVALID_PLANNER, PlanOutcome, PlanRequest
+from brm_ros.nodes.planner.nav2_protocol import method_for_planner_id, nav2_error_name
+from brm_ros.nodes.planner.outcomes import INVALID_PLANNER, PlanOutcome, PlanRequest
 from msg_adapters import pose_to_xytheta
 
 try:

@@ -4,7 +4,7 @@ Nav2's ``planner_server`` serves ``nav2_msgs/action/ComputePathToPose`` and
 ``ComputePathThroughPoses``; a goal names its planner plugin by
 ``planner_id`` and a result carries one of the action's error codes. This
 module maps both onto the planner's own terms, by name, so that it needs no
-``nav2_msgs`` import: :mod:`brm_ros.nodes.nav2_actions` looks the numbers up
+``nav2_msgs`` import: :mod:`brm_ros.nodes.planner.nav2_actions` looks the numbers up
 on the result class (``ComputePathToPose.Result.NO_VALID_PATH`` = 208,
 ``ComputePathThroughPoses.Result.NO_VALID_PATH`` = 308).
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Optional
 
-from brm_ros.nodes.plan_outcomes import (INACTIVE, INTERNAL_ERROR, INVALID_FRAME, INVALID_PLANNER, NO_BEACONS,
+from brm_ros.nodes.planner.outcomes import (INACTIVE, INTERNAL_ERROR, INVALID_FRAME, INVALID_PLANNER, NO_BEACONS,
                                          NO_BELIEF, NO_MAP, OK, ROADMAP_BUILDING, ROADMAP_FAILED)
 from brm_ros.planning.search.dispatch import METHODS
 
