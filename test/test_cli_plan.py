@@ -122,14 +122,14 @@ def test_a_failing_comparison_does_not_sink_the_plan(scenario, capsys, monkeypat
     from brm_ros.planning.errors import PlanningError
     from brm_ros.planning.planner import BeliefPlanner
 
-    real_plan = BeliefPlanner.plan
+    real_plan = BeliefPlanner.plan_attached
 
-    def plan(self, *args, **kwargs):
-        if kwargs.get("method") == "brm-ekf":
+    def plan(self, query, start_covariance=None, search=None):
+        if search == "brm-ekf":
             raise PlanningError("TIMEOUT", "no plan within max_planning_time 5 s")
-        return real_plan(self, *args, **kwargs)
+        return real_plan(self, query, start_covariance, search)
 
-    monkeypatch.setattr(BeliefPlanner, "plan", plan)
+    monkeypatch.setattr(BeliefPlanner, "plan_attached", plan)
     out = _run_json(capsys, scenario + SMALL + ["--json", "--compare", "shortest", "brm-ekf"])
     assert out["method"] == "brm" and len(out["waypoints"]) >= 2
     assert [entry["method"] for entry in out["comparison"]] == ["shortest", "brm-ekf"]

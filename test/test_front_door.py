@@ -42,7 +42,7 @@ def test_the_front_door_plan_replays_on_the_tests_own_ekf(world_files):
     map_yaml, beacons_yaml = world_files
     planner = BeliefPlanner.from_files(map_yaml, beacons_yaml, seed=5, samples=250, notice=None)
     query = planner.attach(START, GOAL)
-    plan = planner.plan(START, GOAL, query=query)
+    plan = planner.plan_attached(query)
     assert isinstance(plan, Plan)
     assert plan.waypoints.shape == (len(plan.nodes), 3) and plan.covariances.shape == (len(plan.nodes), 3, 3)
     np.testing.assert_allclose(plan.waypoints[0], START) and np.testing.assert_allclose(plan.waypoints[-1, :2], GOAL)
@@ -73,10 +73,12 @@ def test_the_front_door_refuses_what_it_cannot_mean(world_files):
     np.testing.assert_array_equal(three.covariances[0], np.diag([0.03, 0.02, 0.004]))
     # A goal with a heading is the same goal: the heading is ignored.
     np.testing.assert_array_equal(planner.plan(START, (*GOAL, 2.0)).waypoints, planner.plan(START, GOAL).waypoints)
-    query = planner.attach(START, GOAL)
-    with pytest.raises(PlanningError) as error:
-        planner.plan(START, (12.0, 7.0), query=query)            # not the query's goal
-    assert error.value.code == "INVALID_PARAMETER"
+    # search: a method name replaces only the method; anything else is refused.
+    assert planner.plan(START, GOAL, search="shortest").method == "shortest"
+    for search in ("fastest", 3):
+        with pytest.raises(PlanningError) as error:
+            planner.plan(START, GOAL, search=search)
+        assert error.value.code == "INVALID_PARAMETER"
     text = repr(three)
     assert len(text.splitlines()) == 1 and len(text) < 120 and "goal σ" in text, text
 
@@ -103,7 +105,7 @@ def test_a_second_query_reuses_the_roadmap_and_defaults_come_from_the_params_fil
     roadmap, transfers = planner.roadmap, planner.roadmap.transfers
     first = planner.plan(START, GOAL)
     second = planner.plan((13.0, 1.0, 3.0), (1.5, 7.0), start_covariance=np.diag([0.05, 0.05, 0.01]),
-                          method="minmax")
+                          search="minmax")
     assert planner.roadmap is roadmap and planner.roadmap.transfers is transfers     # nothing rebuilt
     assert first.method == "brm" and second.method == "minmax"
     assert planner.roadmap.params.sampler == "medial_axis"                             # the node's default

@@ -66,7 +66,7 @@ def test_the_names_are_the_numbers_of_the_installed_nav2_msgs():
 def test_a_request_method_overrides_search_method_for_that_request_only(core, offline):
     for method in ("minmax", "shortest"):
         outcome = core.plan(PlanRequest("action", GOAL, "map", START, "map", method))
-        expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method=method)
+        expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method)
         assert outcome.ok and outcome.plan.method == method and outcome.search.method == method
         np.testing.assert_array_equal(outcome.plan.waypoints, expected.waypoints)
     assert core.plan(PlanRequest("action", GOAL, "map", START, "map")).plan.method == "brm"

@@ -144,11 +144,11 @@ def test_the_real_get_path_and_planner_ids(start_system, navigator):
                                ("shortest", "shortest"), ("brm-ekf", "brm")):
         path = in_thread(system, lambda: navigator.getPath(stamped(*START), stamped(*GOAL), planner_id, True),
                          f"getPath {planner_id!r}")
-        expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method=method)
+        expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method)
         np.testing.assert_allclose(path_to_poses(path), expected.waypoints, atol=1e-9, err_msg=planner_id)
         assert system.planner.last_outcome.plan.method == (planner_id if planner_id not in ("", "GridBased")
                                                            else "brm")
-    shortest = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method="shortest")
+    shortest = offline.plan(START, GOAL, DEFAULT_COVARIANCE, "shortest")
     assert shortest.length_m < offline.plan(START, GOAL, DEFAULT_COVARIANCE).length_m   # the ids differ in effect
     path = in_thread(system, lambda: navigator.getPath(stamped(*START), stamped(*GOAL), "NavfnPlanner", True),
                      "getPath unknown id")

@@ -160,8 +160,8 @@ def test_brm_detours_through_beacon_coverage():
     world = two_corridor_world()
     planner = BeliefPlanner.build(world, RoadmapParams(sampler="uniform", samples=300, k=10, seed=3))
     query = planner.attach([2.0, 3.5, 0.0], [28.0, 3.5])
-    brm = planner.plan(start_covariance=START_COV, method="brm", query=query)
-    shortest = planner.plan(start_covariance=START_COV, method="shortest", query=query)
+    brm = planner.plan_attached(query, START_COV, "brm")
+    shortest = planner.plan_attached(query, START_COV, "shortest")
     assert shortest.waypoints[:, 1].max() < 5.0                 # the southern corridor
     assert brm.waypoints[:, 1].max() > 9.0                      # the northern, beacon-covered loop
     assert brm.length_m > 1.2 * shortest.length_m
@@ -172,7 +172,7 @@ def test_without_beacons_brm_takes_the_short_way():
     planner = BeliefPlanner.build(two_corridor_world(beacons_on_detour=False),
                                   RoadmapParams(sampler="uniform", samples=300, k=10, seed=3))
     query = planner.attach([2.0, 3.5, 0.0], [28.0, 3.5])
-    assert planner.plan(start_covariance=START_COV, method="brm", query=query).waypoints[:, 1].max() < 5.0
+    assert planner.plan_attached(query, START_COV, "brm").waypoints[:, 1].max() < 5.0
 
 
 def test_trace_steps_re_propagate_to_the_reported_covariances():

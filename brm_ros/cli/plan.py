@@ -147,7 +147,7 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     query = planner.attach(args.start, args.goal)
 
     def plan_with(method: str) -> Plan:
-        return planner.plan(query=query, method=method)
+        return planner.plan_attached(query, search=method)
 
     plan = plan_with(search.method)
     # A comparison that fails (a time limit, no path) is reported as such; the main plan stands.

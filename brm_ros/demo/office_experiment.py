@@ -288,7 +288,7 @@ def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] =
     planner = BeliefPlanner.build(world, RoadmapParams.from_parameters(params), SearchParams.from_parameters(params))
     query = planner.attach(START, GOAL)
     covariance = default_start_covariance(params)
-    return query, {m: planner.plan(START, GOAL, covariance, method=m, query=query) for m in methods}
+    return query, {m: planner.plan_attached(query, covariance, m) for m in methods}
 
 
 def run(runs: int = 20, workers: int = 2, methods: Sequence[str] = METHODS, say=print, faults: str = "none",

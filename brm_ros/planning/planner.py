@@ -6,10 +6,11 @@ start belief, any goal, any method) from the same transfers.
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field, fields
-from typing import Any, Callable, Mapping, Optional
+from typing import Any, Callable, Mapping, Optional, Union
 
 import numpy as np
 
@@ -219,10 +220,7 @@ class BeliefPlanner:
         """Attach start and goal (see :func:`attach_query`), reusing the ends of recent queries."""
         return attach_query(self.roadmap, start_pose, goal_xy, cache=self.attach_cache)
 
-    def plan(self, start=None, goal=None, start_covariance=None, method: Optional[str] = None, *,
-             measure: Optional[str] = None, block: Optional[str] = None,
-             max_planning_time: Optional[float] = None, query: Optional[Query] = None,
-             search: Optional[SearchParams] = None, compiled: Optional[bool] = None) -> Plan:
+    def plan(self, start, goal, start_covariance=None, search: Union[SearchParams, str, None] = None) -> Plan:
         """Plan from the start belief N(start, start_covariance) to a goal position.
 
         Everything is in the map's frame (``frame_id`` of the occupancy map, the
@@ -239,17 +237,11 @@ class BeliefPlanner:
         start_covariance : array_like, shape (3, 3) or (3,), optional
             Σ0 of (x, y, θ) [m², m², rad²], or its three variances;
             :attr:`start_covariance` when omitted.
-        method, measure, block : str, optional
-            Override the defaults in :attr:`search`.
-        max_planning_time : float, optional
-            Seconds. None: ``search.max_planning_time``; 0: no limit.
-        query : Query, optional
-            Reuse an attached query (e.g. to compare methods on one start and
-            goal); ``start`` and ``goal``, when also given, must be the query's.
-        search : SearchParams, optional
-            Search settings instead of :attr:`search` (constraints, exact-search options).
-        compiled : bool, optional
-            See :func:`~brm_ros.planning.search.dispatch.plan_query`.
+        search : SearchParams or str, optional
+            The search settings (method, measure, constraints, ``max_planning_time``
+            in seconds, 0 = no limit), or a method name (``"brm"``, ``"shortest"``,
+            ...) that replaces only the method of :attr:`search`; :attr:`search`
+            when omitted.
 
         Returns
         -------
@@ -260,21 +252,49 @@ class BeliefPlanner:
         PlanningError
             With a Nav2-style ``code`` (:class:`~brm_ros.planning.errors.FailureCode`):
             ``INVALID_POSE`` for a start that is not 3 numbers or a goal that is
-            not 2 (or 3), ``INVALID_START_COVARIANCE``, ``START_OUTSIDE_MAP``,
-            ``GOAL_OCCUPIED`` and the like, ``NO_VALID_PATH``, ``TIMEOUT``, ...
+            not 2 (or 3), ``INVALID_START_COVARIANCE``, ``INVALID_PARAMETER`` for an
+            unknown method, ``START_OUTSIDE_MAP``, ``GOAL_OCCUPIED`` and the like,
+            ``NO_VALID_PATH``, ``TIMEOUT``, ...
+
+        See Also
+        --------
+        plan_attached : the same from a query attached once (compare methods on one start and goal).
         """
-        if query is None:
-            if start is None or goal is None:
-                raise PlanningError("INVALID_POSE", "plan needs a start (x, y, theta) and a goal (x, y)")
-            query = self.attach(start, goal)
-        elif start is not None or goal is not None:
-            _check_same_ends(query, start, goal)
-        search = search or self.search
-        limit = search.max_planning_time if max_planning_time is None else max_planning_time
+        return self.plan_attached(self.attach(start, goal), start_covariance, search)
+
+    def plan_attached(self, query: Query, start_covariance=None,
+                      search: Union[SearchParams, str, None] = None) -> Plan:
+        """:meth:`plan` from a query returned by :meth:`attach`, so several plans share one attachment.
+
+        Parameters
+        ----------
+        query : Query
+            From :meth:`attach` on this planner's current roadmap.
+        start_covariance, search
+            As in :meth:`plan`.
+
+        Returns
+        -------
+        Plan
+        """
+        search = self._search_settings(search)
         covariance = self.start_covariance if start_covariance is None else _as_covariance(start_covariance)
-        return plan_query(query, covariance, method or search.method,
-                          measure or search.measure, block or search.measure_block,
-                          max_planning_time=limit or None, compiled=compiled, **search.plan_options())
+        return plan_query(query, covariance, search.method, search.measure, search.measure_block,
+                          max_planning_time=search.max_planning_time or None, **search.plan_options())
+
+    def _search_settings(self, search: Union[SearchParams, str, None]) -> SearchParams:
+        """``search`` as SearchParams: None → :attr:`search`; a method name → :attr:`search` with that method."""
+        if search is None:
+            return self.search
+        if isinstance(search, SearchParams):
+            return search
+        if isinstance(search, str):
+            try:
+                return dataclasses.replace(self.search, method=search)
+            except ValueError as error:
+                raise PlanningError("INVALID_PARAMETER", str(error)) from None
+        raise PlanningError("INVALID_PARAMETER", f"plan: search must be a SearchParams or a method name, "
+                                                 f"got {type(search).__name__}")
 
     def update_beacons(self, beacons, beacon_ids=None):
         """Replace the beacons; only the edges whose readings change get new transfers.
@@ -312,17 +332,6 @@ def _as_covariance(value) -> np.ndarray:
         return covariance_matrix(value, "start_covariance")
     except ValueError as error:
         raise PlanningError("INVALID_START_COVARIANCE", str(error)) from None
-
-
-def _check_same_ends(query: Query, start, goal) -> None:
-    """INVALID_PARAMETER when ``start`` / ``goal`` given with a query are not the query's own."""
-    for name, given, own in (("start", start, query.start_pose), ("goal", goal, query.goal_xy)):
-        if given is None:
-            continue
-        values = np.asarray(given, float).reshape(-1)[:len(own)]
-        if values.shape != own.shape or not np.array_equal(values, own):
-            raise PlanningError("INVALID_PARAMETER", f"plan: {name} {np.asarray(given).tolist()} is not the query's "
-                                                     f"{own.tolist()} (give a query or a start and goal)")
 
 
 def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = None) -> dict[str, Any]:

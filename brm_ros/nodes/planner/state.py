@@ -433,9 +433,8 @@ class PlannerState:
             remaining = limit - (time.perf_counter() - clock) if limit > 0 else 0.0
             if limit > 0 and remaining <= 0:
                 raise PlanningError("TIMEOUT", "attaching start and goal took longer than max_planning_time")
-            plan = graph.planner.plan(start_pose, goal_xy, start_covariance, method=search.method,
-                                      measure=search.measure, block=search.measure_block, search=search,
-                                      max_planning_time=remaining, query=query)
+            plan = graph.planner.plan_attached(query, start_covariance,
+                                               dataclasses.replace(search, max_planning_time=remaining))
         except PlanningError as error:
             return PlanOutcome(trigger, error.code, error.detail, generation=graph.generation,
                                planning_s=time.perf_counter() - clock, search=search,
