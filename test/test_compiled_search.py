@@ -149,7 +149,7 @@ def test_a_plans_covariances_are_the_labels_its_search_compared():
 ])
 def test_the_sweep_update_is_the_ekf_update(information):
     """Σ⁺ = Σ − Σ Hᵀ (H Σ Hᵀ + Q)⁻¹ H Σ with M = Hᵀ Q⁻¹ H, written here from the formula."""
-    compiled_search._compiled()
+    from brm_ros.planning.search import _search_kernel
     rng = np.random.default_rng(3)
     root = rng.normal(size=(3, 3))
     sigma = root @ root.T * 0.1 + 0.01 * np.eye(3)
@@ -160,9 +160,38 @@ def test_the_sweep_update_is_the_ekf_update(information):
     kinds = compiled_search.information_kinds(information[None])
     assert kinds[0] == (0 if not information.any() else 1 if not information[2].any() else 2)
     updated = sigma.copy()
-    compiled_search._sweep_update(updated, information, int(kinds[0]), np.empty((2, 3, 3)))
+    _search_kernel.sweep_update(updated, information, int(kinds[0]), np.empty((2, 3, 3)))
     np.testing.assert_allclose(updated, expected, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(updated, updated.T)
+
+
+def test_the_compiled_plan_is_the_one_ekf_step_chained_over_its_trajectory():
+    """The kernels keep their own arithmetic (upper triangles, 2 × 2 sweeps, transfers); what they give at each
+    waypoint is core.ekf.covariance_step (the localizer's step) run over every turn and drive step of the
+    plan's trajectory (plan_steps: G, R, M per step), to round-off."""
+    from brm_ros.core import ekf
+    from brm_ros.planning.search.plan import plan_steps
+
+    compared = 0
+    for query in _queries(8):
+        for method in ("brm", "minmax"):
+            try:
+                plan = plan_query(query, START_COV, method, compiled=True)
+            except PlanningError:
+                continue
+            covariance, arrivals, legs = np.array(START_COV, float), [np.array(START_COV, float)], 0
+            steps = plan_steps(query, plan)
+            for position, step in enumerate(steps):
+                covariance = ekf.covariance_step(covariance, np.array(step["G"]), np.array(step["R"]),
+                                                 np.array(step["M"]))
+                if position + 1 == len(steps) or steps[position + 1]["leg"] != step["leg"]:
+                    arrivals.append(covariance)                 # the leg's last step: arrival at its node
+                    legs += 1
+            assert legs == len(plan.nodes) - 1
+            scale = np.abs(plan.covariances).max(axis=(1, 2), keepdims=True)
+            np.testing.assert_allclose(plan.covariances / scale, np.array(arrivals) / scale, rtol=0, atol=1e-12)
+            compared += 1
+    assert compared >= 10
 
 
 def _long_double_follow(query, nodes, start_covariance):
@@ -224,7 +253,8 @@ def test_after_a_dark_stretch_the_compiled_covariances_are_exact_to_round_off(le
 def test_the_warm_up_compiles_the_one_signature_real_calls_use():
     """A call with other argument types (a non-contiguous array, int32 ids) would compile again, seconds inside
     a query's clock: searches, follow-ups and attaches of every kind reuse the warm-up's machine code."""
-    from brm_ros.planning.roadmap import query_transfers
+    from brm_ros.planning.roadmap import _transfer_kernel
+    from brm_ros.planning.search import _search_kernel
     compiled_search.warm_up()
     for method in ("brm", "minmax", "exact"):
         for query in _queries(2):
@@ -232,8 +262,8 @@ def test_the_warm_up_compiles_the_one_signature_real_calls_use():
                 plan_query(query, START_COV, method, "determinant", "position")
             except PlanningError:
                 pass
-    assert len(compiled_search._compiled().signatures) == 1
-    assert len(query_transfers._compiled().signatures) == 1
+    assert len(_search_kernel.label_search.signatures) == 1
+    assert len(_transfer_kernel.compose.signatures) == 1
 
 
 def test_a_long_warm_up_says_it_is_compiling(monkeypatch):
