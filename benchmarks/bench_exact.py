@@ -36,7 +36,7 @@ import time
 import numpy as np
 
 
-from brm_ros.planning.search.collision_risk import BOUNDS, QueryRisk
+from brm_ros.planning.search.collision_risk import BOUNDS
 from brm_ros.planning.roadmap.query import attach_query
 from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search.dispatch import plan_query
@@ -125,24 +125,21 @@ def main(argv=None) -> int:
         for query, _ in queries:                       # empty tables: the first query fills them
             query.caches.pop("collision_risk", None)
         roadmap.caches.pop("collision_risk", None)
-        QueryRisk.default_bound = bound
-        try:
-            feasible, first, later, slower = 0, None, [], []
-            for (query, brm), t_brm in zip(queries, brm_times):
-                clock = time.perf_counter()
-                try:
-                    plan = plan_query(query, covariance, "brm", max_collision_probability=args.delta)
-                    feasible += 1
-                    slower.append(plan.goal_uncertainty / brm.goal_uncertainty)
-                except PlanningError:
-                    pass
-                seconds = time.perf_counter() - clock
-                if first is None:
-                    first = seconds
-                else:
-                    later.append(seconds / t_brm)
-        finally:
-            QueryRisk.default_bound = "block"
+        feasible, first, later, slower = 0, None, [], []
+        for (query, brm), t_brm in zip(queries, brm_times):
+            clock = time.perf_counter()
+            try:
+                plan = plan_query(query, covariance, "brm", max_collision_probability=args.delta,
+                                  collision_bound=bound)
+                feasible += 1
+                slower.append(plan.goal_uncertainty / brm.goal_uncertainty)
+            except PlanningError:
+                pass
+            seconds = time.perf_counter() - clock
+            if first is None:
+                first = seconds
+            else:
+                later.append(seconds / t_brm)
         entries = roadmap.caches["collision_risk"]["entry"][2].entries_computed
         print(f"  {bound:<9}: feasible {feasible}/{len(queries)}; goal uncertainty vs unconstrained brm: median "
               f"{np.median(slower) if slower else float('nan'):.3f}; first query {first:.2f} s (fills tables), "

@@ -75,10 +75,10 @@ def test_the_front_door_refuses_what_it_cannot_mean(world_files):
     np.testing.assert_array_equal(planner.plan(START, (*GOAL, 2.0)).waypoints, planner.plan(START, GOAL).waypoints)
     # search: a method name replaces only the method; anything else is refused.
     assert planner.plan(START, GOAL, search="shortest").method == "shortest"
-    for search in ("fastest", 3):
+    for search, code in (("fastest", "UNKNOWN_METHOD"), (3, "INVALID_PARAMETER")):
         with pytest.raises(PlanningError) as error:
             planner.plan(START, GOAL, search=search)
-        assert error.value.code == "INVALID_PARAMETER"
+        assert error.value.code == code
     text = repr(three)
     assert len(text.splitlines()) == 1 and len(text) < 120 and "goal σ" in text, text
 

@@ -252,8 +252,8 @@ class BeliefPlanner:
         PlanningError
             With a Nav2-style ``code`` (:class:`~brm_ros.planning.errors.FailureCode`):
             ``INVALID_POSE`` for a start that is not 3 numbers or a goal that is
-            not 2 (or 3), ``INVALID_START_COVARIANCE``, ``INVALID_PARAMETER`` for an
-            unknown method, ``START_OUTSIDE_MAP``, ``GOAL_OCCUPIED`` and the like,
+            not 2 (or 3), ``INVALID_START_COVARIANCE``, ``UNKNOWN_METHOD``,
+            ``INVALID_PARAMETER``, ``START_OUTSIDE_MAP``, ``GOAL_OCCUPIED`` and the like,
             ``NO_VALID_PATH``, ``TIMEOUT``, ...
 
         See Also
@@ -289,10 +289,9 @@ class BeliefPlanner:
         if isinstance(search, SearchParams):
             return search
         if isinstance(search, str):
-            try:
-                return dataclasses.replace(self.search, method=search)
-            except ValueError as error:
-                raise PlanningError("INVALID_PARAMETER", str(error)) from None
+            if search not in METHODS:
+                raise PlanningError("UNKNOWN_METHOD", f"method {search!r} (choose from {', '.join(METHODS)})")
+            return dataclasses.replace(self.search, method=search)
         raise PlanningError("INVALID_PARAMETER", f"plan: search must be a SearchParams or a method name, "
                                                  f"got {type(search).__name__}")
 

@@ -135,7 +135,6 @@ is about half (1.08 and 1.5 for the best continuous diag(p, p, q*(p))). At
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import numpy as np
 from scipy import ndimage
@@ -457,18 +456,14 @@ class QueryRisk:
     query : Query
     max_collision_probability : float
         δ in (0, 1]; 1 switches the check off.
-    bound : {"block", "isotropic"}, optional
+    bound : {"block", "isotropic"}
         ``block``: the staircase of dominating diag(p, p, q) (module
         docstring). ``isotropic``: the s↑ I bound it replaced, kept for
-        comparisons; both are conservative and monotone. Default: the class
-        attribute ``default_bound`` ("block"; benchmarks switch it to compare
-        the bounds through the searches, which construct QueryRisk themselves).
+        comparisons (``plan_query(..., collision_bound=)``); both are
+        conservative and monotone.
     """
 
-    default_bound = "block"
-
-    def __init__(self, query, max_collision_probability: float, bound: Optional[str] = None) -> None:
-        bound = self.default_bound if bound is None else bound
+    def __init__(self, query, max_collision_probability: float, bound: str = "block") -> None:
         if bound not in BOUNDS:
             raise ValueError(f"bound: must be one of {', '.join(BOUNDS)}, got {bound!r}")
         self.query = query

@@ -57,7 +57,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                max_collision_probability: float = 1.0, length_weight: float = 0.0,
                max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
                label_budget: int = 20_000, max_edges: Optional[int] = None,
-               compiled: Optional[bool] = None) -> Plan:
+               compiled: Optional[bool] = None, collision_bound: str = "block") -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -85,6 +85,9 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         ``exact``: stop after this many labels (incomplete plan).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
+    collision_bound : {"block", "isotropic"}
+        Which conservative collision bound :class:`QueryRisk` uses when
+        ``max_collision_probability`` < 1 (``isotropic``: the older bound, for comparisons).
     compiled : bool, optional
         ``brm`` / ``minmax`` (and ``exact``'s incumbent): None (default) runs
         the compiled loop (:mod:`brm_ros.planning.search.compiled_search`) where it
@@ -108,7 +111,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     if method not in METHODS:
         raise PlanningError("UNKNOWN_METHOD", f"method {method!r} (choose from {', '.join(METHODS)})")
     try:
-        risk = QueryRisk(query, max_collision_probability)
+        risk = QueryRisk(query, max_collision_probability, collision_bound)
         _check_exact_parameters(length_weight, max_uncertainty, dominance_tolerance, label_budget, max_edges)
     except ValueError as error:
         raise PlanningError("INVALID_PARAMETER", str(error)) from None
