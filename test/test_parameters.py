@@ -134,23 +134,73 @@ def test_the_choices_are_the_planning_and_simulation_tuples():
     assert PLANNER["roadmap.tile_size"].default == DEFAULT_TILE_SIZE
 
 
-def _roadmap_fields():
+def test_a_dataclass_field_is_declared_or_excluded_on_purpose():
+    """The planning sections take their defaults from the dataclasses; a field added there is not silently
+    missing from the schema (nor a declaration left without its field)."""
+    from dataclasses import dataclass as make_dataclass
+
+    from brm_ros.parameters.spec import dataclass_parameters
+
+    @make_dataclass
+    class Settings:
+        count: int = 3
+        scale: float = 0.5
+        name: str = "a"
+        on: bool = True
+
+    declared = {"count": ("", {"low": 1}, "c"), "scale": ("m", {}, "s"), "name": ("", {"choices": ("a", "b")}, "n")}
+    parameters = dataclass_parameters(Settings, {**declared, "on": ("", {}, "o")})
+    assert [(p.name, p.type, p.default) for p in parameters] == [
+        ("count", INTEGER, 3), ("scale", DOUBLE, 0.5), ("name", STRING, "a"), ("on", BOOL, True)]
+    assert dataclass_parameters(Settings, declared, exclude=("on",))[1].unit == "m"
+    with pytest.raises(RuntimeError, match="on"):
+        dataclass_parameters(Settings, declared)                              # a field nobody declared
+    with pytest.raises(RuntimeError, match="ghost"):
+        dataclass_parameters(Settings, {**declared, "on": ("", {}, "o"), "ghost": ("", {}, "g")})
+
+
+def _just_outside(parameter):
+    """Values the declaration refuses: just past each bound, an unknown choice."""
+    if parameter.choices:
+        return ["no-such-choice"]
+    step = 1 if parameter.type == INTEGER else 1e-9
+    values = []
+    if parameter.low is not None:
+        values.append(parameter.low if parameter.low_open else parameter.low - step)
+    if parameter.high is not None:
+        values.append(parameter.high if parameter.high_open else parameter.high + step)
+    return values
+
+
+@pytest.mark.parametrize("section", ["roadmap", "search"])
+def test_what_the_schema_refuses_the_dataclass_refuses_too(section):
+    """The bounds are declared twice (the dataclass checks values from the Python API; the declaration builds
+    the ROS descriptors): every value past a declared bound is refused by both."""
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
-    return [f.name for f in fields(RoadmapParams)]
+    from brm_ros.planning.search.search_params import SearchParams
+    from brm_ros.planning.world.occupancy_map import OccupancyMap
+    from brm_ros.planning.world.planning_world import PlanningWorld
+
+    grid = OccupancyMap(np.zeros((10, 10), np.int8), 0.1, (0.0, 0.0, 0.0))
+    build = {"roadmap": lambda name, value: (RoadmapParams(**{name: value}) if name in _field_names(RoadmapParams)
+                                             else PlanningWorld(grid, np.zeros((0, 2)), **{name: value})),
+             "search": lambda name, value: SearchParams(**{name: value})}[section]
+    checked = 0
+    for parameter in PLANNER:
+        if not parameter.name.startswith(section + "."):
+            continue
+        name = parameter.name[len(section) + 1:]
+        for value in _just_outside(parameter):
+            with pytest.raises(ValueError):
+                parameter.check(value)
+            with pytest.raises(ValueError):
+                build(name, value)
+            checked += 1
+    assert checked >= 8
 
 
-@pytest.mark.parametrize("name", _roadmap_fields())
-def test_roadmap_params_defaults_are_the_schema_defaults(name):
-    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
-    assert getattr(RoadmapParams(), name) == PLANNER[f"roadmap.{name}"].default
-
-
-def test_search_params_defaults_are_the_schema_defaults():
-    from brm_ros.planning.planner import SearchParams
-    search = SearchParams()
-    for f in fields(SearchParams):
-        key = "max_planning_time" if f.name == "max_planning_time" else f"search.{f.name}"
-        assert getattr(search, f.name) == PLANNER[key].default, f.name
+def _field_names(cls):
+    return {f.name for f in fields(cls)}
 
 
 def test_node_defaults_are_the_component_defaults():

@@ -10,13 +10,13 @@ these parameters, and all three read them from one file,
 """
 from __future__ import annotations
 
-from dataclasses import MISSING, fields
+from dataclasses import fields
 from typing import Any, Mapping
 
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 
-from .spec import BOOL, DOUBLE, Parameter, Section
+from .spec import Section, block, dataclass_parameters
 
 #: The start covariance the planner assumes without a belief, and the simulator draws from (m², m², rad²).
 START_VARIANCES = [0.01, 0.01, 0.0025]
@@ -43,34 +43,19 @@ _RANGE = {
 }
 
 
-def _from_dataclass(prefix: str, cls, metadata: dict) -> tuple[Parameter, ...]:
-    parameters = []
-    names = {f.name for f in fields(cls)}
-    if names != set(metadata):
-        raise RuntimeError(f"{prefix}: the schema and {cls.__name__} disagree on "
-                           f"{', '.join(sorted(names ^ set(metadata)))}")
-    for f in fields(cls):
-        if f.default is MISSING:
-            raise RuntimeError(f"{cls.__name__}.{f.name} has no default")
-        unit, bounds, description = metadata[f.name]
-        kind = BOOL if isinstance(f.default, bool) else DOUBLE
-        parameters.append(Parameter(f"{prefix}.{f.name}", kind, f.default, description, unit, **bounds))
-    return tuple(parameters)
-
-
 MOTION = Section(
     "motion", "Motion model (`motion.*`)",
     "Control-noise law W(u) = diag(σ_D², σ_C², σ_T²) of one step, ρ = distance of the step, |T| its turn: "
     "σ_D² = down_floor² + down_per_sqrt_meter² ρ, σ_C² = cross_floor² + cross_per_sqrt_meter² ρ, "
     "σ_T² = turn_floor² + turn_per_sqrt_meter² ρ + turn_per_sqrt_radian² |T| "
     "(`brm_ros.core.motion_model.ControlNoise`).",
-    _from_dataclass("motion", ControlNoise, _MOTION))
+    block("motion", *dataclass_parameters(ControlNoise, _MOTION)))
 
 RANGE = Section(
     "range", "UWB range model (`range.*`)",
     "r = d + (bias_slope d + bias_offset) + N(0, (std_slope d + std_offset)²) "
     "(`brm_ros.core.range_model.RangeModel`).",
-    _from_dataclass("range", RangeModel, _RANGE))
+    block("range", *dataclass_parameters(RangeModel, _RANGE)))
 
 #: Both model sections, in file order.
 MODEL_SECTIONS = (MOTION, RANGE)

@@ -15,7 +15,7 @@ and the shipped YAML files are checked against it by the tests.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Any, Iterable, Iterator, Mapping, Optional
 
 import numpy as np
@@ -307,6 +307,44 @@ class Schema:
         sections = tuple(replace(s, parameters=(*s.parameters, parameter)) if s.key == section_key else s
                          for s in self.sections)
         return replace(self, sections=sections)
+
+
+def dataclass_parameters(cls, metadata: Mapping[str, tuple], exclude: Iterable[str] = ()) -> tuple[Parameter, ...]:
+    """Parameters named after fields of the dataclass ``cls``, with its defaults and types.
+
+    The dataclass owns the default (and checks the value when it is built);
+    the declaration adds what ROS and the docs need.
+
+    Parameters
+    ----------
+    cls : dataclass type
+    metadata : mapping
+        Field name → (unit, keyword arguments of :class:`Parameter` such as
+        bounds or ``choices``, description), in the order to declare them.
+    exclude : iterable of str
+        Fields that are not parameters here. Every field with ``init=True``
+        is in ``metadata`` or ``exclude``, so that a new field is declared or
+        excluded on purpose.
+
+    Returns
+    -------
+    tuple of Parameter
+        Without prefix (see :func:`block`).
+    """
+    by_name = {f.name: f for f in fields(cls) if f.init}
+    unknown = set(metadata) - set(by_name)
+    undeclared = set(by_name) - set(metadata) - set(exclude)
+    if unknown or undeclared:
+        raise RuntimeError(f"{cls.__name__}: the schema and the dataclass disagree on "
+                           f"{', '.join(sorted(unknown | undeclared))}")
+    parameters = []
+    for name, (unit, options, description) in metadata.items():
+        default = by_name[name].default
+        if default is MISSING:
+            raise RuntimeError(f"{cls.__name__}.{name} has no default")
+        kind = {bool: BOOL, int: INTEGER, float: DOUBLE, str: STRING}[type(default)]
+        parameters.append(Parameter(name, kind, default, description, unit, **options))
+    return tuple(parameters)
 
 
 def frame_parameter(name: str, default: str, description: str) -> Parameter:

@@ -1,73 +1,74 @@
 """The parameter schema of ``brm_planner``: ``roadmap.*`` (paper Alg. 1), ``search.*`` (Alg. 2 / 3) and its own.
 
-The defaults here are the node's and ``brm-plan``'s; the planning dataclasses
-(:class:`~brm_ros.planning.roadmap.belief_roadmap.RoadmapParams`,
-:class:`~brm_ros.planning.planner.SearchParams`) must agree, and a test checks
-that they do. The choices (samplers, methods, measures) are checked against
-the planning modules' tuples the same way. The node-only parameters (frames,
+The defaults of ``roadmap.*`` and ``search.*`` are the fields of the planning
+dataclasses (:class:`~brm_ros.planning.roadmap.belief_roadmap.RoadmapParams`,
+the obstacle fields of :class:`~brm_ros.planning.world.planning_world.PlanningWorld`,
+:class:`~brm_ros.planning.search.search_params.SearchParams`), as the model's
+are those of the core dataclasses; the choices are the planning modules'
+tuples. This module adds unit, bounds and description. The node-only parameters (frames,
 topics, replanning) are declared here too: :meth:`BeliefPlanner.from_files
 <brm_ros.planning.planner.BeliefPlanner.from_files>` reads and checks the
 node's own file, so the whole ``brm_planner`` schema lives with the planner.
 """
 from __future__ import annotations
 
-from brm_ros.parameters.model import MODEL_SECTIONS, START_VARIANCES
-from brm_ros.parameters.spec import (BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, Parameter, Schema, Section, block,
-                                      frame_parameter, topic_parameter)
+from dataclasses import fields
 
-SAMPLERS = ("uniform", "medial_axis", "beacon_biased")
-METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
-MEASURES = ("trace", "determinant", "max_eigenvalue")
-MEASURE_BLOCKS = ("full", "position")
+from brm_ros.parameters.model import MODEL_SECTIONS, START_VARIANCES
+from brm_ros.parameters.spec import (BOOL, DOUBLE, DOUBLE_ARRAY, STRING, Parameter, Schema, Section, block,
+                                      dataclass_parameters, frame_parameter, topic_parameter)
+from brm_ros.planning.roadmap.belief_roadmap import MIN_STEP_LENGTH, MIN_TURN_STEP, RoadmapParams
+from brm_ros.planning.roadmap.sampling import SAMPLERS
+from brm_ros.planning.search.dispatch import METHODS
+from brm_ros.planning.search.measures import BLOCKS, MEASURES
+from brm_ros.planning.search.search_params import SearchParams
+from brm_ros.planning.world.planning_world import WORLD_PARAMETERS, PlanningWorld
+
+_ROADMAP = {
+    "samples": ("", {"low": 1}, "mean poses sampled in free space"),
+    "sampler": ("", {"choices": SAMPLERS}, "where the poses are sampled (medial_axis is the paper's)"),
+    "k": ("", {"low": 1}, "connect the k nearest neighbours ..."),
+    "connection_radius": ("m", {"low": 0.0}, "... or all within this radius (0 = k nearest only)"),
+    "seed": ("", {"low": 0}, "random seed: same seed, same roadmap"),
+    "step_length": ("m", {"low": MIN_STEP_LENGTH},
+                    "driven between two UWB sweeps (speed / range rate): the EKF step along an edge"),
+    "turn_step": ("rad", {"low": MIN_TURN_STEP}, "turned in place between two UWB sweeps (turn rate / range rate)"),
+    "tile_size": ("m", {"low": 0.0, "low_open": True},
+                  "side of the sampling tiles (own seed each): map changes resample locally"),
+    "join_components": ("", {}, "join roadmap pieces that share a free-space region with bridge nodes along grid "
+                                "paths, so every goal reachable in the map gets a path"),
+}
+_OBSTACLES = {
+    "robot_radius": ("m", {"low": 0.0}, "obstacles are inflated by this"),
+    "unknown_is_occupied": ("", {}, "unknown cells (-1) count as obstacles"),
+    "occupied_min": ("%", {"low": 1, "high": 100}, "a cell at or above this is an obstacle"),
+}
+_SEARCH = {
+    "method": ("", {"choices": METHODS}, "search method"),
+    "measure": ("", {"choices": MEASURES}, "uncertainty measure of a covariance"),
+    "measure_block": ("", {"choices": BLOCKS}, "measure on the full (x, y, θ) or the position (x, y) block"),
+    "max_collision_probability": ("", {"low": 0.0, "high": 1.0, "low_open": True},
+                                  "δ: at every EKF step the k-σ disc, k = √(-2 ln δ), must stay clear of inflated "
+                                  "obstacles (1 = off)"),
+    "length_weight": ("1/m", {"low": 0.0}, "exact: cost = uncertainty at goal + weight × length"),
+    "max_uncertainty": ("", {"low": 0.0}, "exact: bound on the uncertainty at every node (0 = none)"),
+    "dominance_tolerance": ("m², rad²", {"low": 0.0}, "exact: ε of the PSD dominance test"),
+    "label_budget": ("", {"low": 1}, "exact: labels before the best plan so far is returned"),
+    "max_edges": ("", {"low": 0}, "exact: only walks of at most this many edges (0 = no limit)"),
+}
 
 ROADMAP = Section(
     "roadmap", "Roadmap (`roadmap.*`, brm_planner)",
     "Roadmap construction (paper Alg. 1); a change rebuilds the roadmap in the background.",
-    block(
-        "roadmap",
-        Parameter("samples", INTEGER, 400, "mean poses sampled in free space", low=1),
-        Parameter("sampler", STRING, "medial_axis", "where the poses are sampled (medial_axis is the paper's)",
-                  choices=SAMPLERS),
-        Parameter("k", INTEGER, 10, "connect the k nearest neighbours ...", low=1),
-        Parameter("connection_radius", DOUBLE, 0.0, "... or all within this radius (0 = k nearest only)", "m",
-                  low=0.0),
-        Parameter("seed", INTEGER, 1, "random seed: same seed, same roadmap", low=0),
-        Parameter("robot_radius", DOUBLE, 0.2, "obstacles are inflated by this", "m", low=0.0),
-        Parameter("unknown_is_occupied", BOOL, True, "unknown cells (-1) count as obstacles"),
-        Parameter("occupied_min", INTEGER, 65, "a cell at or above this is an obstacle", "%", low=1, high=100),
-        Parameter("step_length", DOUBLE, 0.2,
-                  "driven between two UWB sweeps (speed / range rate): the EKF step along an edge", "m",
-                  low=0.01),
-        Parameter("turn_step", DOUBLE, 0.4, "turned in place between two UWB sweeps (turn rate / range rate)",
-                  "rad", low=0.01),
-        Parameter("tile_size", DOUBLE, 5.0, "side of the sampling tiles (own seed each): map changes resample "
-                  "locally", "m", low=0.0, low_open=True),
-        Parameter("join_components", BOOL, True, "join roadmap pieces that share a free-space region with bridge "
-                  "nodes along grid paths, so every goal reachable in the map gets a path"),
-    ))
+    block("roadmap", *dataclass_parameters(RoadmapParams, _ROADMAP),
+          *dataclass_parameters(PlanningWorld, _OBSTACLES,
+                                exclude=set(field.name for field in fields(PlanningWorld)) - set(WORLD_PARAMETERS))))
 
 SEARCH = Section(
     "search", "Belief search (`search.*`, brm_planner)",
     "Search method, uncertainty measure and constraints (paper Alg. 2 / 3); a change applies from the next "
     "request.",
-    block(
-        "search",
-        Parameter("method", STRING, "brm", "search method", choices=METHODS),
-        Parameter("measure", STRING, "trace", "uncertainty measure of a covariance", choices=MEASURES),
-        Parameter("measure_block", STRING, "full", "measure on the full (x, y, θ) or the position (x, y) block",
-                  choices=MEASURE_BLOCKS),
-        Parameter("max_collision_probability", DOUBLE, 1.0,
-                  "δ: at every EKF step the k-σ disc, k = √(-2 ln δ), must stay clear of inflated obstacles "
-                  "(1 = off)", low=0.0, high=1.0, low_open=True),
-        Parameter("length_weight", DOUBLE, 0.0, "exact: cost = uncertainty at goal + weight × length", "1/m",
-                  low=0.0),
-        Parameter("max_uncertainty", DOUBLE, 0.0, "exact: bound on the uncertainty at every node (0 = none)",
-                  low=0.0),
-        Parameter("dominance_tolerance", DOUBLE, 1e-5, "exact: ε of the PSD dominance test", "m², rad²",
-                  low=0.0),
-        Parameter("label_budget", INTEGER, 20000, "exact: labels before the best plan so far is returned", low=1),
-        Parameter("max_edges", INTEGER, 0, "exact: only walks of at most this many edges (0 = no limit)", low=0),
-    ))
+    block("search", *dataclass_parameters(SearchParams, _SEARCH, exclude=("max_planning_time",))))
 
 PLANNER_NODE = Section(
     "brm_planner", "Planner node (`brm_planner`)",
@@ -78,7 +79,7 @@ PLANNER_NODE = Section(
         Parameter("default_start_covariance", DOUBLE_ARRAY, list(START_VARIANCES),
                   "start covariance when no belief is known: 3 variances or 9 row-major entries", "m², m², rad²",
                   lengths=(3, 9), covariance=True),
-        Parameter("max_planning_time", DOUBLE, 5.0, "attach + search longer than this fails with TIMEOUT "
+        Parameter("max_planning_time", DOUBLE, SearchParams.max_planning_time, "attach + search longer than this fails with TIMEOUT "
                   "(0 = no limit)", "s", low=0.0),
         Parameter("start_tolerance", DOUBLE, 0.5, "a ~/plan start this close to the latest belief uses its "
                   "covariance", "m", low=0.0),

@@ -79,6 +79,8 @@ class RoadmapParams:
         if int(self.k) != self.k or self.k < 1:
             raise ValueError(f"k: must be a positive integer, got {self.k!r}")
         nonnegative("connection_radius", self.connection_radius)
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
         # Lower bounds, not just > 0: a step of 1e-9 m or rad would ask for billions of EKF steps (memory
         # exhausted or a search that never ends); 1 cm / 0.01 rad is a 100 Hz range rate at 1 m/s or 1 rad/s.
         if positive("step_length", self.step_length) < MIN_STEP_LENGTH:

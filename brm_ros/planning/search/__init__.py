@@ -9,6 +9,8 @@ Public names
     The path with the predicted covariance at every step (:mod:`.plan`).
 :func:`make_measure`, :class:`Measure`
     How a covariance is scored (trace, determinant, ...; :mod:`.measures`).
+:class:`SearchParams`
+    The ``search.*`` settings, with their defaults (:mod:`.search_params`).
 :class:`QueryRisk`
     The collision bound along edges (:mod:`.collision_risk`).
 
@@ -20,5 +22,6 @@ from brm_ros.planning.search.collision_risk import QueryRisk
 from brm_ros.planning.search.dispatch import METHODS, plan_query
 from brm_ros.planning.search.measures import Measure, make_measure
 from brm_ros.planning.search.plan import Plan
+from brm_ros.planning.search.search_params import SearchParams
 
-__all__ = ["METHODS", "Measure", "Plan", "QueryRisk", "make_measure", "plan_query"]
+__all__ = ["METHODS", "Measure", "Plan", "QueryRisk", "SearchParams", "make_measure", "plan_query"]

@@ -133,6 +133,10 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
             travelled += radius
 
 
+#: The fields of :class:`PlanningWorld` that are parameters (``roadmap.*`` of the planner's schema).
+WORLD_PARAMETERS = ("robot_radius", "unknown_is_occupied", "occupied_min")
+
+
 @dataclass(frozen=True)
 class PlanningWorld:
     """Occupancy map, beacons and models, with the obstacle masks derived once.
@@ -179,6 +183,9 @@ class PlanningWorld:
             raise ValueError(f"beacon_ids: {len(ids)} ids for {len(beacons)} beacons")
         object.__setattr__(self, "beacon_ids", ids)
         nonnegative("robot_radius", self.robot_radius)
+        if int(self.occupied_min) != self.occupied_min or not 1 <= self.occupied_min <= 100:
+            # 0 would make every free cell (0 %) an obstacle; above 100 none would be one.
+            raise ValueError(f"occupied_min: must be an integer in [1, 100] %, got {self.occupied_min!r}")
         obstacles = self.occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         object.__setattr__(self, "obstacles", obstacles)
         object.__setattr__(self, "inflated",
