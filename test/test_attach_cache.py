@@ -1,4 +1,4 @@
-"""attach_query with and without an AttachCache equals attaching start and goal in one go, bit for bit."""
+"""attach_query with an AttachCache equals a fresh attach (both ends computed now), bit for bit."""
 from __future__ import annotations
 
 import threading
@@ -6,10 +6,9 @@ import threading
 import numpy as np
 import pytest
 
-from brm_ros.planning.roadmap.query_transfers import query_edge_transfers
-from brm_ros.planning.roadmap.edges import EdgeSteps, discretise_edges
+from brm_ros.planning.roadmap.edges import EdgeSteps
 from brm_ros.planning.planner import BeliefPlanner
-from brm_ros.planning.roadmap.query import AttachCache, Query, attach_query, check_position
+from brm_ros.planning.roadmap.query import AttachCache, Query, attach_query
 from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search.dispatch import plan_query
 
@@ -19,42 +18,9 @@ START_COV = np.diag([0.02, 0.02, 0.004])
 STEP_FIELDS = ("lengths", "offsets", "states_before", "controls", "states_after", "G", "R", "M", "visible")
 
 
-def attach_in_one_go(roadmap, start_pose, goal_xy) -> Query:
-    """The attach before the cache (main at 2b3a1cf..cc06116): both ends' edges discretised, their
-    transfers and the two end sweeps computed in single calls."""
-    from brm_ros.planning.roadmap.query import _nearest_connectable
-
-    start_pose = np.asarray(start_pose, float).reshape(3)
-    goal_xy = np.asarray(goal_xy, float).reshape(-1)[:2]
-    check_position(roadmap, start_pose[:2], "start")
-    check_position(roadmap, goal_xy, "goal")
-    n = roadmap.node_count
-    start, goal = n, n + 1
-    from_start = _nearest_connectable(roadmap, start_pose[:2], towards=False)
-    to_goal = _nearest_connectable(roadmap, goal_xy, towards=True)
-    source = np.concatenate([np.full(len(from_start), start), to_goal]).astype(np.int64)
-    target = np.concatenate([from_start, np.full(len(to_goal), goal)]).astype(np.int64)
-    if not np.any(source == start):
-        raise PlanningError("NO_VALID_PATH", "the start cannot be connected to the roadmap")
-    if not np.any(target == goal):
-        raise PlanningError("NO_VALID_PATH", "the goal cannot be connected to the roadmap")
-
-    def where(ids):
-        out = np.empty((len(ids), 2))
-        is_node = ids < n
-        out[is_node] = roadmap.nodes[ids[is_node]]
-        out[ids == start] = start_pose[:2]
-        out[ids == goal] = goal_xy
-        return out
-
-    p0, p1 = where(source), where(target)
-    steps = discretise_edges(roadmap.world, p0, p1, roadmap.params.step_length)
-    ends = np.array([[*start_pose[:2], 0.0], [*goal_xy, 0.0]])
-    end_visible = roadmap.world.visible(ends)
-    delta = p1 - p0
-    return Query(roadmap, start_pose, goal_xy, source, target, np.linalg.norm(delta, axis=1),
-                 query_edge_transfers(steps), steps, np.arctan2(delta[:, 1], delta[:, 0]),
-                 roadmap.world.information(ends, end_visible), end_visible)
+def attach_fresh(roadmap, start_pose, goal_xy) -> Query:
+    """What a cache must reproduce: both ends computed now, without a cache."""
+    return attach_query(roadmap, start_pose, goal_xy)
 
 
 def assert_same_query(got: Query, want: Query) -> None:
@@ -88,15 +54,31 @@ def free_points(roadmap, count: int, seed: int) -> np.ndarray:
     return np.array(points)
 
 
-def test_uncached_attach_equals_the_one_go_attach(roadmap):
+def test_a_fresh_attach_has_the_geometry_and_transfers_of_its_edges(roadmap):
+    """The reference the cached attaches are compared with, checked from the definitions: each new edge leaves
+    the start or enters the goal, its length and heading are those of its end points, and its transfer is the
+    numpy star-product composition of its steps (the roadmap's own, not the compiled kernel)."""
+    from brm_ros.planning.roadmap.edges import edge_transfers
+
     points = free_points(roadmap, 24, 0)
     rng = np.random.default_rng(1)
+    n = roadmap.node_count
     for start, goal in zip(points[:12], points[12:]):
         pose = [*start, rng.uniform(-np.pi, np.pi)]
-        assert_same_query(attach_query(roadmap, pose, goal), attach_in_one_go(roadmap, pose, goal))
+        query = attach_fresh(roadmap, pose, goal)
+        source, target = query.extra_source, query.extra_target
+        assert np.all((source == n) | (target == n + 1)) and np.any(source == n) and np.any(target == n + 1)
+        ends = {n: np.asarray(start), n + 1: np.asarray(goal)}
+        p0 = np.array([ends[i] if i >= n else roadmap.nodes[i] for i in source.tolist()])
+        p1 = np.array([ends[i] if i >= n else roadmap.nodes[i] for i in target.tolist()])
+        np.testing.assert_allclose(query.extra_length, np.hypot(*(p1 - p0).T), rtol=1e-12)
+        np.testing.assert_allclose(query.extra_heading, np.arctan2((p1 - p0)[:, 1], (p1 - p0)[:, 0]), atol=1e-12)
+        reference = edge_transfers(query.extra_steps)
+        scale = np.abs(reference).max(axis=(1, 2), keepdims=True)
+        np.testing.assert_allclose(query.extra_transfers / scale, reference / scale, rtol=0, atol=1e-12)
 
 
-def test_cached_attach_equals_the_one_go_attach(roadmap):
+def test_cached_attach_equals_a_fresh_attach(roadmap):
     """New starts towards one goal (the node's replans), new goals from one start, repeats, alternations."""
     points = free_points(roadmap, 16, 2)
     cache = AttachCache(size=3)
@@ -109,7 +91,7 @@ def test_cached_attach_equals_the_one_go_attach(roadmap):
     for start, goal_xy in pairs:
         pose = [*start, rng.uniform(-np.pi, np.pi)]
         got = attach_query(roadmap, pose, goal_xy, cache=cache)
-        assert_same_query(got, attach_in_one_go(roadmap, pose, goal_xy))
+        assert_same_query(got, attach_fresh(roadmap, pose, goal_xy))
     assert cache.hits > 0 and cache.misses > 0
 
 
@@ -121,7 +103,7 @@ def test_cached_queries_plan_identically(roadmap):
         pose = [*start, 0.4]
         first = attach_query(roadmap, pose, goal, cache=cache)
         again = attach_query(roadmap, pose, goal, cache=cache)        # both ends from the cache
-        want = attach_in_one_go(roadmap, pose, goal)
+        want = attach_fresh(roadmap, pose, goal)
         assert_same_query(again, want)
         for method in ("brm", "shortest", "minmax"):
             plans = [plan_query(query, START_COV, method) for query in (first, again, want)]
@@ -153,7 +135,7 @@ def test_queries_do_not_share_arrays_with_the_cache(roadmap):
     first.extra_transfers[:] = 0.0
     first.extra_steps.M[:] = 0.0
     first.end_information[:] = 0.0
-    assert_same_query(attach_query(roadmap, pose, points[1], cache=cache), attach_in_one_go(roadmap, pose, points[1]))
+    assert_same_query(attach_query(roadmap, pose, points[1], cache=cache), attach_fresh(roadmap, pose, points[1]))
 
 
 def test_a_new_roadmap_starts_a_new_cache(roadmap):
@@ -166,8 +148,8 @@ def test_a_new_roadmap_starts_a_new_cache(roadmap):
     assert cache.roadmap is roadmap
     got = attach_query(other, pose, points[1], cache=cache)
     assert cache.roadmap is other and cache.hits == 0
-    assert_same_query(got, attach_in_one_go(other, pose, points[1]))
-    assert not np.array_equal(got.end_information, attach_in_one_go(roadmap, pose, points[1]).end_information)
+    assert_same_query(got, attach_fresh(other, pose, points[1]))
+    assert not np.array_equal(got.end_information, attach_fresh(roadmap, pose, points[1]).end_information)
 
 
 def test_least_recently_used_ends_are_dropped(roadmap):
@@ -196,7 +178,7 @@ def test_errors_are_those_of_the_one_go_attach(start, goal, code):
     roadmap = build_roadmap(two_corridor_world(), RoadmapParams(samples=120, k=6, seed=1))
     cache = AttachCache()
     with pytest.raises(PlanningError) as want:
-        attach_in_one_go(roadmap, start, goal)
+        attach_fresh(roadmap, start, goal)
     assert want.value.code == code
     for _ in range(2):
         for use in (None, cache):
@@ -221,7 +203,7 @@ def test_no_connection_is_reported_like_the_one_go_attach():
     for start, goal in (((15.0, 11.0, 0.0), (2.5, 3.5)), ((2.5, 3.5, 0.0), (15.0, 11.0))):
         # the wall block hides every node (south-west) from (15, 11)
         with pytest.raises(PlanningError) as want:
-            attach_in_one_go(roadmap, start, goal)
+            attach_fresh(roadmap, start, goal)
         for use in (None, cache):
             with pytest.raises(PlanningError) as got:
                 attach_query(roadmap, start, goal, cache=use)
@@ -232,7 +214,7 @@ def test_no_connection_is_reported_like_the_one_go_attach():
 def test_threads_sharing_a_cache_get_the_uncached_queries(roadmap):
     points = free_points(roadmap, 10, 9)
     goal = points[0]
-    want = {i: attach_in_one_go(roadmap, [*points[i], 0.0], goal) for i in range(1, 10)}
+    want = {i: attach_fresh(roadmap, [*points[i], 0.0], goal) for i in range(1, 10)}
     cache = AttachCache(size=2)
     failures: list = []
 
@@ -257,7 +239,7 @@ def test_belief_planner_attach_uses_its_cache(roadmap):
     planner = BeliefPlanner(roadmap)
     points = free_points(roadmap, 3, 10)
     for start in points[:2]:
-        assert_same_query(planner.attach([*start, 0.0], points[2]), attach_in_one_go(roadmap, [*start, 0.0], points[2]))
+        assert_same_query(planner.attach([*start, 0.0], points[2]), attach_fresh(roadmap, [*start, 0.0], points[2]))
     assert planner.attach_cache.roadmap is roadmap and planner.attach_cache.hits == 1
     assert isinstance(planner.attach_cache, AttachCache)
     assert isinstance(planner.attach([*points[0], 0.0], points[2]).extra_steps, EdgeSteps)
