@@ -232,13 +232,13 @@ def test_cancel_ends_the_goal_canceled_and_the_node_keeps_serving(start_system, 
     system.publish_world()
     planner = system.planner.state.graph.planner
     entered, release = threading.Event(), threading.Event()
-    plan = planner.plan
+    plan = planner.plan_attached
 
     def blocking_plan(*args, **kwargs):
         entered.set()
         assert release.wait(CALL_TIMEOUT)
         return plan(*args, **kwargs)
-    monkeypatch.setattr(planner, "plan", blocking_plan)
+    monkeypatch.setattr(planner, "plan_attached", blocking_plan)
     client = ActionClient(system.probe.node, ComputePathToPose, "/compute_path_to_pose")
     system.spin_until(client.server_is_ready, DISCOVERY_TIMEOUT, "action server")
     goal = ComputePathToPose.Goal(start=stamped(*START), goal=stamped(*GOAL), use_start=True)
