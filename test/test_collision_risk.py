@@ -325,7 +325,7 @@ def test_units_heading_variance_is_never_charged_as_position_variance(queries):
     # (2) The same roadmap with every motion Jacobian G = I.
     roadmap = copy.copy(query.roadmap)
     roadmap.caches.pop("collision_risk", None)
-    steps = roadmap.steps
+    steps = roadmap.steps.materialise()
     roadmap.steps = dataclasses.replace(steps, G=np.broadcast_to(np.eye(3), steps.G.shape).copy())
     flat = dataclasses.replace(query, roadmap=roadmap)
     for delta in (0.5, 0.05, 0.005):

@@ -16,6 +16,7 @@ from brm_ros.planning.world import World, obstacle_distance, sight_clearance
 from planning_fixtures import empty_grid, random_world, two_corridor_world
 
 ARRAYS = ("nodes", "edge_source", "edge_target", "edge_length", "out_start", "transfers")
+GEOMETRY_ARRAYS = ("a", "b", "reverse", "lengths", "offsets")
 STEP_ARRAYS = ("lengths", "offsets", "states_before", "controls", "states_after", "G", "R", "M", "visible")
 SAMPLERS = ("uniform", "medial_axis")
 
@@ -26,7 +27,11 @@ def assert_same_graph(got, want):
         a, b = getattr(got, name), getattr(want, name)
         assert a.shape == b.shape and a.dtype == b.dtype, name
         assert np.array_equal(a, b), name
-    for name in STEP_ARRAYS:
+    for name in GEOMETRY_ARRAYS:
+        a, b = getattr(got.geometry, name), getattr(want.geometry, name)
+        assert a.shape == b.shape and a.dtype == b.dtype, f"geometry.{name}"
+        assert np.array_equal(a, b), f"geometry.{name}"
+    for name in STEP_ARRAYS:                    # the steps both recompute from their geometry and world
         a, b = getattr(got.steps, name), getattr(want.steps, name)
         assert a.shape == b.shape and a.dtype == b.dtype, f"steps.{name}"
         assert np.array_equal(a, b), f"steps.{name}"
@@ -124,8 +129,8 @@ def test_local_beacon_move_recomputes_a_fraction_of_the_transfers():
     assert_same_graph(updated, build_roadmap(world.with_beacons(moved), roadmap.params, density=roadmap.density))
     assert 0 < stats.transfers_recomputed < 0.4 * stats.edge_count
     assert stats.steps_updated < 0.4 * len(roadmap.steps.M)
-    # Untouched edges keep their transfers; the shared step geometry is the old arrays.
-    assert updated.steps.G is roadmap.steps.G
+    # Untouched edges keep their transfers; the edge geometry is the old arrays, shared.
+    assert updated.geometry is roadmap.geometry
     assert np.mean(np.all(updated.transfers == roadmap.transfers, axis=(1, 2))) > 0.6
 
 

@@ -358,18 +358,21 @@ class EdgeRiskTable:
     """
 
     def __init__(self, steps: EdgeSteps, clearance: ClearanceMap) -> None:
+        # ``steps``: an EdgeSteps, or a roadmap's StepView (steps recomputed per call of ``select``).
         self.steps = steps
         self.clearance_map = clearance
         self.store = _SortedStore()
         self.step_clearance = np.full(int(steps.offsets[-1]), np.nan)
         self.entries_computed = 0
 
-    def _clearances(self, edges: np.ndarray) -> None:
-        missing = edges[np.isnan(self.step_clearance[self.steps.offsets[edges]])]
-        if missing.size == 0:
+    def _clearances(self, edges: np.ndarray, store: EdgeSteps) -> None:
+        """Fill the clearance of every step of ``edges`` (unique, ascending; ``store`` holds their steps)."""
+        missing = np.isnan(self.step_clearance[self.steps.offsets[edges]])
+        if not missing.any():
             return
-        index = _step_index(self.steps, missing)
-        self.step_clearance[index] = self.clearance_map(self.steps.states_after[index, :2])
+        index = _step_index(self.steps, edges[missing])
+        self.step_clearance[index] = self.clearance_map(store.states_after[_step_index(store, np.flatnonzero(missing)),
+                                                                           :2])
 
     def ratios(self, edges: np.ndarray, i: np.ndarray, j: np.ndarray, compute: bool = True) -> np.ndarray:
         """r_e(p_i, q_j) for triples (edges[n], i[n], j[n]), computing missing entries. Shape (n,).
@@ -391,21 +394,24 @@ class EdgeRiskTable:
             missing, where = np.unique(keys[todo], return_inverse=True)
             edge, rest = np.divmod(missing, S_COUNT * S_COUNT)
             row, col = np.divmod(rest, S_COUNT)
-            self._clearances(np.unique(edge))
+            distinct, which = np.unique(edge, return_inverse=True)
+            store = self.steps.select(distinct)                # only these edges' steps
+            self._clearances(distinct, store)
             # NaN (a degenerate step) would read as "missing" forever; +inf rejects, which is conservative.
-            computed = np.nan_to_num(self._compute(edge, GRID[row], GRID[col]), nan=np.inf)
+            computed = np.nan_to_num(self._compute(edge, which.reshape(-1), store, GRID[row], GRID[col]), nan=np.inf)
             self.store.put(missing, computed)
             self.entries_computed += len(missing)
             values[todo] = computed[where.reshape(-1)]
         out[valid] = values
         return out
 
-    def _compute(self, edges: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def _compute(self, edges: np.ndarray, which: np.ndarray, store: EdgeSteps, p: np.ndarray,
+                 q: np.ndarray) -> np.ndarray:
         """max_t λ_max(F_t(diag(p, p, q))_xy) / c_t² by sequential EKF steps, all triples advanced together."""
-        store = self.steps
-        lengths = store.lengths[edges]
+        lengths = store.lengths[which]
         order = np.argsort(-lengths, kind="stable")           # longest first: active triples are a prefix
-        offsets = store.offsets[edges][order]
+        offsets = store.offsets[which][order]
+        table_offsets = self.steps.offsets[edges][order]
         lengths = lengths[order]
         current = np.zeros((len(edges), 3, 3))
         current[:, 0, 0] = current[:, 1, 1] = p[order]
@@ -415,7 +421,7 @@ class EdgeRiskTable:
             active = int(np.count_nonzero(lengths > t))
             index = offsets[:active] + t
             current[:active] = _ekf_step(current[:active], store.G[index], store.R[index], store.M[index])
-            clearance = self.step_clearance[index]
+            clearance = self.step_clearance[table_offsets[:active] + t]
             spread = _lambda_max_xy(current[:active])
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(clearance > 0, spread / np.maximum(clearance, 1e-300) ** 2, np.inf)

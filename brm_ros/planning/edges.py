@@ -57,6 +57,10 @@ class EdgeSteps:
         """Slice of edge ``index``'s steps in the flat arrays."""
         return slice(int(self.offsets[index]), int(self.offsets[index + 1]))
 
+    def select(self, edges) -> "EdgeSteps":
+        """The steps of ``edges``, in that order (:func:`select_edges`)."""
+        return select_edges(self, edges)
+
 
 def straight_step_counts(lengths_m: np.ndarray, step_length: float) -> np.ndarray:
     """Straight steps per edge: ceil(length / step_length), at least 1. Shape (E,)."""

@@ -77,7 +77,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.range_model import MIN_BEARING_DISTANCE
-from .edges import EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges
+from .edge_geometry import EdgeGeometry
+from .edges import _along
 from .geometry2d import (box_box_distance, point_box_distance, point_segment_distance, segments_meet_boxes,
                          segments_meet_boxes_pairwise, triangles_meet_box)
 from .occupancy_map import OccupancyMap
@@ -86,8 +87,6 @@ from .roadmap import (BeliefRoadmap, build_roadmap, candidate_pairs, directed_or
 from .sampling import TileGrid, TileSampling, candidates, draw_tiles, nominal_counts, tile_grid
 from .world import World
 
-#: Per-step arrays of :class:`EdgeSteps`.
-STEP_FIELDS = ("states_before", "controls", "states_after", "G", "R", "M", "visible")
 #: Margin (cells) around changed cells in the geometric filters.
 MARGIN_CELLS = 1.0
 #: Above this fraction of tiles resampled, :func:`update_map` rebuilds instead (same result).
@@ -187,55 +186,42 @@ def update_beacons(roadmap: BeliefRoadmap, new_beacons, beacon_ids=None) -> tupl
         return rebuilt, _rebuild_stats("beacons", rebuilt, clock, beacons_changed=changed,
                                        reason="beacon_biased sampler: node weights depend on the beacons")
 
-    steps = roadmap.steps
-    total = len(steps.states_after)
-    if len(old_world.beacons) == len(world.beacons) and np.array_equal(kept_old, kept_new):
-        visible = steps.visible.copy()          # kept beacons keep their columns (e.g. a move)
-        visible[:, added] = False
-    else:
-        visible = np.zeros((total, len(world.beacons)), dtype=bool)
-        if len(kept_new):
-            visible[:, kept_new] = steps.visible[:, kept_old]
+    geometry = roadmap.geometry
+    total = geometry.step_count
     affected = np.zeros(total, dtype=bool)
-    if len(removed):
-        affected |= steps.visible[:, removed].any(axis=1)
     rechecked = 0
-    if len(added) and total:
+    if changed and total:
         forward, reverse = _forward_and_reverse(roadmap)
         a, b = roadmap.nodes[roadmap.edge_source[forward]], roadmap.nodes[roadmap.edge_target[forward]]
-        max_range = world.range_model.max_range
-        reach = max_range * (1 + 1e-9) + 1e-9
-        near = point_segment_distance(world.beacons[added], a, b) <= reach       # (P, A)
-        pair, which = np.nonzero(near)
-        if len(pair):
-            step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
-            beacon = np.repeat(added[which], steps.lengths[forward[pair]] + 1)
-            seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
-            both = mirror >= 0
-            visible[step, beacon] = seen
-            visible[mirror[both], beacon[both]] = seen[both]
+        # A step's readings change iff a removed beacon was read there (old world) or an added one is (new
+        # world): both evaluated only on the points of edges within max_range of the beacon.
+        for seen_in, beacons in ((old_world, removed), (world, added)):
+            if not len(beacons):
+                continue
+            reach = seen_in.range_model.max_range * (1 + 1e-9) + 1e-9
+            near = point_segment_distance(seen_in.beacons[beacons], a, b) <= reach       # (P, A)
+            pair, which = np.nonzero(near)
+            if not len(pair):
+                continue
+            step, mirror = _pair_steps(geometry, forward[pair], reverse[pair])
+            beacon = np.repeat(beacons[which], geometry.lengths[forward[pair]] + 1)
+            seen = _pairwise_visible(seen_in, _pair_points(geometry, forward[pair]), seen_in.beacons[beacon])
             affected[step[seen]] = True
-            affected[mirror[both & seen]] = True
-            rechecked = len(step)
+            affected[mirror[(mirror >= 0) & seen]] = True
+            rechecked += len(step)
     if len(kept_old) > 1 and np.any(np.diff(kept_old) < 0):
-        # Kept beacons changed order: information sums them in beacon order.
-        affected |= visible.sum(axis=1) >= 2
+        # Kept beacons changed order: information sums them in beacon order (any step reading two of them).
+        affected[:] = True
 
     rows = np.flatnonzero(affected)
-    M = steps.M
-    if len(rows):
-        M = steps.M.copy()
-        M[rows] = world.information(steps.states_after[rows], visible[rows])
-    new_steps = EdgeSteps(steps.lengths, steps.offsets, steps.states_before, steps.controls, steps.states_after,
-                          steps.G, steps.R, M, visible)
-    edges = np.unique(np.searchsorted(steps.offsets, rows, side="right") - 1)
+    edges = np.unique(np.searchsorted(geometry.offsets, rows, side="right") - 1)
     transfers = roadmap.transfers
     if len(edges):
         transfers = roadmap.transfers.copy()
-        transfers[edges] = edge_transfers(select_edges(new_steps, edges))
+        transfers[edges] = geometry.transfers(world, edges)
     seconds = time.perf_counter() - clock
     updated = BeliefRoadmap(world, roadmap.params, roadmap.nodes, roadmap.edge_source, roadmap.edge_target,
-                            roadmap.edge_length, roadmap.out_start, transfers, new_steps,
+                            roadmap.edge_length, roadmap.out_start, transfers, geometry,
                             {"update": seconds}, roadmap._tree, sampling=roadmap.sampling,
                             bridge_nodes=roadmap.bridge_nodes)
     return updated, UpdateStats("beacons", beacons_changed=changed, sight_lines_rechecked=rechecked,
@@ -312,7 +298,7 @@ def _update_sampled(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> 
         # Same obstacles (e.g. only occupancy values below the threshold changed): same graph.
         seconds = time.perf_counter() - clock
         same = BeliefRoadmap(world, params, roadmap.nodes, roadmap.edge_source, roadmap.edge_target,
-                             roadmap.edge_length, roadmap.out_start, roadmap.transfers, roadmap.steps,
+                             roadmap.edge_length, roadmap.out_start, roadmap.transfers, roadmap.geometry,
                              {"update": seconds}, roadmap._tree, sampling=sampling)
         return same, UpdateStats("map", edge_count=same.edge_count, seconds=seconds)
     if sampling is not None and sampling.sampler == "beacon_biased" and (cells or inflated_cells):
@@ -350,20 +336,19 @@ def _update_sampled(roadmap: BeliefRoadmap, new_occupancy_map: OccupancyMap) -> 
     # 3. Readings along reused edges whose sight lines cross changed raw cells.
     phase = time.perf_counter()
     reused = np.flatnonzero(diff.reuse)
-    rows, rows_visible, rows_M, sight = _sight_patches(
+    rows, sight = _sight_patches(
         roadmap, world, diff.old_forward[reused], diff.old_reverse[reused], diff.a_uv[reused], diff.b_uv[reused],
         *_change_boxes(changed_raw, tiles))
     counters.update(sight_lines_rechecked=sight, steps_updated=len(rows))
 
-    # 4. The directed edges in full-build order: reused steps and transfers, fresh ones, patched readings.
-    source, target, steps, transfers, added, kept, recomputed = _directed_edges(
-        roadmap, world, nodes, diff, rows, rows_visible, rows_M)
+    # 4. The directed edges in full-build order: reused geometry and transfers, fresh ones, patched readings.
+    source, target, geometry, transfers, added, kept, recomputed = _directed_edges(roadmap, world, nodes, diff, rows)
     timing["transfers"] = time.perf_counter() - phase
     out_start = np.searchsorted(source, np.arange(len(nodes) + 1)).astype(np.int64)
     seconds = time.perf_counter() - clock
     timing["update"] = seconds
     updated = BeliefRoadmap(world, params, nodes, source, target, edge_lengths(nodes, source, target), out_start,
-                            transfers, steps, timing, sampling=new_sampling)
+                            transfers, geometry, timing, sampling=new_sampling)
     return updated, UpdateStats(
         "map", edges_added=added, edges_removed=roadmap.edge_count - kept, transfers_recomputed=recomputed,
         edge_count=updated.edge_count, seconds=seconds, **counters)
@@ -436,14 +421,14 @@ def _diff_pairs(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, old_to_
                      int(recheck.sum()))
 
 
-def _directed_edges(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, diff: _PairDiff, rows: np.ndarray,
-                    rows_visible: np.ndarray, rows_M: np.ndarray):
-    """The free pairs as directed edges in full-build order, with their steps and transfers.
+def _directed_edges(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, diff: _PairDiff, rows: np.ndarray):
+    """The free pairs as directed edges in full-build order, with their geometry and transfers.
 
-    Reused edges keep their steps (``rows`` of the old steps get new readings)
-    and transfers; fresh edges are discretised; transfers are recomputed for
-    fresh and patched edges only. Returns (source, target, steps, transfers,
-    edges added, edges kept, transfers recomputed).
+    Reused edges keep their geometry and transfers, except the edges of
+    ``rows`` (old steps whose readings changed), whose transfers are
+    recomputed on the new world like those of the fresh edges. Returns
+    (source, target, geometry, transfers, edges added, edges kept,
+    transfers recomputed).
     """
     final = np.flatnonzero(diff.free)
     final_pairs = diff.pairs[final]
@@ -460,27 +445,25 @@ def _directed_edges(roadmap: BeliefRoadmap, world: World, nodes: np.ndarray, dif
     fresh_pairs = np.flatnonzero(~reuse_pair)
     rank = np.full(count, -1, dtype=np.int64)
     rank[fresh_pairs] = np.arange(len(fresh_pairs))
-    fresh_steps = discretise_edge_pairs(world, nodes[final_pairs[fresh_pairs, 0]], nodes[final_pairs[fresh_pairs, 1]],
-                                        roadmap.params.step_length)
+    fresh = EdgeGeometry.of_pairs(nodes[final_pairs[fresh_pairs, 0]], nodes[final_pairs[fresh_pairs, 1]],
+                                  roadmap.params.step_length)
     fresh_edge = np.where(is_forward, rank[pair_of_edge], len(fresh_pairs) + rank[pair_of_edge])[from_new]
-    fresh_steps = select_edges(fresh_steps, fresh_edge)
-    steps, old_edge_to_new = _assemble_steps(roadmap.steps, fresh_steps, old_edge, from_new)
+    old_count = roadmap.edge_count
+    geometry = roadmap.geometry.concatenate(fresh.select(fresh_edge)).select(
+        np.where(from_new, old_count + np.cumsum(from_new) - 1, old_edge))
+    old_edge_to_new = np.full(old_count, -1, dtype=np.int64)
+    old_edge_to_new[old_edge[~from_new]] = np.flatnonzero(~from_new)
 
     patched_edges = np.empty(0, dtype=np.int64)
     if len(rows):
-        old_edges_of_rows = np.searchsorted(roadmap.steps.offsets, rows, side="right") - 1
-        new_edges_of_rows = old_edge_to_new[old_edges_of_rows]
-        at = steps.offsets[new_edges_of_rows] + (rows - roadmap.steps.offsets[old_edges_of_rows])
-        steps.visible[at] = rows_visible
-        steps.M[at] = rows_M
-        patched_edges = np.unique(new_edges_of_rows)
+        patched_edges = np.unique(old_edge_to_new[np.searchsorted(roadmap.geometry.offsets, rows, side="right") - 1])
     transfers = np.empty((len(source), 6, 6))
     kept = np.flatnonzero(~from_new)
     transfers[kept] = roadmap.transfers[old_edge[kept]]
     recompute = np.union1d(np.flatnonzero(from_new), patched_edges)
     if len(recompute):
-        transfers[recompute] = edge_transfers(select_edges(steps, recompute))
-    return source, target, steps, transfers, int(from_new.sum()), len(kept), len(recompute)
+        transfers[recompute] = geometry.transfers(world, recompute)
+    return source, target, geometry, transfers, int(from_new.sum()), len(kept), len(recompute)
 
 
 def _world_on(world: World, occupancy_map: OccupancyMap) -> World:
@@ -540,15 +523,13 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     Returns
     -------
     rows : ndarray of int
-        Old step indices (both directions).
-    visible : ndarray of bool, shape (len(rows), B)
-    M : ndarray, shape (len(rows), 3, 3)
+        Old step indices (both directions) whose visibility changed, ascending.
     rechecked : int
-        (step, beacon) sight lines evaluated.
+        (step, beacon) sight lines evaluated (on the old and on the new map).
     """
-    steps = roadmap.steps
+    geometry = roadmap.geometry
     B = len(world.beacons)
-    empty = (np.empty(0, dtype=np.int64), np.empty((0, B), dtype=bool), np.empty((0, 3, 3)), 0)
+    empty = (np.empty(0, dtype=np.int64), 0)
     if B == 0 or len(lo) == 0 or len(forward) == 0 or not world.range_model.line_of_sight:
         return empty
     grid = world.occupancy_map
@@ -573,62 +554,25 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     pair, beacon, box = (np.concatenate(x) for x in (found_pair, found_beacon, found_box))
     # Each sight line from a point of the pair (the step of one direction ending there, and the
     # step of the other direction ending at the same point, where there is one).
-    step, mirror = _pair_steps(steps, forward[pair], reverse[pair])
-    repeat = steps.lengths[forward[pair]] + 1
+    step, mirror = _pair_steps(geometry, forward[pair], reverse[pair])
+    points = _pair_points(geometry, forward[pair])
+    repeat = geometry.lengths[forward[pair]] + 1
     beacon, box = np.repeat(beacon, repeat), np.repeat(box, repeat)
-    point_uv = grid.world_to_local(steps.states_after[step, :2])
-    meets = segments_meet_boxes_pairwise(point_uv, beacon_uv[beacon], lo[box], hi[box])
-    step, mirror, beacon = step[meets], mirror[meets], beacon[meets]
+    meets = segments_meet_boxes_pairwise(grid.world_to_local(points), beacon_uv[beacon], lo[box], hi[box])
+    step, mirror, beacon, points = step[meets], mirror[meets], beacon[meets], points[meets]
     if len(step) == 0:
         return empty
     unique = np.unique(step * B + beacon, return_index=True)[1]
-    step, mirror, beacon = step[unique], mirror[unique], beacon[unique]
-    seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
-    differs = seen != steps.visible[step, beacon]
+    step, mirror, beacon, points = step[unique], mirror[unique], beacon[unique], points[unique]
+    # The roadmap keeps no visibility: the old reading is evaluated on the old map.
+    seen = _pairwise_visible(world, points, world.beacons[beacon])
+    was_seen = _pairwise_visible(roadmap.world, points, roadmap.world.beacons[beacon])
+    differs = seen != was_seen
     if not differs.any():
-        return empty[:3] + (len(step),)
-    rows, row_of = np.unique(step[differs], return_inverse=True)
-    visible = steps.visible[rows].copy()
-    visible[row_of, beacon[differs]] = seen[differs]
-    M = world.information(steps.states_after[rows], visible)
-    # The same point's step in the other direction gets the same readings.
-    first = np.unique(step[differs], return_index=True)[1]
-    mirror = mirror[differs][first]
-    both = mirror >= 0
-    all_rows = np.concatenate([rows, mirror[both]])
-    return all_rows, np.concatenate([visible, visible[both]]), np.concatenate([M, M[both]]), len(step)
-
-
-def _assemble_steps(old: EdgeSteps, fresh: EdgeSteps, old_edge: np.ndarray, from_new: np.ndarray):
-    """Steps of the new edge list: old edge ``old_edge[e]`` where it is reused, else the next fresh edge.
-
-    Copies runs of consecutive edges (consecutive in their source too) as slices.
-    Returns the steps and the old-edge → new-edge map (-1: dropped).
-    """
-    E = len(old_edge)
-    source_edge = np.where(from_new, np.cumsum(from_new) - 1, old_edge)
-    lengths = np.zeros(E, dtype=np.int64)
-    if E:
-        lengths[~from_new] = old.lengths[old_edge[~from_new]]
-        lengths[from_new] = fresh.lengths
-    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
-    total = int(offsets[-1])
-    arrays = {name: np.empty((total,) + getattr(old, name).shape[1:], dtype=getattr(old, name).dtype)
-              for name in STEP_FIELDS}
-    if E:
-        breaks = np.flatnonzero((from_new[1:] != from_new[:-1]) | (source_edge[1:] != source_edge[:-1] + 1)) + 1
-        starts = np.concatenate([[0], breaks])
-        stops = np.concatenate([breaks, [E]])
-        for begin, end in zip(starts.tolist(), stops.tolist()):
-            store = fresh if from_new[begin] else old
-            s0, s1 = int(source_edge[begin]), int(source_edge[end - 1]) + 1
-            d0, d1 = int(offsets[begin]), int(offsets[end])
-            src0, src1 = int(store.offsets[s0]), int(store.offsets[s1])
-            for name in STEP_FIELDS:
-                arrays[name][d0:d1] = getattr(store, name)[src0:src1]
-    old_edge_to_new = np.full(len(old.lengths), -1, dtype=np.int64)
-    old_edge_to_new[old_edge[~from_new]] = np.flatnonzero(~from_new)
-    return EdgeSteps(lengths, offsets, *(arrays[name] for name in STEP_FIELDS)), old_edge_to_new
+        return empty[:1] + (len(step),)
+    mirror = mirror[differs]
+    rows = np.unique(np.concatenate([step[differs], mirror[mirror >= 0]]))
+    return rows, len(step)
 
 
 # --- shared helpers --------------------------------------------------------------------------
@@ -657,7 +601,20 @@ def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return base + np.arange(total)
 
 
-def _pair_steps(steps: EdgeSteps, forward: np.ndarray, reverse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _pair_points(geometry: EdgeGeometry, forward: np.ndarray) -> np.ndarray:
+    """Points k = 0..n of each pair (its forward edge given), pair after pair, as the steps reach them. Shape (T, 2).
+
+    The same bits as the steps' ``states_after`` (:func:`~brm_ros.planning.edges.discretise_edge_pairs`
+    computes every point from the pair's end points by the same formula).
+    """
+    n = geometry.lengths[forward]
+    point = _ranges(np.zeros(len(n), dtype=np.int64), n + 1)
+    owner = np.repeat(np.arange(len(forward)), n + 1)
+    a, b = geometry.a[forward], geometry.b[forward]
+    return _along(a[owner], b[owner], (b - a)[owner], point, n[owner])
+
+
+def _pair_steps(steps: EdgeGeometry, forward: np.ndarray, reverse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For every point k = 0..n of each pair, a step ending there and the other direction's one (or -1).
 
     The forward edge's step j ends at point j + 1 (j = 0..n-1), the reverse

@@ -117,8 +117,9 @@ class Query:
     def edge_steps(self, edge_id: int) -> tuple[EdgeSteps, slice]:
         """The step store holding ``edge_id`` and the slice of its steps."""
         base = self.roadmap.edge_count
-        if edge_id < base:
-            return self.roadmap.steps, self.roadmap.steps.edge(edge_id)
+        if edge_id < base:            # recomputed from the edge's geometry (the roadmap keeps no steps)
+            steps = self.roadmap.steps.select([edge_id])
+            return steps, steps.edge(0)
         return self.extra_steps, self.extra_steps.edge(edge_id - base)
 
     def headings(self, edge_ids: np.ndarray) -> np.ndarray:

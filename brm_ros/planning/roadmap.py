@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from ..core.validation import finite_array, nonnegative, positive
 from .errors import PlanningError  # noqa: F401 - re-exported for older imports
-from .edges import EdgeSteps, concatenate_steps, discretise_edge_pairs, edge_transfers, select_edges
+from .edge_geometry import EdgeGeometry, StepView
 from .sampling import DEFAULT_TILE_SIZE, SAMPLERS, TileSampling, sample_tiles
 from .world import World
 
@@ -112,8 +112,13 @@ class BeliefRoadmap:
         Out-edges of node n are ``out_start[n]:out_start[n + 1]``.
     transfers : ndarray, shape (E, 6, 6)
         Scattering matrix of each edge.
-    steps : EdgeSteps
-        The per-step linearisation behind the transfers (the EKF baseline uses it).
+    geometry : EdgeGeometry
+        What each edge's EKF steps are computed from (its pair's end points,
+        direction and step count): the roadmap keeps this, not the steps.
+    steps : StepView
+        The per-step linearisation behind the transfers, recomputed on demand
+        (``steps.select(edges)`` for a few edges; see
+        :mod:`brm_ros.planning.edge_geometry`).
     timing : dict
         Seconds spent per build phase.
     sampling : TileSampling or None
@@ -135,7 +140,7 @@ class BeliefRoadmap:
     edge_length: np.ndarray
     out_start: np.ndarray
     transfers: np.ndarray
-    steps: EdgeSteps
+    geometry: EdgeGeometry
     timing: dict = field(default_factory=dict)
     _tree: Optional[cKDTree] = field(default=None, repr=False)
     sampling: Optional[TileSampling] = field(default=None, repr=False)
@@ -143,6 +148,10 @@ class BeliefRoadmap:
     _node_sweep: Optional[tuple] = field(default=None, repr=False)
     bridge_nodes: int = 0
     caches: dict = field(default_factory=dict, repr=False, compare=False)
+    steps: StepView = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self.steps = StepView(self.geometry, self.world)
 
     @property
     def node_count(self) -> int:
@@ -188,7 +197,7 @@ class BeliefRoadmap:
         return None if self.sampling is None else self.sampling.density
 
     def mean_steps_per_edge(self) -> float:
-        return float(self.steps.lengths.mean()) if self.edge_count else 0.0
+        return float(self.geometry.lengths.mean()) if self.edge_count else 0.0
 
     def components(self) -> np.ndarray:
         """Connected component of every node (edges are symmetric). Shape (N,), int."""
@@ -290,13 +299,12 @@ def build_roadmap(world: World, params: RoadmapParams = RoadmapParams(),
     report("connect", 2 / 3)
 
     clock = time.perf_counter()
-    steps = discretise_edge_pairs(world, nodes[pairs[:, 0]], nodes[pairs[:, 1]], params.step_length)
-    steps = select_edges(steps, order)
-    transfers = edge_transfers(steps)
+    geometry = EdgeGeometry.of_pairs(nodes[pairs[:, 0]], nodes[pairs[:, 1]], params.step_length).select(order)
+    transfers = geometry.transfers(world)
     timing["transfers"] = time.perf_counter() - clock
     report("transfers", 1.0)
     length = edge_lengths(nodes, source, target)
-    roadmap = BeliefRoadmap(world, params, nodes, source, target, length, out_start, transfers, steps, timing,
+    roadmap = BeliefRoadmap(world, params, nodes, source, target, length, out_start, transfers, geometry, timing,
                             sampling=sampling)
     if params.join_components and sampling is not None:
         roadmap = join_components(roadmap)
@@ -330,22 +338,22 @@ def max_hop(roadmap: BeliefRoadmap) -> float:
 def extend_roadmap(roadmap: BeliefRoadmap, extension) -> BeliefRoadmap:
     """``roadmap`` with the nodes and edges of a :class:`~brm_ros.planning.connectivity.Extension` added.
 
-    Existing edges keep their steps and transfers; the new edges get theirs
+    Existing edges keep their geometry and transfers; the new edges get theirs
     like any roadmap edge. The new nodes count as bridge nodes.
     """
     nodes = np.concatenate([roadmap.nodes, extension.nodes])
-    source, target, steps, transfers = roadmap.edge_source, roadmap.edge_target, roadmap.steps, roadmap.transfers
+    source, target, geometry, transfers = (roadmap.edge_source, roadmap.edge_target, roadmap.geometry,
+                                           roadmap.transfers)
     if len(extension.pairs):
         pairs = extension.pairs
         order, new_source, new_target = directed_order(pairs)
-        fresh = select_edges(discretise_edge_pairs(roadmap.world, nodes[pairs[:, 0]], nodes[pairs[:, 1]],
-                                                   roadmap.params.step_length), order)
-        # Every edge in roadmap order (by source, then target): the old ones keep their steps and transfers.
+        fresh = EdgeGeometry.of_pairs(nodes[pairs[:, 0]], nodes[pairs[:, 1]], roadmap.params.step_length).select(order)
+        # Every edge in roadmap order (by source, then target): the old ones keep their geometry and transfers.
         source, target = np.concatenate([source, new_source]), np.concatenate([target, new_target])
         merged = np.lexsort((target, source))
         source, target = source[merged], target[merged]
-        steps = select_edges(concatenate_steps(steps, fresh), merged)
-        transfers = np.concatenate([transfers, edge_transfers(fresh)])[merged]
+        geometry = geometry.concatenate(fresh).select(merged)
+        transfers = np.concatenate([transfers, fresh.transfers(roadmap.world)])[merged]
     out_start = np.searchsorted(source, np.arange(len(nodes) + 1)).astype(np.int64)
     sweep = None
     if roadmap._node_sweep is not None and len(extension.nodes):
@@ -354,7 +362,7 @@ def extend_roadmap(roadmap: BeliefRoadmap, extension) -> BeliefRoadmap:
         sweep = (np.concatenate([roadmap._node_sweep[0], roadmap.world.information(poses, visible)]),
                  np.concatenate([roadmap._node_sweep[1], visible]))
     return BeliefRoadmap(roadmap.world, roadmap.params, nodes, source, target, edge_lengths(nodes, source, target),
-                         out_start, transfers, steps, dict(roadmap.timing), sampling=roadmap.sampling,
+                         out_start, transfers, geometry, dict(roadmap.timing), sampling=roadmap.sampling,
                          _node_sweep=sweep, bridge_nodes=roadmap.bridge_nodes + len(extension.nodes))
 
 
@@ -369,7 +377,7 @@ def without_bridges(roadmap: BeliefRoadmap) -> BeliefRoadmap:
     sweep = None if roadmap._node_sweep is None else tuple(part[:base] for part in roadmap._node_sweep)
     return BeliefRoadmap(roadmap.world, roadmap.params, roadmap.nodes[:base], source, target,
                          roadmap.edge_length[keep], out_start, roadmap.transfers[keep],
-                         select_edges(roadmap.steps, keep), dict(roadmap.timing), sampling=roadmap.sampling,
+                         roadmap.geometry.select(keep), dict(roadmap.timing), sampling=roadmap.sampling,
                          _node_sweep=sweep)
 
 

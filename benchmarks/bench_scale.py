@@ -1,0 +1,209 @@
+"""Benchmark: site-scale maps at 5 cm — build time per phase, peak memory, bytes kept (issue #24).
+
+Generated obstacle fields (a border wall and random rectangles, seeded, 40
+rectangles and 23 beacons per hectare, like a public 100 m benchmark map) of
+50, 100, 200 and 500 m at 5 cm (1 M to 100 M cells), roadmaps of 400, 2,000
+and 8,000 nodes. Every (map, nodes) case runs in its own child process, so
+that the peak resident set size (``ru_maxrss`` of the child) is that of the
+case alone: the world masks, the roadmap build and one query (attach start
+and goal, the default search, a trace of the plan).
+
+Printed per case: cells, edges, steps per edge, seconds per phase (world
+masks, sample, connect, transfers, join, query), total, peak RSS, and the
+bytes kept per structure (grids, transfers, per-step data). ``--plot`` draws
+memory and time against cells and edges. Goals (issue #24): 200 m at 8,000
+nodes ≤ 8 s and ≤ 1 GB, at 400 nodes ≤ 400 MB; transfers at 8,000 nodes on
+200 m ≤ 4 s; 500 m at 8,000 nodes < 4 GB.
+
+    python benchmarks/bench_scale.py [--sizes 50 100 200 500] [--nodes 400 2000 8000]
+                                     [--json out.json] [--plot out.png]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+RESOLUTION = 0.05
+#: Rectangles and beacons per hectare (the 100 m benchmark map: 40 rectangles, 23 beacons).
+OBSTACLES_PER_HA, BEACONS_PER_HA = 40 / 100.0, 23 / 100.0
+
+
+def obstacle_field(size_m: float, seed: int):
+    """The seeded map and beacons of a ``size_m`` square field (no full-size temporaries beyond the grid)."""
+    from brm_ros.scenarios.synthetic import rectangles_map
+
+    hectares = (size_m / 100.0) ** 2 * 100.0
+    occupancy_map = rectangles_map(size_m, RESOLUTION, obstacles=int(round(OBSTACLES_PER_HA * hectares)), seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    count = max(3, int(round(BEACONS_PER_HA * hectares)))
+    cells = occupancy_map.data.shape[0]
+    picked = []
+    while len(picked) < count:                 # rejection sampling: np.argwhere(free) would be 16 B per cell
+        rc = rng.integers(1, cells - 1, size=(4 * count, 2))
+        rc = rc[occupancy_map.data[rc[:, 0], rc[:, 1]] == 0]
+        picked.extend(map(tuple, rc[:count - len(picked)]))
+    beacons = occupancy_map.cell_to_world(np.array(picked, float))
+    return occupancy_map, beacons
+
+
+def nbytes(value, seen=None) -> int:
+    """Bytes of the numpy arrays reachable from ``value`` (dataclass fields, dicts, tuples), each counted once."""
+    seen = set() if seen is None else seen
+    if isinstance(value, np.ndarray):
+        base = value if value.base is None else value.base
+        if id(base) in seen or not isinstance(base, np.ndarray):
+            return 0
+        seen.add(id(base))
+        return int(base.nbytes)
+    if isinstance(value, dict):
+        return sum(nbytes(v, seen) for v in value.values())
+    if isinstance(value, (tuple, list)):
+        return sum(nbytes(v, seen) for v in value)
+    if hasattr(value, "__dict__"):
+        return sum(nbytes(v, seen) for v in vars(value).values())
+    return 0
+
+
+def structure_bytes(roadmap) -> dict:
+    """Persistent bytes of the roadmap by structure (MB)."""
+    world = roadmap.world
+    seen: set = set()
+    out = {}
+    for name in ("occupancy_map", "obstacles", "inflated", "distance", "clearance", "_regions"):
+        out[f"world.{name.strip('_')}"] = nbytes(getattr(world, name, None), seen)
+    out["transfers"] = nbytes(roadmap.transfers, seen)
+    out["steps"] = nbytes(roadmap.__dict__.get("steps", getattr(roadmap, "_steps", None)), seen)
+    out["sampling"] = nbytes(roadmap.sampling, seen)
+    out["graph"] = sum(nbytes(getattr(roadmap, n), seen) for n in ("nodes", "edge_source", "edge_target",
+                                                                      "edge_length", "out_start"))
+    out["caches"] = nbytes(roadmap.caches, seen) + nbytes(roadmap._node_sweep, seen) + nbytes(roadmap._tree, seen)
+    return {k: v / 1e6 for k, v in out.items()}
+
+
+def run_case(size_m: float, samples: int, seed: int) -> dict:
+    """One case in this process: build, one query, the trace; times, peak RSS and bytes kept."""
+    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.world import World
+
+    clock = time.perf_counter()
+    occupancy_map, beacons = obstacle_field(size_m, seed)
+    map_s = time.perf_counter() - clock
+    lines = []
+
+    def progress(phase: str, fraction: float) -> None:
+        lines.append((phase, time.perf_counter() - clock))
+
+    clock = time.perf_counter()
+    world = World(occupancy_map, beacons)
+    world_s = time.perf_counter() - clock
+    clock = time.perf_counter()
+    roadmap = build_roadmap(world, RoadmapParams(samples=samples, seed=seed), progress)
+    build_s = time.perf_counter() - clock
+    query_s, plan_info = _query(roadmap, size_m)
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return {"size_m": size_m, "cells": int(occupancy_map.data.size), "beacons": len(beacons),
+            "nodes": roadmap.node_count, "edges": roadmap.edge_count,
+            "steps_per_edge": roadmap.mean_steps_per_edge(),
+            "seconds": {"map (generate)": map_s, "world": world_s,
+                        **{k: float(v) for k, v in roadmap.timing.items()}, "build": build_s, "query": query_s,
+                        "total": world_s + build_s + query_s},
+            "peak_rss_mb": usage.ru_maxrss / 1024.0, "kept_mb": structure_bytes(roadmap), **plan_info}
+
+
+def _query(roadmap, size_m: float) -> tuple[float, dict]:
+    """Attach a start and goal near opposite corners, plan with the default method, trace the plan."""
+    from brm_ros.planning.errors import PlanningError
+    from brm_ros.planning.plan import plan_steps
+    from brm_ros.planning.query import attach_query
+    from brm_ros.planning.search import plan_query
+
+    clock = time.perf_counter()
+    free = roadmap.nodes[roadmap.components() == np.bincount(roadmap.components()).argmax()]
+    start = free[np.argmin(free.sum(axis=1))]
+    goal = free[np.argmax(free.sum(axis=1))]
+    try:
+        query = attach_query(roadmap, np.array([start[0], start[1], 0.0]), goal)
+        plan = plan_query(query, np.diag([0.05, 0.05, 0.01]))
+        trace = plan_steps(query, plan)
+        info = {"goal_uncertainty": float(plan.goal_uncertainty), "trace_steps": len(trace)}
+    except PlanningError as error:
+        info = {"plan_error": str(error)}
+    return time.perf_counter() - clock, info
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", type=float, nargs="+", default=[50, 100, 200, 500])
+    parser.add_argument("--nodes", type=int, nargs="+", default=[400, 2000, 8000])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", help="write the results here")
+    parser.add_argument("--plot", help="plot memory and time against cells and edges to this image")
+    parser.add_argument("--child", nargs=2, metavar=("SIZE", "NODES"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(run_case(float(args.child[0]), int(args.child[1]), args.seed)))
+        return 0
+
+    # Compile (or load from numba's cache) every kernel once, outside the measured cases.
+    subprocess.run([sys.executable, __file__, "--child", "20", "100"], capture_output=True, env=os.environ)
+    results = []
+    header = (f"{'map':>6} {'cells':>6} {'nodes':>6} {'edges':>7} {'st/e':>5} {'world':>6} {'sample':>6} "
+              f"{'conn':>6} {'transf':>6} {'join':>6} {'query':>6} {'total':>6} {'RSS MB':>7}  kept MB")
+    print(header)
+    for size in args.sizes:
+        for nodes in args.nodes:
+            child = subprocess.run([sys.executable, __file__, "--child", str(size), str(nodes), "--seed",
+                                    str(args.seed)], capture_output=True, text=True, env=os.environ)
+            if child.returncode != 0:
+                print(f"{size:>5.0f}m {nodes:>6}: failed ({child.returncode}): {child.stderr.strip()[-300:]}")
+                results.append({"size_m": size, "nodes_requested": nodes, "failed": child.stderr[-2000:]})
+                continue
+            r = json.loads(child.stdout.strip().splitlines()[-1])
+            results.append(r)
+            s = r["seconds"]
+            kept = ", ".join(f"{k} {v:.0f}" for k, v in r["kept_mb"].items() if v >= 0.5)
+            print(f"{size:>5.0f}m {r['cells'] / 1e6:>5.0f}M {r['nodes']:>6} {r['edges']:>7} "
+                  f"{r['steps_per_edge']:>5.1f} {s['world']:>6.2f} {s['sample']:>6.2f} {s['connect']:>6.2f} "
+                  f"{s['transfers']:>6.2f} {s.get('join', 0):>6.2f} {s['query']:>6.2f} {s['total']:>6.2f} "
+                  f"{r['peak_rss_mb']:>7.0f}  {kept}", flush=True)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as stream:
+            json.dump(results, stream, indent=1)
+    if args.plot:
+        plot(results, args.plot)
+    return 0
+
+
+def plot(results: list, path: str) -> None:
+    """Peak RSS and total time against cells (one line per node count) and against edges."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in results if "failed" not in r]
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for requested in sorted({r["nodes"] // 100 * 100 for r in ok}):
+        rows = sorted((r for r in ok if r["nodes"] // 100 * 100 == requested), key=lambda r: r["cells"])
+        cells = [r["cells"] for r in rows]
+        axes[0].plot(cells, [r["peak_rss_mb"] for r in rows], "o-", label=f"~{requested} nodes")
+        axes[1].plot([r["edges"] for r in rows], [r["seconds"]["total"] for r in rows], "o-",
+                     label=f"~{requested} nodes")
+    axes[0].set(xscale="log", yscale="log", xlabel="cells", ylabel="peak RSS [MB]")
+    axes[1].set(xscale="log", yscale="log", xlabel="directed edges", ylabel="world + build + query [s]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
