@@ -61,7 +61,8 @@ def _jit(function):
 INFLATION_TOLERANCE_CELLS = 1e-6
 
 
-def inflate(mask: np.ndarray, radius_m: float, resolution: float) -> np.ndarray:
+def inflate(mask: np.ndarray, radius_m: float, resolution: float,
+            distance_cells: Optional[np.ndarray] = None) -> np.ndarray:
     """Grow obstacles by a radius.
 
     Parameters
@@ -73,6 +74,10 @@ def inflate(mask: np.ndarray, radius_m: float, resolution: float) -> np.ndarray:
         ``radius_m`` (inclusive) of the centre of an obstacle cell.
     resolution : float
         Cell edge length in metres (> 0).
+
+    distance_cells : ndarray, shape (H, W), optional
+        ``distance_transform_edt(~mask)`` when the caller has it (saves a
+        second transform of the grid).
 
     Returns
     -------
@@ -89,7 +94,7 @@ def inflate(mask: np.ndarray, radius_m: float, resolution: float) -> np.ndarray:
     if radius_m == 0 or not mask.any():
         return mask.copy()
     # Distance (in cells) from every cell centre to the nearest obstacle centre.
-    dist_cells = distance_transform_edt(~mask)
+    dist_cells = distance_transform_edt(~mask) if distance_cells is None else distance_cells
     # The tolerance keeps radii that are whole multiples of the cell size inclusive, also when the
     # resolution is off by round-off (a float32 0.05 makes 0.2 m 3.99999994 cells).
     return dist_cells <= radius_m / resolution + INFLATION_TOLERANCE_CELLS

@@ -116,18 +116,28 @@ def tile_offsets(seed: int, count: int) -> np.ndarray:
 
 # --- candidate cells -------------------------------------------------------------------------
 
-def medial_axis_mask(world: World) -> np.ndarray:
-    """(H, W) bool: free cells on the ridge of the obstacle distance map (see :func:`medial_axis_cells`)."""
-    free = ~world.inflated
+def medial_axis_mask(world: World, band_rows: int = 512) -> np.ndarray:
+    """(H, W) bool: free cells on the ridge of the obstacle distance map (see :func:`medial_axis_cells`).
+
+    Computed in bands of ``band_rows`` rows (each with its neighbour rows), so
+    the temporaries are a band's, not the grid's; every cell compares the same
+    values as on the whole grid, so the mask is the same.
+    """
     distance = world.distance if world.obstacles.any() else ndimage.distance_transform_edt(~world.obstacles)
-    padded = np.pad(distance, 1, mode="constant", constant_values=0.0)
-    core = padded[1:-1, 1:-1]
-    ridge = np.zeros_like(free)
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        before = padded[1 - dr:padded.shape[0] - 1 - dr, 1 - dc:padded.shape[1] - 1 - dc]
-        after = padded[1 + dr:padded.shape[0] - 1 + dr, 1 + dc:padded.shape[1] - 1 + dc]
-        ridge |= (core >= before) & (core >= after) & ((core > before) | (core > after))
-    return ridge & free
+    height = distance.shape[0]
+    ridge = np.zeros(distance.shape, dtype=bool)
+    for r0 in range(0, height, max(int(band_rows), 1)):
+        r1 = min(r0 + max(int(band_rows), 1), height)
+        block = distance[max(r0 - 1, 0):min(r1 + 1, height)]
+        padded = np.pad(block, ((int(r0 == 0), int(r1 == height)), (1, 1)), mode="constant", constant_values=0.0)
+        core = padded[1:-1, 1:-1]
+        band = np.zeros(core.shape, dtype=bool)
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            before = padded[1 - dr:padded.shape[0] - 1 - dr, 1 - dc:padded.shape[1] - 1 - dc]
+            after = padded[1 + dr:padded.shape[0] - 1 + dr, 1 + dc:padded.shape[1] - 1 + dc]
+            band |= (core >= before) & (core >= after) & ((core > before) | (core > after))
+        ridge[r0:r1] = band & ~world.inflated[r0:r1]
+    return ridge
 
 
 def medial_axis_cells(world: World) -> np.ndarray:

@@ -48,12 +48,20 @@ def sight_clearance(occupancy_map: OccupancyMap, obstacles: np.ndarray,
     if distance_cells is None:
         distance_cells = obstacle_distance(obstacles)
     distance = distance_cells * resolution
-    # 1e-6 cells of margin on top of the diagonal keeps the disc strictly clear.
-    return np.maximum(distance - resolution * (np.sqrt(2.0) + 1e-6), 0.0)
+    return np.maximum(distance - clearance_margin(resolution), 0.0)
 
 
-def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.ndarray,
-                targets: np.ndarray, iterations: int = 16, *, compiled: Optional[bool] = None) -> np.ndarray:
+def clearance_margin(resolution: float) -> float:
+    """What :func:`sight_clearance` takes off the centre distance (m): one cell diagonal and 1e-6 cells.
+
+    The 1e-6 cells of margin on top of the diagonal keeps the disc strictly clear.
+    """
+    return float(resolution * (np.sqrt(2.0) + 1e-6))
+
+
+def trace_clear(occupancy_map: OccupancyMap, clearance: Optional[np.ndarray], points: np.ndarray,
+                targets: np.ndarray, iterations: int = 16, *, compiled: Optional[bool] = None,
+                distance_cells: Optional[np.ndarray] = None) -> np.ndarray:
     """Segments certainly free of obstacles, by sphere tracing on the clearance map.
 
     March from each point toward its target by the clearance at the current
@@ -63,14 +71,18 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
     Parameters
     ----------
     occupancy_map : OccupancyMap
-    clearance : ndarray, shape (H, W)
-        From :func:`sight_clearance`.
+    clearance : ndarray, shape (H, W), or None
+        From :func:`sight_clearance`; None with ``distance_cells``.
     points, targets : ndarray, shape (P, 2)
     iterations : int
     compiled : bool, optional
         Run the march as a compiled loop (None: where numba is available, as
         :func:`collision.segments_free`); the same floating-point operations in
         the same order as the numpy version, so the same answers.
+    distance_cells : ndarray, shape (H, W), optional
+        :func:`obstacle_distance` of the obstacles instead of ``clearance``:
+        the clearance of a visited cell is derived from it by the formula of
+        :func:`sight_clearance` (the same bits), so no clearance grid is held.
 
     Returns
     -------
@@ -80,18 +92,21 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
     length = np.hypot(delta[:, 0], delta[:, 1])
     direction = delta / np.where(length > 0, length, 1.0)[:, None]
     certified = np.zeros(len(points), dtype=bool)
+    derive = clearance is None
+    grid = distance_cells if derive else clearance
+    margin = clearance_margin(occupancy_map.resolution)
     if compiled is None:
         compiled = collision.compiled_available()
     if compiled:
         if len(points):
             ox, oy, yaw = occupancy_map.origin
             _march(np.ascontiguousarray(points, float), np.ascontiguousarray(direction), length,
-                   np.ascontiguousarray(clearance, float), float(ox), float(oy), math.cos(yaw), math.sin(yaw),
-                   float(occupancy_map.resolution), int(iterations), certified)
+                   np.ascontiguousarray(grid, float), float(ox), float(oy), math.cos(yaw), math.sin(yaw),
+                   float(occupancy_map.resolution), int(iterations), certified, derive, margin)
         return certified
     travelled = np.zeros(len(points))
     active = np.ones(len(points), dtype=bool)
-    height, width = clearance.shape
+    height, width = grid.shape
     for _ in range(iterations):
         index = np.flatnonzero(active)
         if index.size == 0:
@@ -100,7 +115,9 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
         rc = occupancy_map.world_to_cell(here)
         inside = (rc[:, 0] >= 0) & (rc[:, 0] < height) & (rc[:, 1] >= 0) & (rc[:, 1] < width)
         radius = np.zeros(index.size)
-        radius[inside] = clearance[rc[inside, 0], rc[inside, 1]]
+        radius[inside] = grid[rc[inside, 0], rc[inside, 1]]
+        if derive:
+            radius[inside] = np.maximum(radius[inside] * occupancy_map.resolution - margin, 0.0)
         done = radius >= length[index] - travelled[index]
         certified[index[done]] = True
         stuck = radius < 1e-3 * occupancy_map.resolution
@@ -111,8 +128,12 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: np.ndarray, points: np.n
 
 @collision._jit
 def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, clearance: np.ndarray, ox: float,
-           oy: float, c: float, s: float, resolution: float, iterations: int, certified: np.ndarray) -> None:
-    """The loop of :func:`trace_clear`, one segment at a time (``OccupancyMap.world_to_cell`` written out)."""
+           oy: float, c: float, s: float, resolution: float, iterations: int, certified: np.ndarray,
+           derive: bool = False, margin: float = 0.0) -> None:
+    """The loop of :func:`trace_clear`, one segment at a time (``OccupancyMap.world_to_cell`` written out).
+
+    With ``derive``, ``clearance`` holds obstacle distances (cells) and the clearance is derived per cell.
+    """
     height, width = clearance.shape
     stuck_below = 1e-3 * resolution
     for i in range(points.shape[0]):
@@ -125,6 +146,10 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
             radius = 0.0
             if row >= 0 and row < height and col >= 0 and col < width:
                 radius = clearance[row, col]
+                if derive:
+                    radius = radius * resolution - margin
+                    if radius < 0.0:
+                        radius = 0.0
             if radius >= length[i] - travelled:
                 certified[i] = True
                 break
@@ -164,8 +189,8 @@ class World:
     beacon_ids: tuple[int, ...] | None = None
     obstacles: np.ndarray = field(init=False, repr=False)
     inflated: np.ndarray = field(init=False, repr=False)
-    clearance: np.ndarray = field(init=False, repr=False)
-    #: :func:`obstacle_distance` of ``obstacles`` (cells), shared by the clearance and the medial axis.
+    #: :func:`obstacle_distance` of ``obstacles`` (cells), shared by the inflation, the clearance (derived
+    #: per cell where line of sight needs it, see :attr:`clearance`) and the medial axis.
     distance: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -181,11 +206,19 @@ class World:
         nonnegative("robot_radius", self.robot_radius)
         obstacles = self.occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         object.__setattr__(self, "obstacles", obstacles)
-        object.__setattr__(self, "inflated",
-                           collision.inflate(obstacles, self.robot_radius, self.occupancy_map.resolution))
-        distance = obstacle_distance(obstacles)
+        distance = obstacle_distance(obstacles)             # one transform serves inflation and clearance
+        object.__setattr__(self, "inflated", collision.inflate(obstacles, self.robot_radius,
+                                                               self.occupancy_map.resolution, distance))
         object.__setattr__(self, "distance", distance)
-        object.__setattr__(self, "clearance", sight_clearance(self.occupancy_map, obstacles, distance))
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """:func:`sight_clearance` of the obstacles (m), shape (H, W): computed on each call, not kept.
+
+        Line of sight derives the clearance of the cells it visits from
+        :attr:`distance` instead (:func:`trace_clear` with ``distance_cells``).
+        """
+        return sight_clearance(self.occupancy_map, self.obstacles, self.distance)
 
     def free_regions(self) -> tuple[np.ndarray, int]:
         """4-connected regions of the free (not inflated) cells: labels (H, W) int32, 0 blocked, and their count.
@@ -240,7 +273,7 @@ class World:
         inflated = _reinflate(self.inflated, obstacles, changed, self.robot_radius, occupancy_map.resolution)
         distance = _redistance(self.distance, obstacles, changed)
         return self._clone(occupancy_map=occupancy_map, obstacles=obstacles, inflated=inflated, distance=distance,
-                           clearance=sight_clearance(occupancy_map, obstacles, distance), _regions=None)
+                           _regions=None)
 
     # --- free space -------------------------------------------------------------------------
 
@@ -267,7 +300,7 @@ class World:
         """
         points = np.asarray(points, float).reshape(-1, 2)
         beacons = np.asarray(beacons, float).reshape(-1, 2)
-        clear = trace_clear(self.occupancy_map, self.clearance, points, beacons)
+        clear = trace_clear(self.occupancy_map, None, points, beacons, distance_cells=self.distance)
         visible = clear.copy()
         rest = np.flatnonzero(~clear)
         if rest.size:
