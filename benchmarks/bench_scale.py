@@ -89,8 +89,8 @@ def structure_bytes(roadmap) -> dict:
 
 def run_case(size_m: float, samples: int, seed: int) -> dict:
     """One case in this process: build, one query, the trace; times, peak RSS and bytes kept."""
-    from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-    from brm_ros.planning.world import World
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+    from brm_ros.planning.world.planning_world import PlanningWorld
 
     clock = time.perf_counter()
     occupancy_map, beacons = obstacle_field(size_m, seed)
@@ -101,7 +101,7 @@ def run_case(size_m: float, samples: int, seed: int) -> dict:
         lines.append((phase, time.perf_counter() - clock))
 
     clock = time.perf_counter()
-    world = World(occupancy_map, beacons)
+    world = PlanningWorld(occupancy_map, beacons)
     world_s = time.perf_counter() - clock
     clock = time.perf_counter()
     roadmap = build_roadmap(world, RoadmapParams(samples=samples, seed=seed), progress)
@@ -120,9 +120,9 @@ def run_case(size_m: float, samples: int, seed: int) -> dict:
 def _query(roadmap, size_m: float) -> tuple[float, dict]:
     """Attach a start and goal near opposite corners, plan with the default method, trace the plan."""
     from brm_ros.planning.errors import PlanningError
-    from brm_ros.planning.plan import plan_steps
-    from brm_ros.planning.query import attach_query
-    from brm_ros.planning.search import plan_query
+    from brm_ros.planning.roadmap.query import attach_query
+    from brm_ros.planning.search.dispatch import plan_query
+    from brm_ros.planning.search.plan import plan_steps
 
     clock = time.perf_counter()
     free = roadmap.nodes[roadmap.components() == np.bincount(roadmap.components()).argmax()]

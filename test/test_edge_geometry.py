@@ -11,14 +11,14 @@ and lit sight lines, and both directions of every pair.
 import numpy as np
 import pytest
 
-from brm_ros.planning.edge_geometry import STEP_FIELDS
-from brm_ros.planning.edges import discretise_edge_pairs, edge_transfers, select_edges
-from brm_ros.planning.plan import plan_steps
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap, directed_order
-from brm_ros.planning.sampling import medial_axis_mask
-from brm_ros.planning.search import plan_query
-from brm_ros.planning.world import World, obstacle_distance, trace_clear
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap, directed_order
+from brm_ros.planning.roadmap.edge_geometry import STEP_FIELDS
+from brm_ros.planning.roadmap.edges import discretise_edge_pairs, edge_transfers, select_edges
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.sampling import medial_axis_mask
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.search.plan import plan_steps
+from brm_ros.planning.world.planning_world import PlanningWorld, obstacle_distance, trace_clear
 from brm_ros.scenarios.synthetic import random_free_beacons, rectangles_map
 from planning_fixtures import random_world
 
@@ -120,7 +120,7 @@ def test_trace_recomputed_on_demand_equals_the_stored_trace(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_clearance_derived_per_cell_equals_the_clearance_grid(seed):
     occupancy_map = rectangles_map(12.0, 0.05, obstacles=10, seed=seed)
-    world = World(occupancy_map, random_free_beacons(occupancy_map, 5, seed))
+    world = PlanningWorld(occupancy_map, random_free_beacons(occupancy_map, 5, seed))
     distance = obstacle_distance(world.obstacles)
     resolution = occupancy_map.resolution
     grid = np.maximum(distance * resolution - resolution * (np.sqrt(2.0) + 1e-6), 0.0)
@@ -136,7 +136,7 @@ def test_clearance_derived_per_cell_equals_the_clearance_grid(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_medial_axis_in_bands_equals_the_whole_grid_formula(seed):
     occupancy_map = rectangles_map(12.0, 0.05, obstacles=12, seed=seed)
-    world = World(occupancy_map, np.empty((0, 2)))
+    world = PlanningWorld(occupancy_map, np.empty((0, 2)))
     padded = np.pad(world.distance, 1, mode="constant", constant_values=0.0)
     core = padded[1:-1, 1:-1]
     ridge = np.zeros(core.shape, bool)

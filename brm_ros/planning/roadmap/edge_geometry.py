@@ -25,9 +25,9 @@ from typing import Optional
 
 import numpy as np
 
-from ..core.validation import finite_array, positive
-from .edges import CHUNK_STEPS, EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges, straight_step_counts
-from .world import World
+from brm_ros.core.validation import finite_array, positive
+from brm_ros.planning.roadmap.edges import CHUNK_STEPS, EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges, straight_step_counts
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 #: Per-step arrays of :class:`~brm_ros.planning.edges.EdgeSteps`.
 STEP_FIELDS = ("states_before", "controls", "states_after", "G", "R", "M", "visible")
@@ -123,11 +123,11 @@ class EdgeGeometry:
         edge = np.repeat(np.arange(len(edges)), n)
         s = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1          # step 1..n
         k = np.where(self.reverse[edges][edge], n[edge] - s, s)
-        from .edges import _along
+        from brm_ros.planning.roadmap.edges import _along
 
         return _along(a[edge], b[edge], (b - a)[edge], k, n[edge])
 
-    def steps(self, world: World, edges=None) -> EdgeSteps:
+    def steps(self, world: PlanningWorld, edges=None) -> EdgeSteps:
         """The EKF steps of ``edges`` (all by default), in that order, computed on ``world``.
 
         Both directions of a pair asked for together share one line-of-sight
@@ -139,7 +139,7 @@ class EdgeGeometry:
         steps = discretise_edge_pairs(world, self.a[edges][pair_edge], self.b[edges][pair_edge], self.step_length)
         return select_edges(steps, pair_of + count * self.reverse[edges])
 
-    def transfers(self, world: World, edges=None, *, chunk_steps: int = CHUNK_STEPS,
+    def transfers(self, world: PlanningWorld, edges=None, *, chunk_steps: int = CHUNK_STEPS,
                   progress=None) -> np.ndarray:
         """Transfer of every edge of ``edges`` (all by default), computed chunk by chunk. Shape (E, 6, 6).
 
@@ -184,10 +184,10 @@ class StepView:
     Parameters
     ----------
     geometry : EdgeGeometry
-    world : World
+    world : PlanningWorld
     """
 
-    def __init__(self, geometry: EdgeGeometry, world: World) -> None:
+    def __init__(self, geometry: EdgeGeometry, world: PlanningWorld) -> None:
         self.geometry = geometry
         self.world = world
         self._all: Optional[EdgeSteps] = None
