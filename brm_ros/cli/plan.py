@@ -122,15 +122,25 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
     params = node_schema("brm_planner").check(params)      # the flags as the node would check them
     occupancy_map = load_map_yaml(args.map)
     ids, beacons = load_beacons_yaml(args.beacons)
+    masks_clock = time.perf_counter()
     world = world_from_parameters(occupancy_map, beacons, params, beacon_ids=ids)
+    masks_s = time.perf_counter() - masks_clock
+    # Progress on stderr: every phase in the human-readable mode; with --json only for builds over a second.
+    tell = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr))
     roadmap_params = RoadmapParams.from_parameters(params)
     search = SearchParams.from_parameters(params)
     start_covariance = _start_covariance(args.start_cov, params)
     say(f"map {occupancy_map.width}x{occupancy_map.height} cells at {occupancy_map.resolution} m, "
         f"{len(beacons)} beacons; building roadmap of {roadmap_params.samples} nodes ...")
 
+    if masks_s >= 1.0 or not args.json:
+        tell(f"  obstacle masks (inflation, distance) in {masks_s:.2f} s")
+    build_clock = time.perf_counter()
+
     def progress(phase: str, fraction: float) -> None:
-        say(f"  [{fraction:4.0%}] {phase} done")
+        elapsed = time.perf_counter() - build_clock
+        if not args.json or elapsed >= 1.0:
+            tell(f"  [{fraction:4.0%}] {phase} after {elapsed:.2f} s")
 
     # The params file's search.* constraints, each overridden by its flag when given.
     flags = {name: getattr(args, name) for name in ("max_collision_probability", "length_weight", "max_uncertainty",

@@ -290,7 +290,7 @@ class GraphKeeper:
                     self._phase = phase
                     elapsed = self._clock() - self._build_started
                 self._emit(GraphEvent("progress", generation,
-                                      f"roadmap #{generation}: {phase} done ({fraction:.0%}) after {elapsed:.2f} s"))
+                                      f"roadmap #{generation}: {phase} ({fraction:.0%}) after {elapsed:.2f} s"))
 
             try:
                 if getattr(self._build, "incremental", False):

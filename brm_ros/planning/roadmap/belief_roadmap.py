@@ -118,7 +118,7 @@ class BeliefRoadmap:
     steps : StepView
         The per-step linearisation behind the transfers, recomputed on demand
         (``steps.select(edges)`` for a few edges; see
-        :mod:`brm_ros.planning.edge_geometry`).
+        :mod:`brm_ros.planning.roadmap.edge_geometry`).
     timing : dict
         Seconds spent per build phase.
     sampling : TileSampling or None
@@ -264,7 +264,8 @@ def build_roadmap(world: PlanningWorld, params: RoadmapParams = RoadmapParams(),
     world : PlanningWorld
     params : RoadmapParams
     progress : callable, optional
-        ``progress(phase, fraction)`` after each phase.
+        ``progress(phase, fraction)`` after each phase, and about once a second
+        during a long transfer phase (``fraction`` is of the whole build).
     nodes : array_like, shape (N, 2), optional
         Use these node positions instead of sampling (tests, hand-made graphs).
     density : float, optional
@@ -300,7 +301,8 @@ def build_roadmap(world: PlanningWorld, params: RoadmapParams = RoadmapParams(),
 
     clock = time.perf_counter()
     geometry = EdgeGeometry.of_pairs(nodes[pairs[:, 0]], nodes[pairs[:, 1]], params.step_length).select(order)
-    transfers = geometry.transfers(world)
+    during = _every_second(lambda fraction: report("transfers", 2 / 3 + fraction / 3))
+    transfers = geometry.transfers(world, progress=during)
     timing["transfers"] = time.perf_counter() - clock
     report("transfers", 1.0)
     length = edge_lengths(nodes, source, target)
@@ -309,6 +311,18 @@ def build_roadmap(world: PlanningWorld, params: RoadmapParams = RoadmapParams(),
     if params.join_components and sampling is not None:
         roadmap = join_components(roadmap)
     return roadmap
+
+
+def _every_second(report: Callable[[float], None]) -> Callable[[float], None]:
+    """``report`` throttled: called with the fraction done at most once a second, never for the last chunk."""
+    last = [time.perf_counter()]
+
+    def throttled(fraction: float) -> None:
+        now = time.perf_counter()
+        if fraction < 1.0 and now - last[0] >= 1.0:
+            last[0] = now
+            report(fraction)
+    return throttled
 
 
 def join_components(roadmap: BeliefRoadmap) -> BeliefRoadmap:

@@ -26,7 +26,8 @@ from typing import Optional
 import numpy as np
 
 from brm_ros.core.validation import finite_array, positive
-from brm_ros.planning.roadmap.edges import CHUNK_STEPS, EdgeSteps, discretise_edge_pairs, edge_transfers, select_edges, straight_step_counts
+from brm_ros.planning.roadmap.edges import (CHUNK_STEPS, EdgeSteps, _along, discretise_edge_pairs, edge_transfers,
+                                            select_edges, straight_step_counts)
 from brm_ros.planning.world.planning_world import PlanningWorld
 
 #: Per-step arrays of :class:`~brm_ros.planning.edges.EdgeSteps`.
@@ -123,8 +124,6 @@ class EdgeGeometry:
         edge = np.repeat(np.arange(len(edges)), n)
         s = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1          # step 1..n
         k = np.where(self.reverse[edges][edge], n[edge] - s, s)
-        from brm_ros.planning.roadmap.edges import _along
-
         return _along(a[edge], b[edge], (b - a)[edge], k, n[edge])
 
     def steps(self, world: PlanningWorld, edges=None) -> EdgeSteps:

@@ -79,8 +79,8 @@ import numpy as np
 from brm_ros.core.range_model import MIN_BEARING_DISTANCE
 from brm_ros.planning.roadmap.edge_geometry import EdgeGeometry
 from brm_ros.planning.roadmap.edges import _along
-from brm_ros.planning.world.geometry2d import (box_box_distance, point_box_distance, point_segment_distance, segments_meet_boxes,
-                         segments_meet_boxes_pairwise, triangles_meet_box)
+from brm_ros.planning.world.geometry2d import (box_box_distance, point_box_distance, point_segment_distance,
+                                               segments_meet_boxes, segments_meet_boxes_pairwise, triangles_meet_box)
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.roadmap.belief_roadmap import (BeliefRoadmap, build_roadmap, candidate_pairs, directed_order, edge_lengths, join_components,
                       without_bridges)

@@ -115,6 +115,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     metric = make_measure(measure, block)
     if compiled is not False and method != "brm-ekf":
         compiled_search.warm_up()               # compile (once per install) before the clock starts
+    if method == "brm-ekf" and hasattr(query.roadmap.steps, "materialise"):
+        query.roadmap.steps.materialise()       # the baseline reads every EKF step: computed once, before the clock
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
     drive = drive_by_ekf if method == "brm-ekf" else drive_by_transfer
