@@ -76,8 +76,8 @@ def structure_bytes(roadmap) -> dict:
     world = roadmap.world
     seen: set = set()
     out = {}
-    for name in ("occupancy_map", "obstacles", "inflated", "distance", "clearance", "_regions"):
-        out[f"world.{name.strip('_')}"] = nbytes(getattr(world, name, None), seen)
+    for name in ("occupancy_map", "obstacles", "inflated", "distance", "_regions"):   # (clearance: derived)
+        out[f"world.{name.strip('_')}"] = nbytes(world.__dict__.get(name), seen)
     out["transfers"] = nbytes(roadmap.transfers, seen)
     out["steps"] = nbytes(roadmap.__dict__.get("steps", getattr(roadmap, "_steps", None)), seen)
     out["sampling"] = nbytes(roadmap.sampling, seen)

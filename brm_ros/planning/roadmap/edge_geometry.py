@@ -26,10 +26,13 @@ from typing import Optional
 import numpy as np
 
 from brm_ros.core.validation import finite_array, positive
-from brm_ros.planning.roadmap.edges import (CHUNK_STEPS, EdgeSteps, _along, discretise_edge_pairs, edge_transfers,
+from brm_ros.planning.roadmap.edges import (EdgeSteps, _along, discretise_edge_pairs, edge_transfers,
                                             select_edges, straight_step_counts)
 from brm_ros.planning.world.planning_world import PlanningWorld
 
+#: Steps per chunk of :meth:`EdgeGeometry.transfers`: the steps, their layers and the star-product tree of a
+#: chunk take ~2 KB per step (~64 MB), instead of all the roadmap's steps at once.
+BUILD_CHUNK_STEPS = 32_768
 #: Per-step arrays of :class:`~brm_ros.planning.edges.EdgeSteps`.
 STEP_FIELDS = ("states_before", "controls", "states_after", "G", "R", "M", "visible")
 
@@ -138,7 +141,7 @@ class EdgeGeometry:
         steps = discretise_edge_pairs(world, self.a[edges][pair_edge], self.b[edges][pair_edge], self.step_length)
         return select_edges(steps, pair_of + count * self.reverse[edges])
 
-    def transfers(self, world: PlanningWorld, edges=None, *, chunk_steps: int = CHUNK_STEPS,
+    def transfers(self, world: PlanningWorld, edges=None, *, chunk_steps: int = BUILD_CHUNK_STEPS,
                   progress=None) -> np.ndarray:
         """Transfer of every edge of ``edges`` (all by default), computed chunk by chunk. Shape (E, 6, 6).
 

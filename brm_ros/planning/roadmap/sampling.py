@@ -206,10 +206,10 @@ def candidates(world: PlanningWorld, sampler: str, tiles: TileGrid) -> Candidate
         mask = medial_axis_mask(world)
         # Tiles with free cells but no ridge cell sample their free cells.
         bare = tiles.per_tile(free, np.logical_or) & ~tiles.per_tile(mask, np.logical_or)
-        if bare.any():
-            tile_of_cell = _tile_index_grid(tiles)
-            mask = mask | (free & bare[tile_of_cell])
-        area = tiles.per_tile(free.astype(np.int64)) * cell_area
+        for t in np.flatnonzero(bare):                  # tile by tile: no (H, W) tile-index grid
+            rows, cols = tiles.window(t)
+            mask[rows, cols] |= free[rows, cols]
+        area = tiles.per_tile(free) * cell_area          # counts (int64) summed from the bool grid
     elif sampler == "beacon_biased":
         mask = free
         cells = np.argwhere(free)
@@ -222,15 +222,8 @@ def candidates(world: PlanningWorld, sampler: str, tiles: TileGrid) -> Candidate
         area = tiles.per_tile(weights) * cell_area
     else:
         mask = free
-        area = tiles.per_tile(free.astype(np.int64)) * cell_area
+        area = tiles.per_tile(free) * cell_area
     return Candidates(mask, weights, area)
-
-
-def _tile_index_grid(tiles: TileGrid) -> np.ndarray:
-    """(H, W) int: tile index of every cell."""
-    rows = np.arange(tiles.height) // tiles.cells
-    cols = np.arange(tiles.width) // tiles.cells
-    return rows[:, None] * tiles.cols + cols[None, :]
 
 
 # --- counts ----------------------------------------------------------------------------------

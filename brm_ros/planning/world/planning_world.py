@@ -18,9 +18,12 @@ from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel, measurement_information, visible_beacons
 from brm_ros.core.validation import finite_array, nonnegative
 from brm_ros.planning.world import collision
+from brm_ros.planning.world.distance_transform import distance_transform
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 
+#: Positions per batch of :meth:`PlanningWorld.visible` (bounds its positions × beacons temporaries).
+VISIBLE_CHUNK = 16_384
 #: Cells sharing an edge (the connectivity of free space for straight motions).
 FOUR_CONNECTED = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
 
@@ -28,11 +31,13 @@ FOUR_CONNECTED = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
 def obstacle_distance(obstacles: np.ndarray) -> np.ndarray:
     """Distance (cells) from every cell centre to the nearest obstacle cell centre (EDT). Shape (H, W).
 
-    ``inf`` everywhere when there is no obstacle.
+    ``inf`` everywhere when there is no obstacle. The values of
+    ``scipy.ndimage.distance_transform_edt(~obstacles)``, computed without its
+    full-size temporaries (:mod:`~brm_ros.planning.world.distance_transform`).
     """
     if not obstacles.any():
         return np.full(obstacles.shape, np.inf)
-    return ndimage.distance_transform_edt(~obstacles)
+    return distance_transform(obstacles)
 
 
 def sight_clearance(occupancy_map: OccupancyMap, obstacles: np.ndarray,
@@ -309,8 +314,20 @@ class PlanningWorld:
         return visible
 
     def visible(self, positions) -> np.ndarray:
-        """(..., B) bool: beacons giving a reading at each position."""
-        return visible_beacons(positions, self.beacons, self.range_model, self.line_of_sight)
+        """(..., B) bool: beacons giving a reading at each position.
+
+        Evaluated :data:`VISIBLE_CHUNK` positions at a time (each position's
+        row depends on that position only), so the (positions × beacons)
+        temporaries of :func:`visible_beacons` stay bounded.
+        """
+        positions = np.asarray(positions, dtype=float)
+        if positions.ndim < 2 or positions.shape[0] <= VISIBLE_CHUNK:
+            return visible_beacons(positions, self.beacons, self.range_model, self.line_of_sight)
+        out = np.empty(positions.shape[:-1] + (len(self.beacons),), dtype=bool)
+        for start in range(0, positions.shape[0], VISIBLE_CHUNK):
+            out[start:start + VISIBLE_CHUNK] = visible_beacons(positions[start:start + VISIBLE_CHUNK], self.beacons,
+                                                               self.range_model, self.line_of_sight)
+        return out
 
     def information(self, states, visible=None) -> np.ndarray:
         """(..., 3, 3): measurement information M at each state."""
