@@ -129,7 +129,7 @@ def test_clearance_derived_per_cell_equals_the_clearance_grid(seed):
     points, targets = rng.uniform(0, 12, (400, 2)), rng.uniform(0, 12, (400, 2))
     for compiled in (False, True):
         want = trace_clear(occupancy_map, grid, points, targets, compiled=compiled)
-        got = trace_clear(occupancy_map, None, points, targets, compiled=compiled, distance_cells=world.distance)
+        got = trace_clear(occupancy_map, None, points, targets, compiled=compiled, distance_squared=world.distance_squared)
         assert np.array_equal(got, want) and 0 < want.sum() < len(want)
 
 

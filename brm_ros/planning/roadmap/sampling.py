@@ -123,12 +123,14 @@ def medial_axis_mask(world: PlanningWorld, band_rows: int = 512) -> np.ndarray:
     the temporaries are a band's, not the grid's; every cell compares the same
     values as on the whole grid, so the mask is the same.
     """
-    distance = world.distance if world.obstacles.any() else ndimage.distance_transform_edt(~world.obstacles)
-    height = distance.shape[0]
-    ridge = np.zeros(distance.shape, dtype=bool)
+    source = world.distance_squared if world.obstacles.any() else ndimage.distance_transform_edt(~world.obstacles)
+    root = world.obstacles.any()                 # the world keeps squared distances: the root, band by band
+    height = source.shape[0]
+    ridge = np.zeros(source.shape, dtype=bool)
     for r0 in range(0, height, max(int(band_rows), 1)):
         r1 = min(r0 + max(int(band_rows), 1), height)
-        block = distance[max(r0 - 1, 0):min(r1 + 1, height)]
+        block = source[max(r0 - 1, 0):min(r1 + 1, height)]
+        block = np.sqrt(block, dtype=float) if root else block
         padded = np.pad(block, ((int(r0 == 0), int(r1 == height)), (1, 1)), mode="constant", constant_values=0.0)
         core = padded[1:-1, 1:-1]
         band = np.zeros(core.shape, dtype=bool)

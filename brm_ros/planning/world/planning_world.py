@@ -18,7 +18,7 @@ from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel, measurement_information, visible_beacons
 from brm_ros.core.validation import finite_array, nonnegative
 from brm_ros.planning.world import collision
-from brm_ros.planning.world.distance_transform import distance_transform
+from brm_ros.planning.world.distance_transform import distance_transform, squared_distance_transform
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 
 
@@ -38,6 +38,40 @@ def obstacle_distance(obstacles: np.ndarray) -> np.ndarray:
     if not obstacles.any():
         return np.full(obstacles.shape, np.inf)
     return distance_transform(obstacles)
+
+
+def obstacle_distance_squared(obstacles: np.ndarray) -> np.ndarray:
+    """:func:`obstacle_distance` squared (cells², exact integers; uint32 up to 46,340 cells a side). Shape (H, W).
+
+    ``np.sqrt`` of it is :func:`obstacle_distance` bit for bit; float64 ``inf``
+    everywhere when there is no obstacle.
+    """
+    if not obstacles.any():
+        return np.full(obstacles.shape, np.inf)
+    return squared_distance_transform(obstacles)
+
+
+def _squared(distance: np.ndarray, dtype) -> np.ndarray:
+    """Squared distances back from :func:`obstacle_distance` values (exact: each is the root of an integer)."""
+    if not np.isfinite(distance).all():
+        return np.full(distance.shape, np.inf)
+    return np.rint(distance * distance).astype(dtype if np.issubdtype(dtype, np.integer) else np.int64)
+
+
+def _inflate_banded(obstacles: np.ndarray, squared: np.ndarray, radius_m: float, resolution: float,
+                    band_rows: int = 1024) -> np.ndarray:
+    """:func:`collision.inflate` of ``obstacles`` from their squared distances, ``band_rows`` rows at a time.
+
+    A cell is inflated iff ``sqrt(squared) <= radius / resolution + tolerance``, the comparison
+    :func:`collision.inflate` makes on the same distances; banded, no full-size float64 grid is formed.
+    """
+    if radius_m == 0 or not obstacles.any():
+        return collision.inflate(obstacles, radius_m, resolution)
+    threshold = radius_m / resolution + collision.INFLATION_TOLERANCE_CELLS
+    out = np.empty(obstacles.shape, dtype=bool)
+    for r0 in range(0, obstacles.shape[0], band_rows):
+        out[r0:r0 + band_rows] = np.sqrt(squared[r0:r0 + band_rows], dtype=float) <= threshold
+    return out
 
 
 def sight_clearance(occupancy_map: OccupancyMap, obstacles: np.ndarray,
@@ -66,7 +100,7 @@ def clearance_margin(resolution: float) -> float:
 
 def trace_clear(occupancy_map: OccupancyMap, clearance: Optional[np.ndarray], points: np.ndarray,
                 targets: np.ndarray, iterations: int = 16, *, compiled: Optional[bool] = None,
-                distance_cells: Optional[np.ndarray] = None) -> np.ndarray:
+                distance_squared: Optional[np.ndarray] = None) -> np.ndarray:
     """Segments certainly free of obstacles, by sphere tracing on the clearance map.
 
     March from each point toward its target by the clearance at the current
@@ -77,17 +111,18 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: Optional[np.ndarray], po
     ----------
     occupancy_map : OccupancyMap
     clearance : ndarray, shape (H, W), or None
-        From :func:`sight_clearance`; None with ``distance_cells``.
+        From :func:`sight_clearance`; None with ``distance_squared``.
     points, targets : ndarray, shape (P, 2)
     iterations : int
     compiled : bool, optional
         Run the march as a compiled loop (None: where numba is available, as
         :func:`collision.segments_free`); the same floating-point operations in
         the same order as the numpy version, so the same answers.
-    distance_cells : ndarray, shape (H, W), optional
-        :func:`obstacle_distance` of the obstacles instead of ``clearance``:
-        the clearance of a visited cell is derived from it by the formula of
-        :func:`sight_clearance` (the same bits), so no clearance grid is held.
+    distance_squared : ndarray, shape (H, W), optional
+        :func:`obstacle_distance_squared` of the obstacles instead of
+        ``clearance``: the clearance of a visited cell is derived from it by
+        the formula of :func:`sight_clearance` (the same bits: the root of the
+        same integer, then the same operations), so no clearance grid is held.
 
     Returns
     -------
@@ -98,7 +133,7 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: Optional[np.ndarray], po
     direction = delta / np.where(length > 0, length, 1.0)[:, None]
     certified = np.zeros(len(points), dtype=bool)
     derive = clearance is None
-    grid = distance_cells if derive else clearance
+    grid = distance_squared if derive else clearance
     margin = clearance_margin(occupancy_map.resolution)
     if compiled is None:
         compiled = collision.compiled_available()
@@ -106,7 +141,7 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: Optional[np.ndarray], po
         if len(points):
             ox, oy, yaw = occupancy_map.origin
             _march(np.ascontiguousarray(points, float), np.ascontiguousarray(direction), length,
-                   np.ascontiguousarray(grid, float), float(ox), float(oy), math.cos(yaw), math.sin(yaw),
+                   np.ascontiguousarray(grid), float(ox), float(oy), math.cos(yaw), math.sin(yaw),
                    float(occupancy_map.resolution), int(iterations), certified, derive, margin)
         return certified
     travelled = np.zeros(len(points))
@@ -120,9 +155,11 @@ def trace_clear(occupancy_map: OccupancyMap, clearance: Optional[np.ndarray], po
         rc = occupancy_map.world_to_cell(here)
         inside = (rc[:, 0] >= 0) & (rc[:, 0] < height) & (rc[:, 1] >= 0) & (rc[:, 1] < width)
         radius = np.zeros(index.size)
-        radius[inside] = grid[rc[inside, 0], rc[inside, 1]]
         if derive:
-            radius[inside] = np.maximum(radius[inside] * occupancy_map.resolution - margin, 0.0)
+            cells = np.sqrt(grid[rc[inside, 0], rc[inside, 1]], dtype=float)
+            radius[inside] = np.maximum(cells * occupancy_map.resolution - margin, 0.0)
+        else:
+            radius[inside] = grid[rc[inside, 0], rc[inside, 1]]
         done = radius >= length[index] - travelled[index]
         certified[index[done]] = True
         stuck = radius < 1e-3 * occupancy_map.resolution
@@ -137,7 +174,8 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
            derive: bool = False, margin: float = 0.0) -> None:
     """The loop of :func:`trace_clear`, one segment at a time (``OccupancyMap.world_to_cell`` written out).
 
-    With ``derive``, ``clearance`` holds obstacle distances (cells) and the clearance is derived per cell.
+    With ``derive``, ``clearance`` holds squared obstacle distances (cells²) and the clearance is derived per
+    cell.
     """
     height, width = clearance.shape
     stuck_below = 1e-3 * resolution
@@ -150,11 +188,12 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
             row = math.floor((-s * dx + c * dy) / resolution)
             radius = 0.0
             if row >= 0 and row < height and col >= 0 and col < width:
-                radius = clearance[row, col]
                 if derive:
-                    radius = radius * resolution - margin
+                    radius = math.sqrt(float(clearance[row, col])) * resolution - margin
                     if radius < 0.0:
                         radius = 0.0
+                else:
+                    radius = clearance[row, col]
             if radius >= length[i] - travelled:
                 certified[i] = True
                 break
@@ -194,9 +233,11 @@ class PlanningWorld:
     beacon_ids: tuple[int, ...] | None = None
     obstacles: np.ndarray = field(init=False, repr=False)
     inflated: np.ndarray = field(init=False, repr=False)
-    #: :func:`obstacle_distance` of ``obstacles`` (cells), shared by the inflation, the clearance (derived
-    #: per cell where line of sight needs it, see :attr:`clearance`) and the medial axis.
-    distance: np.ndarray = field(init=False, repr=False)
+    #: Squared :func:`obstacle_distance` of ``obstacles`` (cells², exact integers, uint32: half the bytes of the
+    #: float64 distance; float64 ``inf`` without obstacles). Its root (:attr:`distance`, the same bits as the
+    #: distance transform) serves the inflation, the clearance (derived per cell where line of sight needs
+    #: it, see :attr:`clearance`) and the medial axis.
+    distance_squared: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         beacons = finite_array("beacons", np.reshape(self.beacons, (-1, 2)) if np.size(self.beacons) == 0
@@ -211,17 +252,22 @@ class PlanningWorld:
         nonnegative("robot_radius", self.robot_radius)
         obstacles = self.occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         object.__setattr__(self, "obstacles", obstacles)
-        distance = obstacle_distance(obstacles)             # one transform serves inflation and clearance
-        object.__setattr__(self, "inflated", collision.inflate(obstacles, self.robot_radius,
-                                                               self.occupancy_map.resolution, distance))
-        object.__setattr__(self, "distance", distance)
+        squared = obstacle_distance_squared(obstacles)     # one transform serves inflation and clearance
+        object.__setattr__(self, "inflated", _inflate_banded(obstacles, squared, self.robot_radius,
+                                                             self.occupancy_map.resolution))
+        object.__setattr__(self, "distance_squared", squared)
+
+    @property
+    def distance(self) -> np.ndarray:
+        """:func:`obstacle_distance` of the obstacles (cells), shape (H, W) float64: computed on each call."""
+        return np.sqrt(self.distance_squared, dtype=float)
 
     @property
     def clearance(self) -> np.ndarray:
         """:func:`sight_clearance` of the obstacles (m), shape (H, W): computed on each call, not kept.
 
         Line of sight derives the clearance of the cells it visits from
-        :attr:`distance` instead (:func:`trace_clear` with ``distance_cells``).
+        :attr:`distance_squared` instead (:func:`trace_clear` with ``distance_squared``).
         """
         return sight_clearance(self.occupancy_map, self.obstacles, self.distance)
 
@@ -277,8 +323,8 @@ class PlanningWorld:
             return self._clone(occupancy_map=occupancy_map, obstacles=obstacles)
         inflated = _reinflate(self.inflated, obstacles, changed, self.robot_radius, occupancy_map.resolution)
         distance = _redistance(self.distance, obstacles, changed)
-        return self._clone(occupancy_map=occupancy_map, obstacles=obstacles, inflated=inflated, distance=distance,
-                           _regions=None)
+        return self._clone(occupancy_map=occupancy_map, obstacles=obstacles, inflated=inflated,
+                           distance_squared=_squared(distance, self.distance_squared.dtype), _regions=None)
 
     # --- free space -------------------------------------------------------------------------
 
@@ -305,7 +351,7 @@ class PlanningWorld:
         """
         points = np.asarray(points, float).reshape(-1, 2)
         beacons = np.asarray(beacons, float).reshape(-1, 2)
-        clear = trace_clear(self.occupancy_map, None, points, beacons, distance_cells=self.distance)
+        clear = trace_clear(self.occupancy_map, None, points, beacons, distance_squared=self.distance_squared)
         visible = clear.copy()
         rest = np.flatnonzero(~clear)
         if rest.size:
