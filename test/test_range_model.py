@@ -110,3 +110,33 @@ def test_bad_coefficients_are_rejected_by_name(field, value):
 def test_non_finite_beacons_are_rejected():
     with pytest.raises(ValueError, match="beacons"):
         measurement_information([0, 0, 0], [[np.nan, 0.0]], MODEL)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_many_beacons_mask_equals_the_pairwise_distance_test(seed):
+    """Large inputs take the k-d tree path; the mask must be the dense test's, boundaries included."""
+    from brm_ros.core.range_model import MIN_BEARING_DISTANCE, SPARSE_BEACONS, SPARSE_PAIRS
+
+    rng = np.random.default_rng(seed)
+    size = rng.uniform(5.0, 200.0)
+    count = int(rng.integers(SPARSE_BEACONS, 300))
+    beacons = rng.uniform(0.0, size, (count, 2))
+    points = rng.uniform(0.0, size, (SPARSE_PAIRS // count + 500, 2))
+    half = count // 2
+    points[:half] = beacons[:half]                               # on a beacon: no bearing, no reading
+    angle = rng.uniform(-np.pi, np.pi, half)                     # on the range circle (rounding either way)
+    points[half:2 * half] = beacons[:half] + MODEL.max_range * np.column_stack([np.cos(angle), np.sin(angle)])
+
+    def sight(p, b):                                             # any pairwise rule: a few pairs hidden
+        return np.floor(p[:, 0] + b[:, 1]) % 3 != 0
+
+    expected = np.zeros((len(points), count), dtype=bool)
+    for j, beacon in enumerate(beacons):
+        dx, dy = points[:, 0] - beacon[0], points[:, 1] - beacon[1]
+        squared = dx ** 2 + dy ** 2
+        in_range = (squared <= MODEL.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
+        expected[:, j] = in_range & sight(points, np.broadcast_to(beacon, points.shape))
+    assert expected.any() and not expected.all()
+    assert np.array_equal(visible_beacons(points, beacons, MODEL, sight), expected)
+    assert np.array_equal(visible_beacons(points.reshape(-1, 1, 2), beacons, MODEL, sight),
+                          expected.reshape(-1, 1, count))

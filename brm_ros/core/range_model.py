@@ -34,6 +34,11 @@ LineOfSight = Callable[[np.ndarray, np.ndarray], np.ndarray]
 MIN_BEARING_DISTANCE = 1e-9
 
 
+#: :func:`visible_beacons` finds the pairs in range with a k-d tree from this many (position, beacon)
+#: pairs and this many beacons on (the same mask; below, the dense test is quicker).
+SPARSE_PAIRS, SPARSE_BEACONS = 200_000, 16
+
+
 @dataclass(frozen=True)
 class RangeModel:
     """Distance-dependent bias and noise of UWB ranges.
@@ -126,17 +131,54 @@ def visible_beacons(positions, beacons, model: RangeModel,
     """
     positions = finite_array("positions", positions)[..., :2]
     beacons = finite_array("beacons", beacons, trailing_shape=(2,))
-    offset = positions[..., None, :] - beacons
-    squared = offset[..., 0] ** 2 + offset[..., 1] ** 2
-    visible = (squared <= model.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
+    flat = positions.reshape(-1, 2)
+    if len(flat) * beacons.shape[0] >= SPARSE_PAIRS and beacons.shape[0] >= SPARSE_BEACONS:
+        point_index, beacon_index = _pairs_within_range(flat, beacons, model.max_range)
+        visible = np.zeros((len(flat), beacons.shape[0]), dtype=bool)
+        visible[point_index, beacon_index] = True
+        visible = visible.reshape(positions.shape[:-1] + (beacons.shape[0],))
+    else:
+        offset = positions[..., None, :] - beacons
+        squared = offset[..., 0] ** 2 + offset[..., 1] ** 2
+        visible = (squared <= model.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
+        point_index = beacon_index = None
     if line_of_sight is not None and model.line_of_sight and visible.any():
-        flat = np.broadcast_to(positions[..., None, :], visible.shape + (2,))
-        point_index, beacon_index = np.nonzero(visible.reshape(-1, beacons.shape[0]))
-        sight = np.asarray(line_of_sight(flat.reshape(-1, beacons.shape[0], 2)[point_index, beacon_index],
-                                         beacons[beacon_index]), dtype=bool)
+        if point_index is None:
+            point_index, beacon_index = np.nonzero(visible.reshape(-1, beacons.shape[0]))
+        sight = np.asarray(line_of_sight(flat[point_index], beacons[beacon_index]), dtype=bool)
         visible = visible.copy()
         visible.reshape(-1, beacons.shape[0])[point_index[~sight], beacon_index[~sight]] = False
     return visible
+
+
+def _pairs_within_range(flat: np.ndarray, beacons: np.ndarray, max_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """(point, beacon) index pairs of :func:`visible_beacons`' range test, row-major order, by a k-d tree.
+
+    The tree's radius is a little over ``max_range``, so it finds a superset
+    of the pairs in range; each found pair is then decided by the same
+    squared-distance expression as the dense test, so the mask is the same
+    bits. On a site with hundreds of beacons of 12 m range each point is near
+    a few: this skips the (positions × beacons) arithmetic.
+
+    Parameters
+    ----------
+    flat : ndarray, shape (P, 2)
+    beacons : ndarray, shape (B, 2)
+    max_range : float
+    """
+    from scipy.spatial import cKDTree
+
+    flat = np.ascontiguousarray(flat, dtype=float)
+    radius = max_range * (1.0 + 1e-9) + 1e-9
+    near = cKDTree(flat).sparse_distance_matrix(cKDTree(beacons), radius, output_type="ndarray")
+    point, beacon = near["i"].astype(np.int64), near["j"].astype(np.int64)
+    offset_x = flat[point, 0] - beacons[beacon, 0]
+    offset_y = flat[point, 1] - beacons[beacon, 1]
+    squared = offset_x ** 2 + offset_y ** 2
+    keep = (squared <= max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
+    point, beacon = point[keep], beacon[keep]
+    order = np.lexsort((beacon, point))
+    return point[order], beacon[order]
 
 
 def range_jacobians(states, beacons, model: RangeModel) -> tuple[np.ndarray, np.ndarray]:

@@ -78,12 +78,16 @@ def star(first, second) -> np.ndarray:
     # W (I - B Y)⁻¹ and D (I - Y B)⁻¹ once each, shared by two blocks.
     W_F = W @ _inverse(identity - B @ Y)
     D_E = D @ _inverse(identity - Y @ B)
-    shape = np.broadcast_shapes(first.shape, second.shape)
-    out = np.empty(shape)
-    out[..., :n, :n] = W_F @ A
-    out[..., :n, n:] = X + W_F @ B @ Z
-    out[..., n:, :n] = C + D_E @ Y @ A
-    out[..., n:, n:] = D_E @ Z
+    out = np.empty(np.broadcast_shapes(first.shape, second.shape))
+    # Products written straight into the blocks of ``out`` (no temporaries to copy; the same bits:
+    # the same products, and x + y == y + x in floating point).
+    upper_right, lower_left = out[..., :n, n:], out[..., n:, :n]
+    np.matmul(W_F, A, out=out[..., :n, :n])
+    np.matmul(W_F @ B, Z, out=upper_right)
+    upper_right += X
+    np.matmul(D_E @ Y, A, out=lower_left)
+    lower_left += C
+    np.matmul(D_E, Z, out=out[..., n:, n:])
     return out
 
 

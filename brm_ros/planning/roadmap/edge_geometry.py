@@ -167,7 +167,11 @@ class EdgeGeometry:
             chosen = pair_edge[first:last]
             steps = discretise_edge_pairs(world, self.a[edges][chosen], self.b[edges][chosen], self.step_length)
             local = (pair_of[members] - first) + (last - first) * self.reverse[edges][members]
-            out[members] = edge_transfers(select_edges(steps, local))
+            if len(local) == len(steps.lengths) and _is_permutation(local):
+                # Both directions of every pair asked for (a full build): no copy of the steps.
+                out[members] = edge_transfers(steps)[local]
+            else:
+                out[members] = edge_transfers(select_edges(steps, local))
             if progress is not None:
                 progress(float(hi) / len(edges))
         return out
@@ -236,6 +240,13 @@ def _unique_pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     by_appearance = np.argsort(first, kind="stable")
     rank[by_appearance] = np.arange(len(first))
     return rank[inverse.reshape(-1)], first[by_appearance]
+
+
+def _is_permutation(index: np.ndarray) -> bool:
+    """``index`` holds each of 0 .. len(index) - 1 once."""
+    seen = np.zeros(len(index), dtype=bool)
+    seen[index] = True
+    return bool(seen.all())
 
 
 def _offsets(lengths: np.ndarray) -> np.ndarray:

@@ -176,6 +176,9 @@ def discretise_edge_pairs(world: PlanningWorld, a, b, step_length: float) -> Edg
 MIN_BATCH = 16
 #: Padded steps per vectorised batch of :func:`edge_transfers` (memory bound).
 CHUNK_STEPS = 200_000
+#: Most identity padding per batch of :func:`edge_transfers`, as a fraction of its real steps: edges of
+#: 1 to 60 steps padded to the longest would compose ~2-4 times the star products they need.
+PAD_FRACTION = 0.25
 
 
 def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.ndarray:
@@ -202,11 +205,11 @@ def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.nd
     starts = np.asarray(steps.offsets[:-1], dtype=np.int64)
     out = np.empty((E, 6, 6))
     order = np.argsort(lengths, kind="stable")
+    sorted_lengths = lengths[order]
+    real = np.concatenate([[0], np.cumsum(sorted_lengths)])   # real steps of sorted edges [0, i)
     begin = 0
     while begin < E:
-        end = begin + 1
-        while end < E and (end + 1 - begin) * int(lengths[order[end]]) <= chunk_steps:
-            end += 1
+        end = _batch_end(sorted_lengths, real, begin, chunk_steps)
         chunk = order[begin:end]
         longest = int(lengths[chunk[-1]])
         index = starts[chunk][:, None] + np.arange(longest)
@@ -218,6 +221,24 @@ def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.nd
         out[chunk] = tree_reduce(block, star)[:len(chunk)]
         begin = end
     return out
+
+
+def _batch_end(sorted_lengths: np.ndarray, real: np.ndarray, begin: int, chunk_steps: int) -> int:
+    """End of the batch of length-sorted edges starting at ``begin``.
+
+    A batch grows while its padded steps (count × longest) stay within
+    ``chunk_steps`` (memory) and within :data:`PAD_FRACTION` over its real steps
+    (time: an identity layer costs a star product like a real one), but it
+    takes at least :data:`MIN_BATCH` edges where there are (fewer would be
+    padded with dummy edges anyway). The batching does not change any bits.
+    """
+    candidate = np.arange(begin + 1, len(sorted_lengths))       # the edge that would join the batch
+    count = candidate + 1 - begin
+    padded = count * sorted_lengths[candidate]
+    stop = (padded > chunk_steps) | ((count > MIN_BATCH)
+                                     & (padded > (1.0 + PAD_FRACTION) * (real[candidate + 1] - real[begin])))
+    first = int(np.argmax(stop)) if stop.any() else len(candidate)
+    return begin + 1 + first
 
 
 def _step_layers(G: np.ndarray, R: np.ndarray, M: np.ndarray) -> np.ndarray:
