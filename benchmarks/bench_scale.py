@@ -76,10 +76,11 @@ def structure_bytes(roadmap) -> dict:
     world = roadmap.world
     seen: set = set()
     out = {}
-    for name in ("occupancy_map", "obstacles", "inflated", "distance", "_regions"):   # (clearance: derived)
-        out[f"world.{name.strip('_')}"] = nbytes(world.__dict__.get(name), seen)
+    for name, value in vars(world).items():               # masks, squared distances, regions (once computed)
+        out[f"world.{name.strip('_')}"] = nbytes(value, seen)
     out["transfers"] = nbytes(roadmap.transfers, seen)
-    out["steps"] = nbytes(roadmap.__dict__.get("steps", getattr(roadmap, "_steps", None)), seen)
+    out["geometry"] = nbytes(roadmap.geometry, seen)
+    out["steps (kept)"] = nbytes(roadmap.steps._all, seen)       # None unless something materialised them
     out["sampling"] = nbytes(roadmap.sampling, seen)
     out["graph"] = sum(nbytes(getattr(roadmap, n), seen) for n in ("nodes", "edge_source", "edge_target",
                                                                       "edge_length", "out_start"))
@@ -88,25 +89,39 @@ def structure_bytes(roadmap) -> dict:
 
 
 def run_case(size_m: float, samples: int, seed: int) -> dict:
-    """One case in this process: build, one query, the trace; times, peak RSS and bytes kept."""
+    """One case in this process: build, one query, the trace; times, peak RSS and bytes kept.
+
+    Seconds are wall clock (``seconds``) and this process's CPU time
+    (``cpu_seconds``; the build is single-threaded, so on an idle machine the
+    two agree, and on a shared one the CPU time is the better measure).
+    """
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     from brm_ros.planning.world.planning_world import PlanningWorld
 
     clock = time.perf_counter()
     occupancy_map, beacons = obstacle_field(size_m, seed)
     map_s = time.perf_counter() - clock
-    lines = []
+    phase_cpu = {}                                  # CPU clock when each phase reported done
 
     def progress(phase: str, fraction: float) -> None:
-        lines.append((phase, time.perf_counter() - clock))
+        if phase == "transfers" and fraction < 1.0:
+            return
+        phase_cpu[phase] = time.process_time()
 
-    clock = time.perf_counter()
+    load = os.getloadavg()[0]
+    clock, cpu = time.perf_counter(), time.process_time()
     world = PlanningWorld(occupancy_map, beacons)
-    world_s = time.perf_counter() - clock
-    clock = time.perf_counter()
+    world_s, world_cpu = time.perf_counter() - clock, time.process_time() - cpu
+    clock, cpu = time.perf_counter(), time.process_time()
     roadmap = build_roadmap(world, RoadmapParams(samples=samples, seed=seed), progress)
-    build_s = time.perf_counter() - clock
+    build_s, build_end = time.perf_counter() - clock, time.process_time()
+    cpu_phases, previous = {}, cpu
+    for phase in ("sample", "connect", "transfers"):
+        cpu_phases[phase], previous = phase_cpu[phase] - previous, phase_cpu[phase]
+    cpu_phases["join"] = build_end - previous
+    query_cpu = time.process_time()
     query_s, plan_info = _query(roadmap, size_m)
+    query_cpu = time.process_time() - query_cpu
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return {"size_m": size_m, "cells": int(occupancy_map.data.size), "beacons": len(beacons),
             "nodes": roadmap.node_count, "edges": roadmap.edge_count,
@@ -114,6 +129,9 @@ def run_case(size_m: float, samples: int, seed: int) -> dict:
             "seconds": {"map (generate)": map_s, "world": world_s,
                         **{k: float(v) for k, v in roadmap.timing.items()}, "build": build_s, "query": query_s,
                         "total": world_s + build_s + query_s},
+            "cpu_seconds": {"world": world_cpu, **cpu_phases, "build": build_end - cpu, "query": query_cpu,
+                            "total": world_cpu + build_end - cpu + query_cpu},
+            "load_average": [load, os.getloadavg()[0]],
             "peak_rss_mb": usage.ru_maxrss / 1024.0, "kept_mb": structure_bytes(roadmap), **plan_info}
 
 
@@ -155,7 +173,8 @@ def main(argv=None) -> int:
     subprocess.run([sys.executable, __file__, "--child", "20", "100"], capture_output=True, env=os.environ)
     results = []
     header = (f"{'map':>6} {'cells':>6} {'nodes':>6} {'edges':>7} {'st/e':>5} {'world':>6} {'sample':>6} "
-              f"{'conn':>6} {'transf':>6} {'join':>6} {'query':>6} {'total':>6} {'RSS MB':>7}  kept MB")
+              f"{'conn':>6} {'transf':>6} {'join':>6} {'query':>6} {'total':>6} {'wall':>6} {'RSS MB':>7}  kept MB")
+    print("CPU seconds per phase (wall: the total by the clock)")
     print(header)
     for size in args.sizes:
         for nodes in args.nodes:
@@ -166,13 +185,14 @@ def main(argv=None) -> int:
                 results.append({"size_m": size, "nodes_requested": nodes, "failed": child.stderr[-2000:]})
                 continue
             r = json.loads(child.stdout.strip().splitlines()[-1])
+            r["nodes_requested"] = nodes
             results.append(r)
-            s = r["seconds"]
+            s = r["cpu_seconds"]
             kept = ", ".join(f"{k} {v:.0f}" for k, v in r["kept_mb"].items() if v >= 0.5)
             print(f"{size:>5.0f}m {r['cells'] / 1e6:>5.0f}M {r['nodes']:>6} {r['edges']:>7} "
                   f"{r['steps_per_edge']:>5.1f} {s['world']:>6.2f} {s['sample']:>6.2f} {s['connect']:>6.2f} "
-                  f"{s['transfers']:>6.2f} {s.get('join', 0):>6.2f} {s['query']:>6.2f} {s['total']:>6.2f} "
-                  f"{r['peak_rss_mb']:>7.0f}  {kept}", flush=True)
+                  f"{s['transfers']:>6.2f} {s['join']:>6.2f} {s['query']:>6.2f} {s['total']:>6.2f} "
+                  f"{r['seconds']['total']:>6.2f} {r['peak_rss_mb']:>7.0f}  {kept}", flush=True)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as stream:
             json.dump(results, stream, indent=1)
@@ -182,25 +202,28 @@ def main(argv=None) -> int:
 
 
 def plot(results: list, path: str) -> None:
-    """Peak RSS and total time against cells (one line per node count) and against edges."""
+    """Peak RSS and CPU time (world + build + query) against cells and against edges, a line per node count."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ok = [r for r in results if "failed" not in r]
-    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for requested in sorted({r["nodes"] // 100 * 100 for r in ok}):
-        rows = sorted((r for r in ok if r["nodes"] // 100 * 100 == requested), key=lambda r: r["cells"])
-        cells = [r["cells"] for r in rows]
-        axes[0].plot(cells, [r["peak_rss_mb"] for r in rows], "o-", label=f"~{requested} nodes")
-        axes[1].plot([r["edges"] for r in rows], [r["seconds"]["total"] for r in rows], "o-",
-                     label=f"~{requested} nodes")
-    axes[0].set(xscale="log", yscale="log", xlabel="cells", ylabel="peak RSS [MB]")
-    axes[1].set(xscale="log", yscale="log", xlabel="directed edges", ylabel="world + build + query [s]")
-    for ax in axes:
+    figure, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+    for requested in sorted({r["nodes_requested"] for r in ok}):
+        rows = sorted((r for r in ok if r["nodes_requested"] == requested), key=lambda r: r["cells"])
+        for column, x in enumerate(("cells", "edges")):
+            axes[0, column].plot([r[x] for r in rows], [r["peak_rss_mb"] for r in rows], "o-",
+                                 label=f"{requested} nodes")
+            axes[1, column].plot([r[x] for r in rows], [r["cpu_seconds"]["total"] for r in rows], "o-",
+                                 label=f"{requested} nodes")
+    for column, x in enumerate(("grid cells", "directed edges")):
+        axes[0, column].set(xscale="log", yscale="log", xlabel=x, ylabel="peak RSS [MB]")
+        axes[1, column].set(xscale="log", yscale="log", xlabel=x, ylabel="world + build + query [CPU s]")
+    for ax in axes.flat:
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize="small")
+    figure.suptitle("Site-scale maps at 5 cm (benchmarks/bench_scale.py)")
     figure.tight_layout()
     figure.savefig(path, dpi=100)
 

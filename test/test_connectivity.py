@@ -298,3 +298,23 @@ def test_compiled_grid_search_equals_the_scipy_one(seed):
                     queue.append((rr, cc))
         reached = distance[targets[:, 0], targets[:, 1]]
         assert len(path) - 1 == reached[reached >= 0].min()
+
+
+@pytest.mark.parametrize("isolated", [False, True])
+def test_region_labels_fit_in_two_bytes_until_they_cannot(isolated):
+    """Up to 65,535 regions the labels are uint16 (issue #24: 2 B per cell kept); a grid of 90,000 isolated
+    free cells needs int32. Either way the labels are those of a 4-connected labelling of the free cells."""
+    from brm_ros.planning.world.planning_world import PlanningWorld
+
+    rng = np.random.default_rng(7)
+    if isolated:
+        data = np.full((600, 600), 100, np.int8)
+        data[1::2, 1::2] = 0                                     # every free cell alone: 90,000 regions
+    else:
+        data = np.where(rng.random((300, 400)) < 0.3, 100, 0).astype(np.int8)
+    world = PlanningWorld(OccupancyMap(data, 0.1), np.empty((0, 2)), robot_radius=0.0)
+    labels, count = world.free_regions()
+    want, want_count = ndimage.label(data == 0, structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
+    assert labels.dtype == (np.int32 if isolated else np.uint16)
+    assert count == want_count and (count == 90_000) == isolated
+    assert np.array_equal(labels, want)

@@ -147,3 +147,75 @@ def test_medial_axis_in_bands_equals_the_whole_grid_formula(seed):
     want = ridge & ~world.inflated
     for band in (1, 5, 64, 100_000):
         assert np.array_equal(medial_axis_mask(world, band), want), band
+
+
+def main_build(roadmap):
+    """The steps and transfers a build stored before issue #24 (main at e24c4a2, build_roadmap's code path):
+    candidate pairs, the collision check, every pair's steps discretised at once, reordered, composed."""
+    from brm_ros.planning.roadmap.belief_roadmap import candidate_pairs
+
+    world, nodes, params = roadmap.world, roadmap.nodes, roadmap.params
+    pairs = candidate_pairs(nodes, int(params.k), float(params.connection_radius))
+    pairs = pairs[world.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]])].reshape(-1, 2)
+    order, source, target = directed_order(pairs)
+    assert np.array_equal(source, roadmap.edge_source) and np.array_equal(target, roadmap.edge_target)
+    steps = select_edges(discretise_edge_pairs(world, nodes[pairs[:, 0]], nodes[pairs[:, 1]], params.step_length),
+                         order)
+    return steps, edge_transfers(steps)
+
+
+def generated_world(seed):
+    """Even seeds: 20 m × 12 m at 10 cm, 6 beacons of 8 m; odd seeds: 12 m square at 5 cm, 5 beacons of 12 m."""
+    if seed % 2 == 0:
+        return random_world(seed)
+    occupancy_map = rectangles_map(12.0, 0.05, obstacles=10, seed=seed)
+    return PlanningWorld(occupancy_map, random_free_beacons(occupancy_map, 5, seed))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_trace_recomputed_on_demand_equals_the_trace_of_the_stored_steps(seed):
+    """The acceptance test of issue #24: the same plan, trace and covariances as a roadmap holding the
+    steps that today's build stored; G and R also from the motion formulas, the covariances also from a
+    sequential Joseph-form EKF with a line of sight of its own (reference_models)."""
+    import reference_models as ref
+
+    world = generated_world(seed)
+    roadmap = build_roadmap(world, RoadmapParams(samples=150, k=6, seed=seed, tile_size=2.0,
+                                                 join_components=False))
+    stored_steps, stored_transfers = main_build(roadmap)
+    assert np.array_equal(roadmap.transfers, stored_transfers)
+
+    free = roadmap.nodes[roadmap.components() == np.bincount(roadmap.components()).argmax()]
+    start = np.array([*free[np.argmin(free.sum(axis=1))], 0.3])
+    goal = free[np.argmax(free.sum(axis=1))]
+    start_covariance = np.diag([0.05, 0.05, 0.01])
+
+    def plan_and_trace(road):
+        query = attach_query(road, start, goal)
+        plan = plan_query(query, start_covariance)
+        return plan, plan_steps(query, plan)
+
+    plan, trace = plan_and_trace(roadmap)                                    # steps recomputed on demand
+    stored = build_roadmap(world, roadmap.params)
+    stored.steps._all = stored_steps                                        # the steps kept, as before #24
+    stored_plan, stored_trace = plan_and_trace(stored)
+    assert np.array_equal(plan.nodes, stored_plan.nodes) and np.array_equal(plan.edges, stored_plan.edges)
+    assert np.array_equal(plan.covariances, stored_plan.covariances)
+    assert len(trace) == len(stored_trace) and sum(step["kind"] == "drive" for step in trace) > 10
+    for step, want in zip(trace, stored_trace):
+        assert step == want                                                  # every field, bit for bit
+
+    for step in trace:
+        before, control = step["pose_before"], step["control"]
+        scale = np.abs(step["R"]).max()
+        np.testing.assert_allclose(step["G"], ref.motion_G(before, control), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(step["R"], ref.process_noise_R(before, control, world.noise), rtol=0,
+                                   atol=1e-12 * scale)
+    obstacles = world.occupancy_map.data >= world.occupied_min
+    origin = world.occupancy_map.origin[:2]
+    beacons = dict(zip(world.beacon_ids, map(tuple, world.beacons)))
+    replay = ref.replay_trace(trace, start_covariance, world.noise, world.range_model, beacons,
+                              lambda p, b: ref.grid_line_of_sight(obstacles, world.occupancy_map.resolution, origin,
+                                                                  p, b, tolerance=1e-6))
+    assert replay["readings"] > 10 and replay["undecided"] <= 0.01 * max(replay["pairs"], 1), replay
+    np.testing.assert_allclose(replay["covariances"][-1], plan.goal_covariance, rtol=1e-9)

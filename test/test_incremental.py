@@ -314,3 +314,42 @@ def test_world_with_map_masks_equal_a_fresh_world(radius):
     np.testing.assert_array_equal(sight_clearance(world.occupancy_map, world.obstacles),
                                   sight_clearance(world.occupancy_map, world.obstacles,
                                                   obstacle_distance(world.obstacles)))
+
+
+def tiled_site(seed: int, copies: int) -> PlanningWorld:
+    """``copies`` × ``copies`` copies of random_world(seed) (20 m × 12 m at 10 cm) side by side, beacons of 4 m."""
+    block = random_world(seed)
+    rows, cols = block.occupancy_map.data.shape
+    resolution = block.occupancy_map.resolution
+    beacons = np.concatenate([block.beacons + [j * cols * resolution, i * rows * resolution]
+                              for i in range(copies) for j in range(copies)])
+    return PlanningWorld(OccupancyMap(np.tile(block.occupancy_map.data, (copies, copies)), resolution), beacons,
+                         range_model=RangeModel(max_range=4.0))
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_map_update_work_follows_the_change_not_the_site(seed):
+    """The same box added at the same place of a site one and nine blocks large: the nine-block roadmap has
+    ~9× the edges but its update recomputes about as many transfers (and the same tiles); a larger box
+    recomputes more. The nine-block update still equals a full rebuild."""
+    recomputed = {}
+    for copies in (1, 3):
+        world = tiled_site(seed, copies)
+        roadmap = build_roadmap(world, params(samples=160 * copies ** 2))
+        for side in (10, 40):                                       # 1 m and 4 m boxes around (10 m, 6 m)
+            data = world.occupancy_map.data.copy()
+            data[60 - side // 2:60 + side // 2, 100 - side // 2:100 + side // 2] = 100
+            changed = OccupancyMap(data, world.occupancy_map.resolution)
+            updated, stats = update_map(roadmap, changed)
+            assert not stats.full_rebuild and stats.cells_changed > 0
+            recomputed[copies, side] = (stats.transfers_recomputed, stats.tiles_resampled, roadmap.edge_count)
+            if copies == 3 and side == 40:
+                assert_same_graph(updated, build_roadmap(rebuilt_world(world, changed), roadmap.params,
+                                                         density=roadmap.density))
+    for side in (10, 40):
+        (small, small_tiles, small_edges), (large, large_tiles, large_edges) = recomputed[1, side], recomputed[3, side]
+        assert large_edges > 7 * small_edges
+        assert large_tiles == small_tiles
+        assert 0 < large <= 1.5 * small + 20, recomputed
+        assert large < 0.04 * large_edges, recomputed
+    assert recomputed[3, 40][0] > recomputed[3, 10][0]

@@ -148,7 +148,8 @@ def _nearest_compiled(region_mask: np.ndarray, sources: np.ndarray,
     target_flat = np.ravel_multi_index((targets[:, 0], targets[:, 1]), (height, width))
     is_target = np.zeros(height * width, bool)
     is_target[target_flat] = True
-    predecessors = np.empty(height * width, np.int64)
+    # int32 cells where they fit: the search touches up to 2 × 4 B per cell reached instead of 2 × 8 B.
+    predecessors = np.empty(height * width, np.int32 if height * width < 2 ** 31 else np.int64)
     found = _bfs_first_target(np.ascontiguousarray(region_mask).ravel(), width, source_flat, is_target,
                               predecessors)
     if found < 0:
@@ -169,7 +170,7 @@ def _bfs_first_target_python(mask: np.ndarray, width: int, sources: np.ndarray, 
     """
     count = mask.shape[0]
     seen = np.zeros(count, np.bool_)
-    queue = np.empty(count, np.int64)
+    queue = np.empty(count, predecessors.dtype)
     head = 0
     tail = 0
     for s in sources:

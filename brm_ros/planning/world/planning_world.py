@@ -272,7 +272,9 @@ class PlanningWorld:
         return sight_clearance(self.occupancy_map, self.obstacles, self.distance)
 
     def free_regions(self) -> tuple[np.ndarray, int]:
-        """4-connected regions of the free (not inflated) cells: labels (H, W) int32, 0 blocked, and their count.
+        """4-connected regions of the free (not inflated) cells: labels (H, W), 0 blocked, and their count.
+
+        Labels are uint16 when there are fewer than 65,536 regions (2 B per cell kept), else int32.
 
         Cells sharing an edge are joined by the straight segment between their centres, which touches
         only those two cells; cells sharing only a corner are not (see :mod:`brm_ros.planning.roadmap.connectivity`).
@@ -280,8 +282,13 @@ class PlanningWorld:
         """
         regions = getattr(self, "_regions", None)
         if regions is None:
-            labels, count = ndimage.label(~self.inflated, structure=FOUR_CONNECTED)
-            regions = (labels.astype(np.int32, copy=False), int(count))
+            free = ~self.inflated
+            labels = np.empty(free.shape, np.uint16)
+            try:
+                count = ndimage.label(free, structure=FOUR_CONNECTED, output=labels)
+            except RuntimeError:                 # more regions than uint16 labels
+                labels, count = ndimage.label(free, structure=FOUR_CONNECTED, output=np.int32)
+            regions = (labels, int(count))
             object.__setattr__(self, "_regions", regions)
         return regions
 
