@@ -8,15 +8,19 @@ that the peak resident set size (``ru_maxrss`` of the child) is that of the
 case alone: the world masks, the roadmap build and one query (attach start
 and goal, the default search, a trace of the plan).
 
-Printed per case: cells, edges, steps per edge, seconds per phase (world
-masks, sample, connect, transfers, join, query), total, peak RSS, and the
-bytes kept per structure (grids, transfers, per-step data). ``--plot`` draws
-memory and time against cells and edges. Goals (issue #24): 200 m at 8,000
+Printed per case: cells, edges, steps per edge, CPU seconds per phase (world
+masks, sample, connect, transfers, join, query) and in all, the wall-clock
+total, peak RSS, and the MB kept per structure (the world's grids, transfers,
+edge geometry, sampling state, graph, caches; per-step data only if something
+materialised it). The build is single-threaded, so CPU time is what an idle
+machine's clock would show; on a shared machine it is the steadier number.
+``--json`` keeps every field (wall seconds per phase too); ``--plot`` draws
+memory and time against cells and edges (``--replot JSON`` redraws). Goals (issue #24): 200 m at 8,000
 nodes ≤ 8 s and ≤ 1 GB, at 400 nodes ≤ 400 MB; transfers at 8,000 nodes on
 200 m ≤ 4 s; 500 m at 8,000 nodes < 4 GB.
 
     python benchmarks/bench_scale.py [--sizes 50 100 200 500] [--nodes 400 2000 8000]
-                                     [--json out.json] [--plot out.png]
+                                     [--json out.json] [--plot out.png] [--replot out.json]
 """
 from __future__ import annotations
 
@@ -32,14 +36,14 @@ import numpy as np
 
 RESOLUTION = 0.05
 #: Rectangles and beacons per hectare (the 100 m benchmark map: 40 rectangles, 23 beacons).
-OBSTACLES_PER_HA, BEACONS_PER_HA = 40 / 100.0, 23 / 100.0
+OBSTACLES_PER_HA, BEACONS_PER_HA = 40.0, 23.0
 
 
 def obstacle_field(size_m: float, seed: int):
     """The seeded map and beacons of a ``size_m`` square field (no full-size temporaries beyond the grid)."""
     from brm_ros.scenarios.synthetic import rectangles_map
 
-    hectares = (size_m / 100.0) ** 2 * 100.0
+    hectares = (size_m / 100.0) ** 2
     occupancy_map = rectangles_map(size_m, RESOLUTION, obstacles=int(round(OBSTACLES_PER_HA * hectares)), seed=seed)
     rng = np.random.default_rng(seed + 1)
     count = max(3, int(round(BEACONS_PER_HA * hectares)))
@@ -163,10 +167,15 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--plot", help="plot memory and time against cells and edges to this image")
+    parser.add_argument("--replot", metavar="JSON", help="only plot the results of an earlier --json")
     parser.add_argument("--child", nargs=2, metavar=("SIZE", "NODES"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         print(json.dumps(run_case(float(args.child[0]), int(args.child[1]), args.seed)))
+        return 0
+    if args.replot:
+        with open(args.replot, encoding="utf-8") as stream:
+            plot(json.load(stream), args.plot or "bench_scale.png")
         return 0
 
     # Compile (or load from numba's cache) every kernel once, outside the measured cases.
@@ -202,7 +211,8 @@ def main(argv=None) -> int:
 
 
 def plot(results: list, path: str) -> None:
-    """Peak RSS and CPU time (world + build + query) against cells and against edges, a line per node count."""
+    """Peak RSS and CPU time (world + build + query): against cells (a line per node count) and against
+    edges (a line per map size)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -210,16 +220,16 @@ def plot(results: list, path: str) -> None:
 
     ok = [r for r in results if "failed" not in r]
     figure, axes = plt.subplots(2, 2, figsize=(10, 7.5))
-    for requested in sorted({r["nodes_requested"] for r in ok}):
-        rows = sorted((r for r in ok if r["nodes_requested"] == requested), key=lambda r: r["cells"])
-        for column, x in enumerate(("cells", "edges")):
-            axes[0, column].plot([r[x] for r in rows], [r["peak_rss_mb"] for r in rows], "o-",
-                                 label=f"{requested} nodes")
+    lines = (("cells", "nodes_requested", "{} nodes", "grid cells (5 cm)"),
+             ("edges", "size_m", "{:.0f} m map", "directed edges"))
+    for column, (x, group, label, xlabel) in enumerate(lines):
+        for key in sorted({r[group] for r in ok}):
+            rows = sorted((r for r in ok if r[group] == key), key=lambda r: r[x])
+            axes[0, column].plot([r[x] for r in rows], [r["peak_rss_mb"] for r in rows], "o-", label=label.format(key))
             axes[1, column].plot([r[x] for r in rows], [r["cpu_seconds"]["total"] for r in rows], "o-",
-                                 label=f"{requested} nodes")
-    for column, x in enumerate(("grid cells", "directed edges")):
-        axes[0, column].set(xscale="log", yscale="log", xlabel=x, ylabel="peak RSS [MB]")
-        axes[1, column].set(xscale="log", yscale="log", xlabel=x, ylabel="world + build + query [CPU s]")
+                                 label=label.format(key))
+        axes[0, column].set(xscale="log", yscale="log", xlabel=xlabel, ylabel="peak RSS [MB]")
+        axes[1, column].set(xscale="log", yscale="log", xlabel=xlabel, ylabel="world + build + query [CPU s]")
     for ax in axes.flat:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize="small")

@@ -164,7 +164,11 @@ def discretise_edge_pairs(world: PlanningWorld, a, b, step_length: float) -> Edg
     states_before = np.column_stack([points[before_index], theta])
     states_after = np.column_stack([points[after_index], theta])
     controls = np.column_stack([length[pair] / n, np.zeros(len(edge)), np.zeros(len(edge))])
-    _, G, R = linearize_motion(states_before, controls, world.noise)
+    # G and R depend on the heading and the control only, which are the same for every step of an
+    # edge: linearise once per edge (its first step) and repeat — the same bits as per step, 1/n the work.
+    first = offsets[:-1]
+    _, G_edge, R_edge = linearize_motion(states_before[first], controls[first], world.noise)
+    G, R = np.repeat(G_edge, lengths, axis=0), np.repeat(R_edge, lengths, axis=0)
     return EdgeSteps(lengths, offsets, states_before, controls, states_after, G, R,
                      information_at[after_index], visible_at[after_index])
 
