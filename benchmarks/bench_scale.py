@@ -83,8 +83,9 @@ def structure_bytes(roadmap) -> dict:
     for name, value in vars(world).items():               # masks, squared distances, regions (once computed)
         out[f"world.{name.strip('_')}"] = nbytes(value, seen)
     out["transfers"] = nbytes(roadmap.transfers, seen)
-    out["geometry"] = nbytes(roadmap.geometry, seen)
-    out["steps (kept)"] = nbytes(roadmap.steps._all, seen)       # None unless something materialised them
+    out["geometry"] = nbytes(getattr(roadmap, "geometry", None), seen)
+    # Per-step arrays: none unless something materialised them (before #24 the roadmap kept them all).
+    out["steps"] = nbytes(getattr(roadmap.steps, "_all", roadmap.steps), seen)
     out["sampling"] = nbytes(roadmap.sampling, seen)
     out["graph"] = sum(nbytes(getattr(roadmap, n), seen) for n in ("nodes", "edge_source", "edge_target",
                                                                       "edge_length", "out_start"))
