@@ -191,7 +191,8 @@ def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.nd
     Bit-reproducible per edge: the transfer of an edge depends only on its
     own steps (G, R, M), not on the other edges of ``steps`` nor on their
     number. Edges are composed as balanced trees of star products
-    (:func:`~brm_ros.core.composition.tree_reduce`), batched by length; a
+    (:func:`~brm_ros.core.composition.tree_reduce`), batched by length (edges
+    sorted by step count, at most :data:`PAD_FRACTION` padding per batch); a
     shorter edge is padded at its end with identity layers, which the star
     product passes through exactly (S ⋆ I = S bit for bit: every product with
     the identity's 0 and 1 entries is exact), so the padded tree equals the
