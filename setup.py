@@ -61,7 +61,8 @@ setup(
         "docs": ["sphinx>=7", "myst-parser>=2", "sphinx-rtd-theme>=1.2", "rosdoc2>=0.2"],
         # pytest-timeout: a hang fails its test instead of blocking CI.
         # setuptools + wheel: test_install builds the wheel offline (--no-build-isolation).
-        "test": ["pytest>=7", "pytest-timeout>=2", "hypothesis>=6", "rosbags>=0.11", "dask[distributed]>=2023.1",
+        # pytest-xdist: the suite in two (up to four) worker processes, each in its own ROS domain.
+        "test": ["pytest>=7", "pytest-timeout>=2", "pytest-xdist>=3", "hypothesis>=6", "rosbags>=0.11", "dask[distributed]>=2023.1",
                  "setuptools>=64", "wheel"],
     },
     maintainer="brm_ros developers",

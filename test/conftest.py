@@ -6,6 +6,11 @@ import sys
 # domain so parallel runs do not see each other (1..101 are valid here).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+# Under pytest-xdist each worker (gw0, gw1, ...) gets its own domain next to the run's, so two tests
+# running at once never see each other's nodes.
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _worker.startswith("gw") and _worker[2:].isdigit():
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (int(os.environ["ROS_DOMAIN_ID"]) - 1 + int(_worker[2:])) % 101)
 # Make the message classes check field types (an int in a float64 field is
 # otherwise serialised as garbage by these wheels).
 os.environ.setdefault("ROS_PYTHON_CHECK_FIELDS", "1")
