@@ -9,7 +9,7 @@ from brm_ros.nodes.planner.state import INACTIVE, INVALID_PLANNER, PlannerState,
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 from brm_ros.planning.search.dispatch import METHODS
-from test_planner_state import BEACONS, GOAL, POCKET, SMALL, START, corridor_map
+from test_planner_state import BEACONS, BUILD_TIMEOUT, GOAL, POCKET, SMALL, START, corridor_map
 
 DEFAULT_COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 #: Nav2's ComputePathToPose error codes (nav2_msgs 1.3 / 1.4, the issue's list).
@@ -23,7 +23,7 @@ def core():
     core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(60)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     yield core
     core.close()
 

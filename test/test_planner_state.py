@@ -17,6 +17,8 @@ from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 
 RESOLUTION = 0.1
+#: A background build on a loaded CI machine (two test workers, child processes) can take tens of seconds.
+BUILD_TIMEOUT = 120.0
 BEACONS = np.array([[8.0, 12.5], [15.0, 12.5], [22.0, 12.5], [26.5, 11.0]])
 #: Small roadmap and short beacon range: the two-corridor scenario of the planning tests.
 SMALL = {"roadmap.samples": 200, "range.max_range": 6.0}
@@ -157,7 +159,7 @@ def test_search_changes_apply_without_a_rebuild_and_model_changes_rebuild():
     assert core.update_parameters({"roadmap.k": 6}).rebuild_generation is None     # unchanged value
     for _ in range(2):
         builder.release()
-    assert core.keeper.wait_until_idle(10)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     close(core, builder)
 
 
@@ -193,7 +195,7 @@ def test_requests_during_a_build_coalesce_and_the_latest_wins():
     assert builder.started.acquire(timeout=10)
     assert keeper.current.planner.label == "a" and keeper.current.generation == 1
     builder.release()
-    assert keeper.wait_until_idle(10)
+    assert keeper.wait_until_idle(BUILD_TIMEOUT)
     assert builder.built == ["a", "d"] and keeper.current.generation == 4
     assert [e.kind for e in events if e.kind != "progress"] == ["started", "ready", "started", "ready"]
     keeper.close()
@@ -205,10 +207,10 @@ def test_a_failed_build_keeps_the_previous_graph():
     keeper = GraphKeeper(builder, on_event=events.append)
     keeper.request(inputs("good"))
     builder.release()
-    assert keeper.wait_until_idle(10)
+    assert keeper.wait_until_idle(BUILD_TIMEOUT)
     keeper.request(inputs("bad"))
     builder.release()
-    assert keeper.wait_until_idle(10)
+    assert keeper.wait_until_idle(BUILD_TIMEOUT)
     assert keeper.current.planner.label == "good" and "cannot build bad" in keeper.status().last_error
     assert events[-1].kind == "failed" and "keeping the previous roadmap" in events[-1].message
     keeper.close()
@@ -240,7 +242,7 @@ def test_plans_are_served_from_the_last_graph_while_the_next_one_builds():
     core = PlannerState(SMALL, build=build)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(30)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     first = core.plan(core.service_request(GOAL, "map", START, "map"))
     assert first.ok and first.generation == 1
     assert core.set_map(corridor_map(block_south=True)) == 2
@@ -248,7 +250,7 @@ def test_plans_are_served_from_the_last_graph_while_the_next_one_builds():
     assert during.ok and during.generation == 1
     np.testing.assert_array_equal(during.plan.covariances, first.plan.covariances)
     gate.set()
-    assert core.keeper.wait_until_idle(30)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     after = core.plan(core.service_request(GOAL, "map", START, "map"))
     assert after.ok and after.generation == 2
     core.close()
@@ -260,7 +262,7 @@ def built_core():
     core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(30)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     yield core
     core.close()
 
@@ -303,7 +305,7 @@ def test_timeout():
     core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(30)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     core.update_parameters({"max_planning_time": 1e-6})
     assert core.plan(core.service_request(GOAL, "map", START, "map")).code == "TIMEOUT"
     core.close()
@@ -320,7 +322,7 @@ def test_codes_before_a_graph_exists():
     assert builder.started.acquire(timeout=10)
     assert core.plan(request).code == pc.ROADMAP_BUILDING
     builder.release()
-    assert core.keeper.wait_until_idle(10)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     outcome = core.plan(request)
     assert outcome.code == pc.ROADMAP_FAILED and "cannot build" in outcome.message
     close(core, builder)
@@ -395,7 +397,7 @@ def test_a_goal_without_a_belief_is_planned_when_the_first_belief_arrives(built_
     core = PlannerState(SMALL, build=lambda world_inputs, progress: built_core.graph.planner)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(10)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     assert core.plan(core.set_goal(GOAL)).code == pc.NO_BELIEF
     request = core.set_belief(START, np.diag([0.01, 0.01, 0.0025]))
     outcome = core.plan(request)
@@ -432,7 +434,7 @@ def test_replanning_when_the_belief_leaves_the_plan_or_periodically(built_core):
                        clock=clock)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(10)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     start_covariance = np.diag([0.01, 0.01, 0.0025])
     core.set_belief(START, start_covariance)
     outcome = core.plan(core.set_goal(GOAL))
@@ -477,14 +479,14 @@ def test_map_and_beacon_changes_update_the_graph_incrementally_to_the_full_build
     core = PlannerState(SMALL)
     core.set_map(corridor_map())
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(60)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     first = core.keeper.current
     core.set_map(corridor_map(block_south=True))
-    assert core.keeper.wait_until_idle(60)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     moved = BEACONS.copy()
     moved[1] += [1.0, 0.0]
     core.set_beacons(moved)
-    assert core.keeper.wait_until_idle(60)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     graph = core.keeper.current
     assert graph.generation > first.generation
     # From scratch on the final inputs, at the node density of the first build
@@ -512,7 +514,7 @@ def test_a_map_received_with_float32_resolution_is_the_same_map():
     grid = corridor_grid()
     assert core.set_map(OccupancyMap(grid, 0.1, (0.0, 0.0, 0.0), "map")) is None   # no beacons yet
     core.set_beacons(BEACONS)
-    assert core.keeper.wait_until_idle(10)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
     wire = float(np.float32(0.1))
     assert wire != 0.1
     assert core.set_map(OccupancyMap(grid, wire, (0.0, 0.0, 0.0), "map")) is None  # unchanged: no rebuild
