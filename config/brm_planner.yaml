@@ -21,6 +21,12 @@ brm_planner:
       occupied_min: 65            # [%] a cell at or above this is an obstacle
       step_length: 0.2            # [m] driven between two UWB sweeps (speed / range rate; EKF step along an edge)
       turn_step: 0.4              # [rad] turned in place between two UWB sweeps (turn rate / range rate)
+      steering_per_meter: 0.085   # [rad/m] heading corrections (total |turn|) the follower makes per metre driven:
+                                  # the prediction charges them turn noise (0 = straight edges exactly)
+      nlos_max_walls: 0           # range model: 0 = walls block a beacon (the shipped simulator's); k > 0 = a beacon
+                                  # behind <= k walls answers, with (bias² + std²) more variance per wall
+      nlos_bias_per_wall: 0.3     # [m]  (as the localizer's nlos_bias_per_wall)
+      nlos_std_per_wall: 0.1      # [m]  (as the localizer's nlos_std_per_wall)
       tile_size: 5.0              # [m] sampling tiles (own seed each), so map changes resample locally
       join_components: true       # bridge nodes join roadmap pieces that share free space: every reachable goal
                                   # gets a path

@@ -8,12 +8,13 @@ band's 20–25 % is ≥ 2.9 sd away from 1, the pre-heading-exact predictions
 (×1.5 brm, ×2.65 shortest) are ≥ 6 sd outside it. 100 runs of each method take
 ~110 CPU-seconds (two worker processes).
 
-Measured with the heading-exact planner: predicted σ / rms error 0.94 (brm)
-and 0.92 (shortest) over seeds 0–99 (0.88 / 0.84 over seeds 0–59). The planner is
-~2 % (brm) to ~9 % (shortest) below the localizer's own σ, because the
-follower's heading corrections while driving (about 0.085 rad per metre,
-never in the plan) are charged turn noise by the control-noise law; the
-pred / localizer checks below pin that down (the localizer itself is
+Measured with the heading-exact planner and the follower's expected steering
+(``roadmap.steering_per_meter``, test_expected_steering.py): predicted σ / rms
+error 0.97 (brm) and 1.03 (shortest) over seeds 0–99; without the steering
+term 0.94 / 0.92, the planner then ~2 % (brm) to ~9 % (shortest) below the
+localizer's own σ, because the follower's heading corrections while driving
+(about 0.085 rad per metre) are charged turn noise by the control-noise law.
+The pred / localizer checks below pin that down (the localizer itself is
 consistent: its σ matches the rms error, see test_localizer_consistency.py).
 """
 import numpy as np
@@ -31,8 +32,8 @@ BAND = (0.8, 1.25)
 #: Along the path (six comparisons, each with the same ~8 % sd): about ±3 sd.
 ALONG_BAND = (0.75, 1.33)
 #: predicted σ / the localizer's own σ: nearly noise-free (the localizer's σ hardly depends on the
-#: noise draw); the planner is known to sit up to ~10 % low (module docstring).
-FILTER_BAND = (0.85, 1.05)
+#: noise draw: 1-1.6 % relative sd per run); measured 1.015 (brm), 1.022 (shortest).
+FILTER_BAND = (0.95, 1.05)
 FOLLOWER_TOLERANCE = 0.1   # config/brm_sim.yaml controller.waypoint_tolerance
 
 

@@ -13,7 +13,7 @@ leading batch dimensions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -84,6 +84,38 @@ class ControlNoise:
     def __post_init__(self) -> None:
         for field in fields(self):
             nonnegative(field.name, getattr(self, field.name))
+
+
+def with_expected_steering(noise: ControlNoise, steering_per_meter: float) -> ControlNoise:
+    """The law of a robot that also turns ``steering_per_meter`` (in total |T|) per metre while driving.
+
+    A path follower corrects its heading while it drives: small turns of zero
+    mean that the planner's straight edges do not contain, each charged turn
+    noise ``turn_per_sqrt_radian² |T|`` by the law. Expected over a step of
+    length ρ they add ``turn_per_sqrt_radian² · steering_per_meter · ρ`` to
+    σ_T², a term linear in ρ like ``turn_per_sqrt_meter² ρ``, so the planner
+    charges them by driving with::
+
+        turn_per_sqrt_meter' = sqrt(turn_per_sqrt_meter² + turn_per_sqrt_radian² · steering_per_meter)
+
+    (the mean motion is unchanged: the corrections average out along a straight edge).
+
+    Parameters
+    ----------
+    noise : ControlNoise
+        The law of the executed motion (the simulator's and the localizer's).
+    steering_per_meter : float
+        Expected total |heading correction| per metre driven, rad/m (≥ 0; 0 returns ``noise``).
+
+    Returns
+    -------
+    ControlNoise
+    """
+    steering_per_meter = nonnegative("steering_per_meter", steering_per_meter)
+    if steering_per_meter == 0.0:
+        return noise
+    return replace(noise, turn_per_sqrt_meter=float(np.sqrt(
+        noise.turn_per_sqrt_meter ** 2 + noise.turn_per_sqrt_radian ** 2 * steering_per_meter)))
 
 
 def _check_state_control(state, control) -> tuple[np.ndarray, np.ndarray]:

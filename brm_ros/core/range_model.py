@@ -166,7 +166,7 @@ def range_jacobians(states, beacons, model: RangeModel) -> tuple[np.ndarray, np.
     return H, model.noise_std(distance) ** 2
 
 
-def measurement_information(states, beacons, model: RangeModel, visible=None) -> np.ndarray:
+def measurement_information(states, beacons, model: RangeModel, visible=None, extra_variance=None) -> np.ndarray:
     """Information added by one reading of every visible beacon: M = Σ Hᵢᵀ Qᵢ⁻¹ Hᵢ.
 
     Parameters
@@ -177,6 +177,10 @@ def measurement_information(states, beacons, model: RangeModel, visible=None) ->
     visible : array_like of bool, shape (..., B), optional
         Mask from :func:`visible_beacons`; by default all beacons within
         ``max_range`` (no line-of-sight test).
+    extra_variance : array_like, shape (..., B), optional
+        Variance added to ``σ_bias(d)²`` per (state, beacon) pair, m² (≥ 0):
+        e.g. a reading through walls (:meth:`brm_ros.core.nlos.NlosModel.extra_variance`).
+        None: none.
 
     Returns
     -------
@@ -197,8 +201,12 @@ def measurement_information(states, beacons, model: RangeModel, visible=None) ->
     distance = np.hypot(offset[:, 0], offset[:, 1])
     bearing_defined = distance > MIN_BEARING_DISTANCE
     state_index, offset, distance = state_index[bearing_defined], offset[bearing_defined], distance[bearing_defined]
-    # (1 + μ_m)² u uᵀ / σ(d)², u = offset / d.
-    weight = (1.0 + model.bias_slope) ** 2 / (model.noise_std(distance) ** 2 * distance ** 2)
+    variance = model.noise_std(distance) ** 2
+    if extra_variance is not None:
+        extra = np.broadcast_to(np.asarray(extra_variance, dtype=float), visible.shape)
+        variance = variance + extra.reshape(-1, beacons.shape[0])[state_index, beacon_index[bearing_defined]]
+    # (1 + μ_m)² u uᵀ / (σ(d)² + extra), u = offset / d.
+    weight = (1.0 + model.bias_slope) ** 2 / (variance * distance ** 2)
     count = flat_states.shape[0]
     information = np.zeros((count, 3, 3))
     xx = np.bincount(state_index, weight * offset[:, 0] ** 2, minlength=count)

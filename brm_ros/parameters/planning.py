@@ -15,6 +15,9 @@ SAMPLERS = ("uniform", "medial_axis", "beacon_biased")
 METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
 MEASURES = ("trace", "determinant", "max_eigenvalue")
 MEASURE_BLOCKS = ("full", "position")
+#: Heading corrections of the shipped waypoint follower per metre driven (rad/m): measured on the office
+#: plans (brm 0.087, shortest 0.081, minmax 0.089 over 10 runs each; benchmarks/bench_steering.py).
+STEERING_PER_METER = 0.085
 
 ROADMAP = Section(
     "roadmap", "Roadmap (`roadmap.*`, brm_planner)",
@@ -36,6 +39,18 @@ ROADMAP = Section(
                   low=0.01),
         Parameter("turn_step", DOUBLE, 0.4, "turned in place between two UWB sweeps (turn rate / range rate)",
                   "rad", low=0.01),
+        Parameter("steering_per_meter", DOUBLE, STEERING_PER_METER,
+                  "heading corrections (total |turn|) the path follower is expected to make per metre driven: the "
+                  "prediction charges them turn noise, turn_per_sqrt_radian² × this per metre (0 = none)", "rad/m",
+                  low=0.0),
+        Parameter("nlos_max_walls", INTEGER, 0,
+                  "the planner's range model: 0 = walls block a beacon; k > 0 = a beacon behind 1 … k walls answers "
+                  "with nlos_bias_per_wall² + nlos_std_per_wall² more variance per wall (as the NLOS-aware "
+                  "localizer expects)", low=0),
+        Parameter("nlos_bias_per_wall", DOUBLE, 0.3, "with nlos_max_walls > 0: mean extra range per wall", "m",
+                  low=0.0),
+        Parameter("nlos_std_per_wall", DOUBLE, 0.1, "with nlos_max_walls > 0: extra range std per √wall", "m",
+                  low=0.0),
         Parameter("tile_size", DOUBLE, 5.0, "side of the sampling tiles (own seed each): map changes resample "
                   "locally", "m", low=0.0, low_open=True),
         Parameter("join_components", BOOL, True, "join roadmap pieces that share a free-space region with bridge "

@@ -585,6 +585,8 @@ def _sight_patches(roadmap: BeliefRoadmap, world: World, forward: np.ndarray, re
     step, mirror, beacon = step[unique], mirror[unique], beacon[unique]
     seen = _pairwise_visible(world, steps.states_after[step, :2], world.beacons[beacon])
     differs = seen != steps.visible[step, beacon]
+    if world.through_walls:
+        differs |= seen          # the walls on a sight line may have changed without its visibility
     if not differs.any():
         return empty[:3] + (len(step),)
     rows, row_of = np.unique(step[differs], return_inverse=True)
@@ -689,7 +691,7 @@ def _pairwise_visible(world: World, points: np.ndarray, beacons: np.ndarray) -> 
     seen = (squared <= model.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
     if model.line_of_sight and seen.any():
         index = np.flatnonzero(seen)
-        seen[index] = world.line_of_sight(points[index], beacons[index])
+        seen[index] = world.sight(points[index], beacons[index])
     return seen
 
 

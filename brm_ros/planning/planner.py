@@ -14,6 +14,9 @@ from typing import Any, Callable, Mapping, Optional
 import numpy as np
 
 from ..config import control_noise_from, range_model_from
+from ..core.motion_model import ControlNoise, with_expected_steering
+from ..core.nlos import NlosModel
+from ..parameters.planning import STEERING_PER_METER
 from ..parameters.covariance import covariance_from_list, covariance_matrix
 from .measures import make_measure
 from .occupancy_map import OccupancyMap
@@ -105,11 +108,24 @@ def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[
                           beacon_ids=None) -> World:
     """A :class:`World` with the models and obstacle settings of a parameter set."""
     return World(occupancy_map, np.asarray(beacons, float).reshape(-1, 2),
-                 noise=control_noise_from(params), range_model=range_model_from(params),
+                 noise=planning_noise(params), range_model=range_model_from(params),
                  robot_radius=float(params.get("roadmap.robot_radius", 0.2)),
                  unknown_is_occupied=bool(params.get("roadmap.unknown_is_occupied", True)),
                  occupied_min=int(params.get("roadmap.occupied_min", 65)),
-                 beacon_ids=beacon_ids)
+                 beacon_ids=beacon_ids, nlos=NlosModel(float(params.get("roadmap.nlos_bias_per_wall", 0.3)),
+                                                       float(params.get("roadmap.nlos_std_per_wall", 0.1))),
+                 nlos_max_walls=int(params.get("roadmap.nlos_max_walls", 0)))
+
+
+def planning_noise(params: Mapping[str, Any]) -> ControlNoise:
+    """The ``motion.*`` law with the follower's expected steering (``roadmap.steering_per_meter``) folded in.
+
+    The simulator and the localizer use ``motion.*`` as it is (they see the
+    follower's real turns); the planner's straight edges charge the expected
+    ones (:func:`~brm_ros.core.motion_model.with_expected_steering`).
+    """
+    return with_expected_steering(control_noise_from(params),
+                                  float(params.get("roadmap.steering_per_meter", STEERING_PER_METER)))
 
 
 def default_start_covariance(params: Mapping[str, Any]) -> np.ndarray:
@@ -364,4 +380,4 @@ def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = Non
 
 
 __all__ = ["BeliefPlanner", "PlanningError", "SearchParams", "default_start_covariance", "plan_steps",
-           "resolve_parameters", "step_covariances", "world_from_parameters"]
+           "planning_noise", "resolve_parameters", "step_covariances", "world_from_parameters"]

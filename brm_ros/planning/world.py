@@ -15,7 +15,9 @@ import numpy as np
 from scipy import ndimage
 
 from ..core.motion_model import ControlNoise
+from ..core.nlos import NlosModel
 from ..core.range_model import RangeModel, measurement_information, visible_beacons
+from ..core.walls import count_wall_crossings
 from ..core.validation import finite_array, nonnegative
 from . import collision
 from .occupancy_map import OccupancyMap
@@ -152,6 +154,14 @@ class World:
         Occupancy (percent) at or above which a cell is an obstacle.
     beacon_ids : sequence of int, optional
         Beacon identifiers (default: 0..B-1).
+    nlos : NlosModel, optional
+        Through-wall readings (with ``nlos_max_walls`` > 0 and ``range_model.line_of_sight``).
+    nlos_max_walls : int
+        0 (default): walls block a beacon. k > 0: a beacon behind 1 … k walls
+        (raw obstacle runs, :func:`brm_ros.core.walls.count_wall_crossings`)
+        still answers, its reading with ``nlos.extra_variance(walls)`` more
+        variance: what the NLOS-aware localizer expects of it (the bias it
+        subtracts changes the mean, not the covariance). Beyond k walls: no reading.
     """
 
     occupancy_map: OccupancyMap
@@ -162,6 +172,8 @@ class World:
     unknown_is_occupied: bool = True
     occupied_min: int = 65
     beacon_ids: tuple[int, ...] | None = None
+    nlos: Optional[NlosModel] = None
+    nlos_max_walls: int = 0
     obstacles: np.ndarray = field(init=False, repr=False)
     inflated: np.ndarray = field(init=False, repr=False)
     clearance: np.ndarray = field(init=False, repr=False)
@@ -179,6 +191,10 @@ class World:
             raise ValueError(f"beacon_ids: {len(ids)} ids for {len(beacons)} beacons")
         object.__setattr__(self, "beacon_ids", ids)
         nonnegative("robot_radius", self.robot_radius)
+        if int(self.nlos_max_walls) != self.nlos_max_walls or self.nlos_max_walls < 0:
+            raise ValueError(f"nlos_max_walls: must be an integer >= 0, got {self.nlos_max_walls!r}")
+        if self.nlos_max_walls > 0 and self.nlos is None:
+            raise ValueError("nlos_max_walls > 0 needs an NlosModel (nlos)")
         obstacles = self.occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         object.__setattr__(self, "obstacles", obstacles)
         object.__setattr__(self, "inflated",
@@ -232,7 +248,8 @@ class World:
         if (occupancy_map.data.shape != self.occupancy_map.data.shape
                 or occupancy_map.resolution != self.occupancy_map.resolution):
             return World(occupancy_map, self.beacons, self.noise, self.range_model, self.robot_radius,
-                         self.unknown_is_occupied, self.occupied_min, self.beacon_ids)
+                         self.unknown_is_occupied, self.occupied_min, self.beacon_ids, self.nlos,
+                         self.nlos_max_walls)
         obstacles = occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         changed = obstacles != self.obstacles
         if not changed.any():
@@ -275,15 +292,50 @@ class World:
                                                     beacons[rest], ignore_endpoint_cells=True)
         return visible
 
+    @property
+    def through_walls(self) -> bool:
+        """Whether beacons behind walls answer (``nlos_max_walls`` > 0 and walls matter at all)."""
+        return self.nlos_max_walls > 0 and self.range_model.line_of_sight
+
+    def walls(self, points, beacons) -> np.ndarray:
+        """(P,) int, pairwise: walls between point p and beacon p, 0 where :meth:`line_of_sight` holds.
+
+        Elsewhere the raw obstacle runs on the segment, at least 1 (the two
+        tests sample the segment differently; a pair out of sight crosses a wall).
+        """
+        points = np.asarray(points, float).reshape(-1, 2)
+        beacons = np.asarray(beacons, float).reshape(-1, 2)
+        walls = np.zeros(len(points), dtype=np.int64)
+        hidden = np.flatnonzero(~self.line_of_sight(points, beacons))
+        if hidden.size:
+            walls[hidden] = np.maximum(count_wall_crossings(self.occupancy_map, self.obstacles, points[hidden],
+                                                            beacons[hidden]), 1)
+        return walls
+
+    def sight(self, points, beacons) -> np.ndarray:
+        """(P,) bool, pairwise: beacon p answers at point p (in line of sight, or behind ≤ ``nlos_max_walls`` walls)."""
+        if not self.through_walls:
+            return self.line_of_sight(points, beacons)
+        return self.walls(points, beacons) <= self.nlos_max_walls
+
     def visible(self, positions) -> np.ndarray:
         """(..., B) bool: beacons giving a reading at each position."""
-        return visible_beacons(positions, self.beacons, self.range_model, self.line_of_sight)
+        return visible_beacons(positions, self.beacons, self.range_model, self.sight)
 
     def information(self, states, visible=None) -> np.ndarray:
-        """(..., 3, 3): measurement information M at each state."""
+        """(..., 3, 3): measurement information M at each state (through-wall readings weighted by their variance)."""
         if visible is None:
             visible = self.visible(states)
-        return measurement_information(states, self.beacons, self.range_model, visible)
+        if not self.through_walls:
+            return measurement_information(states, self.beacons, self.range_model, visible)
+        states = np.asarray(states, float)
+        visible = np.broadcast_to(np.asarray(visible, dtype=bool), states.shape[:-1] + (len(self.beacons),))
+        extra = np.zeros(visible.shape)
+        point_index, beacon_index = np.nonzero(visible.reshape(-1, len(self.beacons)))
+        if point_index.size:
+            walls = self.walls(states.reshape(-1, 3)[point_index, :2], self.beacons[beacon_index])
+            extra.reshape(-1, len(self.beacons))[point_index, beacon_index] = self.nlos.extra_variance(walls)
+        return measurement_information(states, self.beacons, self.range_model, visible, extra)
 
 
 def _reinflate(inflated: np.ndarray, obstacles: np.ndarray, changed: np.ndarray, radius_m: float,
