@@ -15,7 +15,7 @@ describes) and the localizer's own σ.
 
     python -m brm_ros.demo.office_experiment [--runs 20] [--methods brm shortest] [--out out/office_experiment]
         [--faults none|nlos|outliers|dropout|moved|odometry|all] [--steer-on auto|ground_truth|belief]
-        [--localizer gated|plain|nlos]
+        [--localizer gated|plain|nlos] [--planner-nlos-walls K]
 
 writes ``runs.csv`` (one row per run), ``summary.csv`` (one per method),
 ``along_path.csv`` (every metre and every waypoint) and ``office_experiment.png``.
@@ -258,7 +258,8 @@ class MonteCarlo:
         return along_path(profile, self.plans[method].waypoints, [e.trace for e in self.of(method)], s)
 
 
-def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] = ()):
+def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] = (),
+                 planner_overrides: Optional[dict] = None):
     """Build the office roadmap once and plan START → GOAL with each method.
 
     Parameters
@@ -267,6 +268,8 @@ def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] =
     drop_beacons : sequence of int
         Beacon indices the planner is told are gone (as when ``/beacons``
         drops a dead one): it plans without them.
+    planner_overrides : dict, optional
+        ``brm_planner`` parameters replaced (e.g. ``{"roadmap.nlos_max_walls": 2}``).
 
     Returns
     -------
@@ -279,7 +282,7 @@ def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] =
                                     world_from_parameters)
     from ..planning.roadmap import RoadmapParams
 
-    params = load_node_parameters("brm_planner")
+    params = {**load_node_parameters("brm_planner"), **(planner_overrides or {})}
     ids, beacons = load_beacons_yaml(config_file("maps/office_beacons.yaml"))
     if len(drop_beacons):
         keep = np.setdiff1d(np.arange(len(ids)), np.asarray(drop_beacons, dtype=int))
@@ -292,15 +295,17 @@ def plan_methods(methods: Sequence[str] = METHODS, drop_beacons: Sequence[int] =
 
 
 def run(runs: int = 20, workers: int = 2, methods: Sequence[str] = METHODS, say=print, faults: str = "none",
-        steer_on: Optional[str] = None, localizer_variant: str = "gated", plans=None) -> MonteCarlo:
+        steer_on: Optional[str] = None, localizer_variant: str = "gated", plans=None,
+        planner_overrides: Optional[dict] = None) -> MonteCarlo:
     """Plan once per method, execute each plan ``runs`` times (seeds 0 … runs − 1).
 
     The results do not depend on ``workers``: run i of a method always uses seed i.
     ``faults``, ``steer_on`` and ``localizer_variant`` as in :func:`execute`;
-    ``plans``: ``(query, {method: Plan})`` from :func:`plan_methods`, to reuse.
+    ``plans``: ``(query, {method: Plan})`` from :func:`plan_methods`, to reuse;
+    ``planner_overrides``: as in :func:`plan_methods` (when ``plans`` is None).
     """
     fault_overrides(faults), localizer_overrides(localizer_variant)      # unknown names fail before planning
-    query, plans = plan_methods(methods) if plans is None else plans
+    query, plans = plan_methods(methods, planner_overrides=planner_overrides) if plans is None else plans
     profiles = {m: predicted_profile(query, plan) for m, plan in plans.items()}
     jobs = [(m, plans[m].waypoints, seed, faults, steer_on, localizer_variant) for seed in range(runs) for m in plans]
     executions = []
@@ -515,6 +520,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         help="follower's pose: auto = the sim file's for --faults none, belief otherwise")
     parser.add_argument("--localizer", default="gated", choices=list(LOCALIZERS),
                         help="gated (shipped), plain (no gate) or nlos (gated, NLOS-aware on the map)")
+    parser.add_argument("--planner-nlos-walls", type=int, default=None,
+                        help="the planner's range model: beacons behind up to this many walls answer with the "
+                             "NLOS variance (roadmap.nlos_max_walls; default: config/brm_planner.yaml's, 0 = walls "
+                             "block)")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -524,7 +533,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"faults {args.faults}, steering on {steering(args.faults, steer_on) or 'the sim file'}, "
               f"localizer {args.localizer}")
     experiment = run(args.runs, args.workers, args.methods, say=lambda t: print(t, file=sys.stderr),
-                     faults=args.faults, steer_on=steer_on, localizer_variant=args.localizer)
+                     faults=args.faults, steer_on=steer_on, localizer_variant=args.localizer,
+                     planner_overrides=(None if args.planner_nlos_walls is None
+                                        else {"roadmap.nlos_max_walls": args.planner_nlos_walls}))
     rows = summarise(experiment)
     write_csv(out / "runs.csv", run_rows(experiment))
     write_csv(out / "summary.csv", rows)
