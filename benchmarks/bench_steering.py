@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.demo import office_experiment
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world

@@ -27,13 +27,13 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import Header
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.localizer_node import LocalizerNode
 from brm_ros.nodes.planner_node import PlannerNode
 from brm_ros.nodes.sim_node import SimNode
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
-from brm_ros.planning.roadmap import RoadmapParams
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 from msg_adapters import beacons_to_pose_array, occupancy_grid_to_map, pose_array_to_beacons, time_to_seconds
 import ros_helpers
 

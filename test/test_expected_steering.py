@@ -26,13 +26,13 @@ planner folds the expected corrections into its law
 import numpy as np
 import pytest
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.core.motion_model import ControlNoise, control_noise_std, with_expected_steering
 from brm_ros.demo import office_experiment
-from brm_ros.parameters.planning import STEERING_PER_METER
+from brm_ros.planning.schema import STEERING_PER_METER
 from brm_ros.planning.planner import planning_noise
 from brm_ros.sim.settings import sim_settings_from
-from brm_ros.sim.world import SimWorld, build_simulation
+from brm_ros.sim.world import SimulatedWorld, build_simulation
 
 #: predicted σ / the localizer's σ at the goal: ±5 % (the localizer's σ over RUNS runs is known to ~1 %, and the
 #: planner's linearisation at the nominal path, not at the executed one, is worth a few per cent).
@@ -79,7 +79,7 @@ def follower_steering_per_meter(seed: int) -> tuple[float, float]:
                                                   axis=0)])
     settings = sim_settings_from({**load_node_parameters("brm_sim"), "seed": seed, "map_yaml": "",
                                   "beacons_yaml": "", "initial_pose": [0.0, 0.0, float(headings[0])]})
-    simulation = build_simulation(settings, SimWorld(None, None, [], np.zeros((0, 2))))
+    simulation = build_simulation(settings, SimulatedWorld(None, None, [], np.zeros((0, 2))))
     simulation.set_path(waypoints)
     turned = driven = 0.0
     for _ in range(5000):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.config import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.range_model import RangeModel
 from brm_ros.core.walls import grid_wall_count
@@ -18,7 +18,7 @@ from brm_ros.localization.ekf_localizer import EkfLocalizer
 from brm_ros.localization.fusion import StreamFusion
 from brm_ros.localization.nlos import NlosModel
 from brm_ros.localization.settings import localizer_settings_from
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world
 

@@ -13,10 +13,10 @@ import pytest
 
 from brm_ros.core.nlos import NlosModel
 from brm_ros.core.range_model import RangeModel
-from brm_ros.planning.incremental import update_beacons, update_map
-from brm_ros.planning.occupancy_map import OccupancyMap
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.world import World
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.roadmap.incremental import update_beacons, update_map
+from brm_ros.planning.world.occupancy_map import OccupancyMap
+from brm_ros.planning.world.planning_world import PlanningWorld
 
 from planning_fixtures import empty_grid, random_world
 from test_incremental import MAP_CHANGES, assert_same_graph, with_data
@@ -26,12 +26,12 @@ MODEL = RangeModel(bias_slope=0.02, bias_offset=0.05, std_slope=0.01, std_offset
 NLOS = NlosModel(bias_per_wall=0.3, std_per_wall=0.1)
 
 
-def walled_world(max_walls: int) -> World:
+def walled_world(max_walls: int) -> PlanningWorld:
     """10 m × 4 m, walls (0.3 m thick, full height) at x = 4 and x = 6; one beacon at (1, 2)."""
     data = empty_grid(10.0, 4.0, RESOLUTION)
     data[1:-1, 40:43] = 100
     data[1:-1, 60:63] = 100
-    return World(OccupancyMap(data, RESOLUTION), [[1.0, 2.0]], range_model=MODEL,
+    return PlanningWorld(OccupancyMap(data, RESOLUTION), [[1.0, 2.0]], range_model=MODEL,
                  nlos=NLOS if max_walls else None, nlos_max_walls=max_walls)
 
 
@@ -61,9 +61,9 @@ def test_information_behind_walls_is_the_reading_with_the_nlos_variance(max_wall
 
 def test_without_a_model_nlos_walls_are_refused():
     with pytest.raises(ValueError, match="NlosModel"):
-        World(walled_world(0).occupancy_map, [[1.0, 2.0]], nlos_max_walls=1)
+        PlanningWorld(walled_world(0).occupancy_map, [[1.0, 2.0]], nlos_max_walls=1)
     with pytest.raises(ValueError, match="nlos_max_walls"):
-        World(walled_world(0).occupancy_map, [[1.0, 2.0]], nlos=NLOS, nlos_max_walls=-1)
+        PlanningWorld(walled_world(0).occupancy_map, [[1.0, 2.0]], nlos=NLOS, nlos_max_walls=-1)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -97,8 +97,8 @@ def expected_information_for(world, state, beacon, walls):
     return M
 
 
-def nlos_world(world: World, occupancy_map=None) -> World:
-    return World(world.occupancy_map if occupancy_map is None else occupancy_map, world.beacons,
+def nlos_world(world: PlanningWorld, occupancy_map=None) -> PlanningWorld:
+    return PlanningWorld(world.occupancy_map if occupancy_map is None else occupancy_map, world.beacons,
                  noise=world.noise, range_model=world.range_model, robot_radius=world.robot_radius,
                  nlos=NLOS, nlos_max_walls=2)
 
