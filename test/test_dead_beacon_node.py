@@ -30,7 +30,7 @@ from std_msgs.msg import Header
 from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.nodes.executors import PromptMultiThreadedExecutor
 from brm_ros.nodes.localizer_node import LocalizerNode
-from brm_ros.nodes.planner_node import PlannerNode
+from brm_ros.nodes.planner.node import PlannerNode
 from brm_ros.nodes.sim_node import SimNode
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
@@ -126,8 +126,8 @@ def test_a_dead_beacon_is_diagnosed_and_a_republished_beacon_list_replans_the_go
                                   and probe.beacons_pub.get_subscription_count() >= 2
                                   and sim._odom_pub.get_subscription_count() >= 1), what="discovery")
     assert len(probe.sim_beacons) == DEAD + 1
-    spin_until(executor, lambda: planner.core.graph is not None and planner.core.keeper.status().idle
-               and planner.core.belief is not None, BUILD_TIMEOUT, "roadmap on the nine beacons")
+    spin_until(executor, lambda: planner.state.graph is not None and planner.state.keeper.status().idle
+               and planner.state.belief is not None, BUILD_TIMEOUT, "roadmap on the nine beacons")
     probe.goal_pub.publish(PoseStamped(header=Header(frame_id="map"), pose=goal_pose()))
     spin_until(executor, lambda: planner.last_outcome is not None and planner.last_outcome.ok, what="first plan")
     spin_until(executor, lambda: sim.simulation.follower.has_path, what="the simulator follows the plan")
@@ -147,7 +147,7 @@ def test_a_dead_beacon_is_diagnosed_and_a_republished_beacon_list_replans_the_go
     reports_before = len(probe.beacon_reports)
     probe.beacons_pub.publish(beacons_to_pose_array(Header(frame_id="map"), alive))
     def replanned_on_eight():
-        graph, outcome = planner.core.graph, planner.last_outcome
+        graph, outcome = planner.state.graph, planner.last_outcome
         return (graph is not None and len(graph.inputs.beacons) == DEAD and outcome.trigger == "roadmap"
                 and outcome.generation == graph.generation)
     spin_until(executor, replanned_on_eight, BUILD_TIMEOUT, "replan on eight beacons")
