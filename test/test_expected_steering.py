@@ -10,34 +10,22 @@ planner folds the expected corrections into its law
 * the folded law against the formula written out below;
 * the shipped value against the follower's own corrections, on random
   polylines of roadmap-like segments (simulator only, no map);
-* the prediction against the executed localizer on the office map, for every
-  method. The statistic is predicted σ / sqrt(mean over runs of the
-  localizer's final tr Σ_xy): the localizer's σ hardly depends on the noise
-  draw (its relative sd between runs is 0.9–1.6 %, measured over 100 runs,
-  ``doc/office_experiment_runs.csv``), so 3 runs pin it to ~1 % (1.6 %/√3),
-  where the rms of the true error would need ~300 runs for the same
-  resolution (relative sd ≈ 0.6–0.7/√N). That the localizer's σ is the true
-  error's is the consistency test's (test_localizer_consistency.py) and the
-  100-run demo's job (doc/closed_loop.md: predicted / rms error 0.97–1.03).
-  Measured on 4 runs: 1.03 (brm), 1.02 (shortest), 1.01 (minmax);
-  without the steering term 0.99, 0.91 and 0.91: outside the band below for
-  two of the three methods.
+* that the steering term is what brings the prediction to the executed
+  localizer's σ: test_office_experiment.py checks predicted σ / the
+  localizer's σ at the goal and along the path for every method (12 runs,
+  band ±5 %). Measured on 4 runs: 1.03 (brm), 1.02 (shortest), 1.01
+  (minmax); without the steering term 0.99, 0.91 and 0.91, outside that band
+  for two of the three methods.
 """
 import numpy as np
 import pytest
 
 from brm_ros.nodes.schemas import load_node_parameters
 from brm_ros.core.motion_model import ControlNoise, control_noise_std, with_expected_steering
-from brm_ros.demo import office_experiment
 from brm_ros.planning.schema import STEERING_PER_METER
 from brm_ros.planning.planner import planning_noise
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import SimulatedWorld, build_simulation
-
-#: predicted σ / the localizer's σ at the goal: ±5 % (the localizer's σ over RUNS runs is known to ~1 %, and the
-#: planner's linearisation at the nominal path, not at the executed one, is worth a few per cent).
-SIGMA_BAND = (0.95, 1.05)
-RUNS = 3
 
 
 def test_the_folded_law_charges_turn_noise_for_the_expected_corrections():
@@ -98,17 +86,3 @@ def test_the_shipped_value_is_what_the_follower_steers():
     # Measured 0.069-0.085 rad/m on these polylines, 0.081-0.089 on the office plans (benchmarks/bench_steering.py).
     assert np.all((per_run > 0.05) & (per_run < 0.12)), per_run
     assert totals[:, 0].sum() / totals[:, 1].sum() == pytest.approx(STEERING_PER_METER, rel=0.2)
-
-
-@pytest.fixture(scope="module")
-def experiment():
-    return office_experiment.run(runs=RUNS, workers=1, say=lambda text: None)
-
-
-@pytest.mark.parametrize("method", office_experiment.METHODS)
-def test_the_prediction_is_the_executed_localizers_sigma(experiment, method):
-    runs = experiment.of(method)
-    assert len(runs) == RUNS and all(e.arrived for e in runs)
-    predicted = float(np.sqrt(np.trace(experiment.plans[method].goal_covariance[:2, :2])))
-    localizer = float(np.sqrt(np.mean([np.trace(e.trace.covariance[-1][:2, :2]) for e in runs])))
-    assert SIGMA_BAND[0] <= predicted / localizer <= SIGMA_BAND[1], (method, predicted, localizer)

@@ -1,39 +1,51 @@
 """The office Monte Carlo: the planner's predicted σ against executed runs, at the goal and along the path.
 
-Statistics: the rms of N final errors |true − believed| has a relative
-standard deviation of about c/sqrt(N), c between 1/2 (isotropic 2-D error)
-and 1/sqrt(2) (1-D); bootstrapping 100 office runs gives c ≈ 0.59 (brm) and
-0.70 (shortest). With N = 100 that is 5.9 % / 7 %: a prediction off by the
-band's 20–25 % is ≥ 2.9 sd away from 1, the pre-heading-exact predictions
-(×1.5 brm, ×2.65 shortest) are ≥ 6 sd outside it. 100 runs of each method take
-~110 CPU-seconds (two worker processes).
+What is checked, and why 12 seeded runs per method are enough
+--------------------------------------------------------------
+The acceptance figure of issue #20 is predicted σ / rms |true − believed| in
+[0.9, 1.1] for every method. That ratio is the product of two factors:
 
-Measured with the heading-exact planner and the follower's expected steering
-(``roadmap.steering_per_meter``, test_expected_steering.py): predicted σ / rms
-error 0.97 (brm) and 1.03 (shortest) over seeds 0–99; without the steering
-term 0.94 / 0.92, the planner then ~2 % (brm) to ~9 % (shortest) below the
-localizer's own σ, because the follower's heading corrections while driving
-(about 0.085 rad per metre) are charged turn noise by the control-noise law.
-The pred / localizer checks below pin that down (the localizer itself is
-consistent: its σ matches the rms error, see test_localizer_consistency.py).
+1. predicted σ / the localizer's own σ (sqrt of the mean over runs of its
+   final tr Σ_xy). Nearly noise-free: the localizer's σ hardly depends on the
+   noise draw (relative sd between runs 0.9–1.6 %, measured over 100 runs in
+   ``doc/office_experiment_runs.csv``), so over N = 12 runs its mean is known
+   to ≤ 0.5 %, and FILTER_BAND (±5 %) is ≥ 5 sd from the measured values
+   (1.015 brm, 1.022 shortest, 1.007 minmax over 100 runs). Without the
+   follower's expected steering (``roadmap.steering_per_meter`` = 0) this
+   factor is 0.99 / 0.91 / 0.91 (test_expected_steering.py): outside.
+2. the localizer's σ / rms true error, i.e. its consistency, which does not
+   depend on the plan: test_localizer_consistency.py (NEES over 30 runs).
+
+The true error is also checked end to end against the plan's predicted
+covariance Σ_p (2 × 2, x-y): if Σ_p is the error's covariance, the squared
+Mahalanobis distances q_i = e_iᵀ Σ_p⁻¹ e_i of N independent runs sum to a
+χ²(2N) variable, whatever the ellipse's shape. Their mean must lie in the
+two-sided 99 % interval of χ²(2N)/N ([0.82, 3.80] for N = 12, mean 2),
+i.e. a uniform scale error of the prediction outside about [0.73, 1.56] is
+caught. The ±10 % band itself cannot be resolved by a test of seconds: the rms
+of N final errors has a relative sd of 0.6–0.7/sqrt(N) (bootstrap of 100
+office runs), ~6–7 % at N = 100 and ~19 % at N = 12. The 100-run figure is
+measured by ``python -m brm_ros.demo.office_experiment --runs 100`` (0.98 brm,
+1.03 shortest, 1.01 minmax; doc/closed_loop.md). 12 runs of each method take
+~25 CPU-seconds (100 took ~210).
 """
 import numpy as np
 import pytest
+from scipy import stats
 
 from brm_ros.demo import office_experiment
 from brm_ros.demo.figures import find_artist
 from brm_ros.demo.prediction import (PredictedProfile, Trace, arrival_states, path_progress, position_sigma,
                                      states_at, targets_from_follower_indices)
 
-RUNS = 100
-METHODS = ("brm", "shortest")
-#: Acceptance band of predicted σ / rms |true − believed| (issue #11).
-BAND = (0.8, 1.25)
-#: Along the path (six comparisons, each with the same ~8 % sd): about ±3 sd.
-ALONG_BAND = (0.75, 1.33)
-#: predicted σ / the localizer's own σ: nearly noise-free (the localizer's σ hardly depends on the
-#: noise draw: 1-1.6 % relative sd per run); measured 1.015 (brm), 1.022 (shortest).
+RUNS = 12
+METHODS = office_experiment.METHODS
+#: predicted σ / the localizer's own σ (factor 1 above).
 FILTER_BAND = (0.95, 1.05)
+#: Two-sided confidence of the χ² checks: at the goal (one per method) and at three waypoints per method
+#: (nine checks: 99.9 % each keeps the chance that a right prediction fails any of them near 1 %).
+GOAL_CONFIDENCE = 0.99
+ALONG_CONFIDENCE = 0.999
 FOLLOWER_TOLERANCE = 0.1   # config/brm_sim.yaml controller.waypoint_tolerance
 
 
@@ -44,6 +56,19 @@ def experiment():
 
 def rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
+
+
+def mean_squared_mahalanobis(errors, covariance) -> float:
+    """Mean of eᵀ Σ⁻¹ e over the rows of ``errors`` (N, 2) for one covariance (2, 2)."""
+    errors = np.asarray(errors)
+    return float(np.mean(np.einsum("ni,ni->n", errors, np.linalg.solve(covariance, errors.T).T)))
+
+
+def chi2_mean_interval(runs: int, confidence: float, dof: int = 2) -> tuple[float, float]:
+    """Interval holding the mean of ``runs`` independent χ²(dof) draws with probability ``confidence``."""
+    tail = (1.0 - confidence) / 2.0
+    low, high = stats.chi2.ppf([tail, 1.0 - tail], dof * runs) / runs
+    return float(low), float(high)
 
 
 def test_every_run_arrives_and_runs_are_reproducible(experiment):
@@ -58,14 +83,18 @@ def test_every_run_arrives_and_runs_are_reproducible(experiment):
 
 def test_predicted_goal_sigma_matches_the_executed_error(experiment):
     rows = {row["method"]: row for row in office_experiment.summarise(experiment)}
+    low, high = chi2_mean_interval(RUNS, GOAL_CONFIDENCE)
     for method in METHODS:
         runs = experiment.of(method)
         # Independent of summarise: the plan's goal covariance and the raw final states.
-        predicted = float(np.sqrt(np.trace(experiment.plans[method].goal_covariance[:2, :2])))
-        executed = rms([np.linalg.norm(e.trace.truth[-1, :2] - e.trace.belief[-1, :2]) for e in runs])
+        covariance = experiment.plans[method].goal_covariance[:2, :2]
+        predicted = float(np.sqrt(np.trace(covariance)))
+        errors = np.array([e.trace.truth[-1, :2] - e.trace.belief[-1, :2] for e in runs])
+        executed = rms(np.linalg.norm(errors, axis=1))
         localizer = float(np.sqrt(np.mean([np.trace(e.trace.covariance[-1][:2, :2]) for e in runs])))
-        assert BAND[0] <= predicted / executed <= BAND[1], (method, predicted, executed)
         assert FILTER_BAND[0] <= predicted / localizer <= FILTER_BAND[1], (method, predicted, localizer)
+        q = mean_squared_mahalanobis(errors, covariance)
+        assert low <= q <= high, (method, q, (low, high), predicted / executed)
         assert rows[method]["ratio"] == pytest.approx(predicted / executed)
         assert rows[method]["localizer_sigma_m"] == pytest.approx(localizer)
         assert rows[method]["arrived"] == RUNS
@@ -93,12 +122,14 @@ def test_prediction_along_the_path_at_waypoints(experiment, method):
     # The waypoints nearest a quarter, half and three quarters of the way (the goal is checked above).
     picks = sorted({int(np.argmin(np.abs(cumulative - f * cumulative[-1]))) for f in (0.25, 0.5, 0.75)})
     states = [first_arrivals(e.trace.truth, plan.waypoints, FOLLOWER_TOLERANCE) for e in runs]
+    low, high = chi2_mean_interval(RUNS, ALONG_CONFIDENCE)
     for k in picks:
-        predicted = float(position_sigma(plan.covariances[k]))      # the search's own per-waypoint output
-        executed = rms([np.linalg.norm(e.trace.truth[i[k], :2] - e.trace.belief[i[k], :2])
-                        for e, i in zip(runs, states)])
+        covariance = plan.covariances[k][:2, :2]                    # the search's own per-waypoint output
+        predicted = float(position_sigma(plan.covariances[k]))
+        errors = np.array([e.trace.truth[i[k], :2] - e.trace.belief[i[k], :2] for e, i in zip(runs, states)])
         localizer = float(np.sqrt(np.mean([np.trace(e.trace.covariance[i[k]][:2, :2]) for e, i in zip(runs, states)])))
-        assert ALONG_BAND[0] <= predicted / executed <= ALONG_BAND[1], (method, k, predicted, executed)
+        q = mean_squared_mahalanobis(errors, covariance)
+        assert low <= q <= high, (method, k, q, (low, high))
         assert FILTER_BAND[0] <= predicted / localizer <= FILTER_BAND[1], (method, k, predicted, localizer)
     # The module's matching (follower target, projection on the leg) gives the same comparison.
     comparison = experiment.along_path(method, cumulative[picks])
