@@ -74,10 +74,12 @@ def nees_bounds(runs, dof=3, confidence=0.95):
     return stats.chi2.ppf([tail, 1 - tail], dof * runs) / runs
 
 
-#: The NEES test runs the ranges at 5 Hz (one sweep per 0.1 m at 0.5 m/s). At the shipped 2.5 Hz the EKF
-#: is mildly over-confident late on the route (measured over 90 runs: average NEES 3.68 at step 300 against
-#: the 95 % bound 3.53; at 5 Hz 2.7-3.2, inside [2.19, 3.94] over 30 runs): sparser readings leave larger
-#: heading errors, where the linearisation of the motion model shows (see README, limitations).
+#: The NEES test runs the ranges at 5 Hz (one sweep per 0.1 m at 0.5 m/s), not the shipped 2.5 Hz. Measured
+#: over 300 runs (seeds 100-399, benchmarks/bench_consistency.py): at 2.5 Hz the average NEES is inside its 95 %
+#: bound at every check step, but the EKF is ~7 % over-confident late on the route (each run's NEES averaged over
+#: steps 201-400: 3.22 ± 0.08 against 3; position and heading alike; its range innovations are consistent: NIS
+#: mean 1.01), so 30-run sets of seeds often leave the 30-run bound (seeds 100-129 at step 300: 4.63 > 3.94; 3
+#: of the 4 sets from 100 to 219 fail a check step). At 5 Hz 3.10 ± 0.07 and every 30-run set passes.
 NEES_RANGE_RATE = 5.0
 
 
