@@ -87,7 +87,7 @@ class ControlNoise:
 
 
 def with_expected_steering(noise: ControlNoise, steering_per_meter: float) -> ControlNoise:
-    """The law of a robot that also turns ``steering_per_meter`` (in total |T|) per metre while driving.
+    """The law of a robot that also turns ``steering_per_meter`` (in total ``|T|``) per metre while driving.
 
     A path follower corrects its heading while it drives: small turns of zero
     mean that the planner's straight edges do not contain, each charged turn
@@ -105,7 +105,7 @@ def with_expected_steering(noise: ControlNoise, steering_per_meter: float) -> Co
     noise : ControlNoise
         The law of the executed motion (the simulator's and the localizer's).
     steering_per_meter : float
-        Expected total |heading correction| per metre driven, rad/m (≥ 0; 0 returns ``noise``).
+        Expected total ``|heading correction|`` per metre driven, rad/m (≥ 0; 0 returns ``noise``).
 
     Returns
     -------
