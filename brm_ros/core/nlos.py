@@ -6,7 +6,7 @@ wall and ``s`` the extra std per √wall: the first two moments of the
 simulator's NLOS law (:mod:`brm_ros.sim.faults`: a Gamma(k, b) delay plus
 N(0, k s²)). The NLOS-aware localizer (:mod:`brm_ros.localization.nlos`)
 and the planner's through-wall range model
-(:class:`brm_ros.planning.world.World`, ``roadmap.nlos_max_walls``) use it.
+(:class:`brm_ros.planning.world.planning_world.PlanningWorld`, ``roadmap.nlos_max_walls``) use it.
 """
 from __future__ import annotations
 

@@ -135,6 +135,10 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
             travelled += radius
 
 
+#: The fields of :class:`PlanningWorld` that are parameters (``roadmap.*`` of the planner's schema).
+WORLD_PARAMETERS = ("robot_radius", "unknown_is_occupied", "occupied_min", "nlos_max_walls")
+
+
 @dataclass(frozen=True)
 class PlanningWorld:
     """Occupancy map, beacons and models, with the obstacle masks derived once.
@@ -191,6 +195,9 @@ class PlanningWorld:
             raise ValueError(f"beacon_ids: {len(ids)} ids for {len(beacons)} beacons")
         object.__setattr__(self, "beacon_ids", ids)
         nonnegative("robot_radius", self.robot_radius)
+        if int(self.occupied_min) != self.occupied_min or not 1 <= self.occupied_min <= 100:
+            # 0 would make every free cell (0 %) an obstacle; above 100 none would be one.
+            raise ValueError(f"occupied_min: must be an integer in [1, 100] %, got {self.occupied_min!r}")
         if int(self.nlos_max_walls) != self.nlos_max_walls or self.nlos_max_walls < 0:
             raise ValueError(f"nlos_max_walls: must be an integer >= 0, got {self.nlos_max_walls!r}")
         if self.nlos_max_walls > 0 and self.nlos is None:
