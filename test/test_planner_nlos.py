@@ -117,6 +117,16 @@ def test_map_update_with_readings_through_walls_equals_full_rebuild(change):
     assert_same_graph(updated, build_roadmap(nlos_world(world, changed), roadmap.params, density=roadmap.density))
 
 
+def test_a_map_of_another_size_keeps_the_readings_through_walls():
+    world, roadmap = nlos_base()
+    grid = world.occupancy_map
+    wider = OccupancyMap(np.hstack([grid.data, np.zeros((grid.data.shape[0], 10), grid.data.dtype)]),
+                         grid.resolution, grid.origin)
+    updated, _ = update_map(roadmap, wider)               # a rebuild on the new grid
+    assert (updated.world.nlos, updated.world.nlos_max_walls) == (NLOS, 2)
+    assert_same_graph(updated, build_roadmap(nlos_world(world, wider), roadmap.params, density=updated.density))
+
+
 def test_beacon_update_with_readings_through_walls_equals_full_rebuild():
     world, roadmap = nlos_base()
     beacons = np.vstack([world.beacons[:2], world.beacons[2] + [1.7, -0.9], world.beacons[3:]])

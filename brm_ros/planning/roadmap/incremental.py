@@ -487,7 +487,8 @@ def _world_on(world: PlanningWorld, occupancy_map: OccupancyMap) -> PlanningWorl
     """``world`` with another occupancy grid (all masks computed from scratch)."""
     return PlanningWorld(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
                  robot_radius=world.robot_radius, unknown_is_occupied=world.unknown_is_occupied,
-                 occupied_min=world.occupied_min, beacon_ids=world.beacon_ids)
+                 occupied_min=world.occupied_min, beacon_ids=world.beacon_ids, nlos=world.nlos,
+                 nlos_max_walls=world.nlos_max_walls)
 
 
 def _resample(roadmap: BeliefRoadmap, world: PlanningWorld, cand, counts: np.ndarray, resample: np.ndarray):
