@@ -86,6 +86,11 @@ def test_trace_re_propagated_by_a_plain_ekf(world, scenario, capsys):
     noise = {**shared["motion"], **params.get("motion", {})}
     model = {**shared["range"], **params.get("range", {})}
     roadmap = params["roadmap"]
+    # The planner charges the follower's expected heading corrections, k rad of |turn| per metre, as turn
+    # noise: σ_T² gains turn_per_sqrt_radian² k per metre driven (doc/parameters.md, roadmap.steering_per_meter).
+    steering = roadmap["steering_per_meter"]
+    noise["turn_per_sqrt_meter"] = float(np.sqrt(noise["turn_per_sqrt_meter"] ** 2
+                                                 + noise["turn_per_sqrt_radian"] ** 2 * steering))
     assert out["model"]["range.max_range"] == model["max_range"]          # the CLI used the file we read
     document = yaml.safe_load(open(_argument(argv, "--beacons")))
     beacons = {entry.get("id", index): (float(entry["x"]), float(entry["y"]))
