@@ -181,10 +181,23 @@ def test_what_the_schema_refuses_the_dataclass_refuses_too(section):
     from brm_ros.planning.world.occupancy_map import OccupancyMap
     from brm_ros.planning.world.planning_world import PlanningWorld
 
+    from brm_ros.core.motion_model import ControlNoise, with_expected_steering
+    from brm_ros.core.nlos import NlosModel
+
     grid = OccupancyMap(np.zeros((10, 10), np.int8), 0.1, (0.0, 0.0, 0.0))
-    build = {"roadmap": lambda name, value: (RoadmapParams(**{name: value}) if name in _field_names(RoadmapParams)
-                                             else PlanningWorld(grid, np.zeros((0, 2)), **{name: value})),
-             "search": lambda name, value: SearchParams(**{name: value})}[section]
+    # The planner's parameters that are no dataclass field go where planner.world_from_parameters puts them.
+    prediction = {"steering_per_meter": lambda value: with_expected_steering(ControlNoise(), value),
+                  "nlos_bias_per_wall": lambda value: NlosModel(bias_per_wall=value),
+                  "nlos_std_per_wall": lambda value: NlosModel(std_per_wall=value)}
+
+    def build_roadmap_part(name, value):
+        if name in prediction:
+            return prediction[name](value)
+        if name in _field_names(RoadmapParams):
+            return RoadmapParams(**{name: value})
+        return PlanningWorld(grid, np.zeros((0, 2)), **{name: value})
+
+    build = {"roadmap": build_roadmap_part, "search": lambda name, value: SearchParams(**{name: value})}[section]
     checked = 0
     for parameter in PLANNER:
         if not parameter.name.startswith(section + "."):

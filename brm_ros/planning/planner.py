@@ -14,8 +14,11 @@ from typing import Any, Callable, Mapping, Optional, Union
 
 import numpy as np
 
+from brm_ros.core.motion_model import ControlNoise, with_expected_steering
+from brm_ros.core.nlos import NlosModel
 from brm_ros.parameters.model import START_VARIANCES, control_noise_from, range_model_from
 from brm_ros.parameters.covariance import covariance_from_list, covariance_matrix
+from brm_ros.planning.schema import STEERING_PER_METER
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.roadmap.query import AttachCache, Query, attach_query
 from brm_ros.planning.search import compiled_search
@@ -32,8 +35,21 @@ def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[
     """A :class:`PlanningWorld` with the models and obstacle settings of a parameter set."""
     obstacles = {name: params[f"roadmap.{name}"] for name in WORLD_PARAMETERS if f"roadmap.{name}" in params}
     return PlanningWorld(occupancy_map, np.asarray(beacons, float).reshape(-1, 2),
-                         noise=control_noise_from(params), range_model=range_model_from(params),
-                         beacon_ids=beacon_ids, **obstacles)
+                         noise=planning_noise(params), range_model=range_model_from(params),
+                         beacon_ids=beacon_ids, nlos=NlosModel(float(params.get("roadmap.nlos_bias_per_wall", 0.3)),
+                                                               float(params.get("roadmap.nlos_std_per_wall", 0.1))),
+                         **obstacles)
+
+
+def planning_noise(params: Mapping[str, Any]) -> ControlNoise:
+    """The ``motion.*`` law with the follower's expected steering (``roadmap.steering_per_meter``) folded in.
+
+    The simulator and the localizer use ``motion.*`` as it is (they see the
+    follower's real turns); the planner's straight edges charge the expected
+    ones (:func:`~brm_ros.core.motion_model.with_expected_steering`).
+    """
+    return with_expected_steering(control_noise_from(params),
+                                  float(params.get("roadmap.steering_per_meter", STEERING_PER_METER)))
 
 
 def default_start_covariance(params: Mapping[str, Any]) -> np.ndarray:
@@ -298,4 +314,4 @@ def resolve_parameters(params=None, overrides: Optional[Mapping[str, Any]] = Non
 
 
 __all__ = ["BeliefPlanner", "PlanningError", "SearchParams", "default_start_covariance", "plan_steps",
-           "resolve_parameters", "step_covariances", "world_from_parameters"]
+           "planning_noise", "resolve_parameters", "step_covariances", "world_from_parameters"]

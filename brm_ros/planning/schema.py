@@ -24,6 +24,10 @@ from brm_ros.planning.search.measures import BLOCKS, MEASURES
 from brm_ros.planning.search.search_params import SearchParams
 from brm_ros.planning.world.planning_world import WORLD_PARAMETERS, PlanningWorld
 
+#: Heading corrections of the shipped waypoint follower per metre driven (rad/m): measured on the office
+#: plans (brm 0.087, shortest 0.081, minmax 0.089 over 10 runs each; benchmarks/bench_steering.py).
+STEERING_PER_METER = 0.085
+
 _ROADMAP = {
     "samples": ("", {"low": 1}, "mean poses sampled in free space"),
     "sampler": ("", {"choices": SAMPLERS}, "where the poses are sampled (medial_axis is the paper's)"),
@@ -42,7 +46,20 @@ _OBSTACLES = {
     "robot_radius": ("m", {"low": 0.0}, "obstacles are inflated by this"),
     "unknown_is_occupied": ("", {}, "unknown cells (-1) count as obstacles"),
     "occupied_min": ("%", {"low": 1, "high": 100}, "a cell at or above this is an obstacle"),
+    "nlos_max_walls": ("", {"low": 0}, "the planner's range model: 0 = walls block a beacon; k > 0 = a beacon "
+                                        "behind 1 … k walls answers with nlos_bias_per_wall² + nlos_std_per_wall² "
+                                        "more variance per wall (as the NLOS-aware localizer expects)"),
 }
+#: Planner parameters that are not dataclass fields: the follower's expected steering (folded into the
+#: planner's control noise, planner.planning_noise) and the NLOS law of the through-wall readings (NlosModel).
+_PREDICTION = (
+    Parameter("steering_per_meter", DOUBLE, STEERING_PER_METER,
+              "heading corrections (total |turn|) the path follower is expected to make per metre driven: the "
+              "prediction charges them turn noise, turn_per_sqrt_radian² × this per metre (0 = none)", "rad/m",
+              low=0.0),
+    Parameter("nlos_bias_per_wall", DOUBLE, 0.3, "with nlos_max_walls > 0: mean extra range per wall", "m", low=0.0),
+    Parameter("nlos_std_per_wall", DOUBLE, 0.1, "with nlos_max_walls > 0: extra range std per √wall", "m", low=0.0),
+)
 _SEARCH = {
     "method": ("", {"choices": METHODS}, "search method"),
     "measure": ("", {"choices": MEASURES}, "uncertainty measure of a covariance"),
@@ -62,7 +79,8 @@ ROADMAP = Section(
     "Roadmap construction (paper Alg. 1); a change rebuilds the roadmap in the background.",
     block("roadmap", *dataclass_parameters(RoadmapParams, _ROADMAP),
           *dataclass_parameters(PlanningWorld, _OBSTACLES,
-                                exclude=set(field.name for field in fields(PlanningWorld)) - set(WORLD_PARAMETERS))))
+                                exclude=set(field.name for field in fields(PlanningWorld)) - set(WORLD_PARAMETERS)),
+          *_PREDICTION))
 
 SEARCH = Section(
     "search", "Belief search (`search.*`, brm_planner)",

@@ -470,7 +470,8 @@ def _world_on(world: PlanningWorld, occupancy_map: OccupancyMap) -> PlanningWorl
     """``world`` with another occupancy grid (all masks computed from scratch)."""
     return PlanningWorld(occupancy_map, world.beacons, noise=world.noise, range_model=world.range_model,
                  robot_radius=world.robot_radius, unknown_is_occupied=world.unknown_is_occupied,
-                 occupied_min=world.occupied_min, beacon_ids=world.beacon_ids)
+                 occupied_min=world.occupied_min, beacon_ids=world.beacon_ids, nlos=world.nlos,
+                 nlos_max_walls=world.nlos_max_walls)
 
 
 def _resample(roadmap: BeliefRoadmap, world: PlanningWorld, cand, counts: np.ndarray, resample: np.ndarray):
@@ -568,6 +569,8 @@ def _sight_patches(roadmap: BeliefRoadmap, world: PlanningWorld, forward: np.nda
     seen = _pairwise_visible(world, points, world.beacons[beacon])
     was_seen = _pairwise_visible(roadmap.world, points, roadmap.world.beacons[beacon])
     differs = seen != was_seen
+    if world.through_walls:
+        differs |= seen          # the walls on a sight line may have changed without its visibility
     if not differs.any():
         return empty[:1] + (len(step),)
     mirror = mirror[differs]
@@ -646,7 +649,7 @@ def _pairwise_visible(world: PlanningWorld, points: np.ndarray, beacons: np.ndar
     seen = (squared <= model.max_range ** 2) & (squared > MIN_BEARING_DISTANCE ** 2)
     if model.line_of_sight and seen.any():
         index = np.flatnonzero(seen)
-        seen[index] = world.line_of_sight(points[index], beacons[index])
+        seen[index] = world.sight(points[index], beacons[index])
     return seen
 
 

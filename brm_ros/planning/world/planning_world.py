@@ -15,8 +15,10 @@ import numpy as np
 from scipy import ndimage
 
 from brm_ros.core.motion_model import ControlNoise
+from brm_ros.core.nlos import NlosModel
 from brm_ros.core.range_model import RangeModel, measurement_information, visible_beacons
 from brm_ros.core.validation import finite_array, nonnegative
+from brm_ros.core.walls import count_wall_crossings
 from brm_ros.planning.world import collision
 from brm_ros.planning.world.distance_transform import distance_transform, squared_distance_transform
 from brm_ros.planning.world.occupancy_map import OccupancyMap
@@ -203,7 +205,7 @@ def _march(points: np.ndarray, direction: np.ndarray, length: np.ndarray, cleara
 
 
 #: The fields of :class:`PlanningWorld` that are parameters (``roadmap.*`` of the planner's schema).
-WORLD_PARAMETERS = ("robot_radius", "unknown_is_occupied", "occupied_min")
+WORLD_PARAMETERS = ("robot_radius", "unknown_is_occupied", "occupied_min", "nlos_max_walls")
 
 
 @dataclass(frozen=True)
@@ -225,6 +227,14 @@ class PlanningWorld:
         Occupancy (percent) at or above which a cell is an obstacle.
     beacon_ids : sequence of int, optional
         Beacon identifiers (default: 0..B-1).
+    nlos : NlosModel, optional
+        Through-wall readings (with ``nlos_max_walls`` > 0 and ``range_model.line_of_sight``).
+    nlos_max_walls : int
+        0 (default): walls block a beacon. k > 0: a beacon behind 1 … k walls
+        (raw obstacle runs, :func:`brm_ros.core.walls.count_wall_crossings`)
+        still answers, its reading with ``nlos.extra_variance(walls)`` more
+        variance: what the NLOS-aware localizer expects of it (the bias it
+        subtracts changes the mean, not the covariance). Beyond k walls: no reading.
     """
 
     occupancy_map: OccupancyMap
@@ -235,6 +245,8 @@ class PlanningWorld:
     unknown_is_occupied: bool = True
     occupied_min: int = 65
     beacon_ids: tuple[int, ...] | None = None
+    nlos: Optional[NlosModel] = None
+    nlos_max_walls: int = 0
     obstacles: np.ndarray = field(init=False, repr=False)
     inflated: np.ndarray = field(init=False, repr=False)
     #: Squared :func:`obstacle_distance` of ``obstacles`` (cells², exact integers, uint32: half the bytes of the
@@ -257,6 +269,10 @@ class PlanningWorld:
         if int(self.occupied_min) != self.occupied_min or not 1 <= self.occupied_min <= 100:
             # 0 would make every free cell (0 %) an obstacle; above 100 none would be one.
             raise ValueError(f"occupied_min: must be an integer in [1, 100] %, got {self.occupied_min!r}")
+        if int(self.nlos_max_walls) != self.nlos_max_walls or self.nlos_max_walls < 0:
+            raise ValueError(f"nlos_max_walls: must be an integer >= 0, got {self.nlos_max_walls!r}")
+        if self.nlos_max_walls > 0 and self.nlos is None:
+            raise ValueError("nlos_max_walls > 0 needs an NlosModel (nlos)")
         obstacles = self.occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         object.__setattr__(self, "obstacles", obstacles)
         squared = obstacle_distance_squared(obstacles)     # one transform serves inflation and clearance
@@ -330,7 +346,8 @@ class PlanningWorld:
         if (occupancy_map.data.shape != self.occupancy_map.data.shape
                 or occupancy_map.resolution != self.occupancy_map.resolution):
             return PlanningWorld(occupancy_map, self.beacons, self.noise, self.range_model, self.robot_radius,
-                         self.unknown_is_occupied, self.occupied_min, self.beacon_ids)
+                                 self.unknown_is_occupied, self.occupied_min, self.beacon_ids, self.nlos,
+                                 self.nlos_max_walls)
         obstacles = occupancy_map.obstacle_mask(self.unknown_is_occupied, self.occupied_min)
         changed = obstacles != self.obstacles
         if not changed.any():
@@ -373,6 +390,32 @@ class PlanningWorld:
                                                     beacons[rest], ignore_endpoint_cells=True)
         return visible
 
+    @property
+    def through_walls(self) -> bool:
+        """Whether beacons behind walls answer (``nlos_max_walls`` > 0 and walls matter at all)."""
+        return self.nlos_max_walls > 0 and self.range_model.line_of_sight
+
+    def walls(self, points, beacons) -> np.ndarray:
+        """(P,) int, pairwise: walls between point p and beacon p, 0 where :meth:`line_of_sight` holds.
+
+        Elsewhere the raw obstacle runs on the segment, at least 1 (the two
+        tests sample the segment differently; a pair out of sight crosses a wall).
+        """
+        points = np.asarray(points, float).reshape(-1, 2)
+        beacons = np.asarray(beacons, float).reshape(-1, 2)
+        walls = np.zeros(len(points), dtype=np.int64)
+        hidden = np.flatnonzero(~self.line_of_sight(points, beacons))
+        if hidden.size:
+            walls[hidden] = np.maximum(count_wall_crossings(self.occupancy_map, self.obstacles, points[hidden],
+                                                            beacons[hidden]), 1)
+        return walls
+
+    def sight(self, points, beacons) -> np.ndarray:
+        """(P,) bool, pairwise: beacon p answers at point p (in line of sight, or behind ≤ ``nlos_max_walls`` walls)."""
+        if not self.through_walls:
+            return self.line_of_sight(points, beacons)
+        return self.walls(points, beacons) <= self.nlos_max_walls
+
     def visible(self, positions) -> np.ndarray:
         """(..., B) bool: beacons giving a reading at each position.
 
@@ -382,18 +425,27 @@ class PlanningWorld:
         """
         positions = np.asarray(positions, dtype=float)
         if positions.ndim < 2 or positions.shape[0] <= VISIBLE_CHUNK:
-            return visible_beacons(positions, self.beacons, self.range_model, self.line_of_sight)
+            return visible_beacons(positions, self.beacons, self.range_model, self.sight)
         out = np.empty(positions.shape[:-1] + (len(self.beacons),), dtype=bool)
         for start in range(0, positions.shape[0], VISIBLE_CHUNK):
             out[start:start + VISIBLE_CHUNK] = visible_beacons(positions[start:start + VISIBLE_CHUNK], self.beacons,
-                                                               self.range_model, self.line_of_sight)
+                                                               self.range_model, self.sight)
         return out
 
     def information(self, states, visible=None) -> np.ndarray:
-        """(..., 3, 3): measurement information M at each state."""
+        """(..., 3, 3): measurement information M at each state (through-wall readings weighted by their variance)."""
         if visible is None:
             visible = self.visible(states)
-        return measurement_information(states, self.beacons, self.range_model, visible)
+        if not self.through_walls:
+            return measurement_information(states, self.beacons, self.range_model, visible)
+        states = np.asarray(states, float)
+        visible = np.broadcast_to(np.asarray(visible, dtype=bool), states.shape[:-1] + (len(self.beacons),))
+        extra = np.zeros(visible.shape)
+        point_index, beacon_index = np.nonzero(visible.reshape(-1, len(self.beacons)))
+        if point_index.size:
+            walls = self.walls(states.reshape(-1, 3)[point_index, :2], self.beacons[beacon_index])
+            extra.reshape(-1, len(self.beacons))[point_index, beacon_index] = self.nlos.extra_variance(walls)
+        return measurement_information(states, self.beacons, self.range_model, visible, extra)
 
 
 def _reinflate(inflated: np.ndarray, obstacles: np.ndarray, changed: np.ndarray, radius_m: float,
