@@ -70,6 +70,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="exact: stop after N labels and return the best plan so far (marked incomplete)")
     parser.add_argument("--max-edges", type=int, default=None, metavar="N",
                         help="exact: only walks of at most N edges")
+    parser.add_argument("--max-position-sigma", type=float, default=None, metavar="S",
+                        help="bounded: the shortest path whose position sigma sqrt(tr Sxy) stays <= S [m] after "
+                             "every EKF step (default: search.max_position_sigma)")
     parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
     parser.add_argument("--model", default=None,
                         help=f"shared motion/range model file, read before --params (default: {default_model_file()})")
@@ -105,6 +108,8 @@ def plan_summary(plan: Plan) -> dict:
         "labels_created": plan.labels_created,
         "labels_pruned": plan.labels_pruned,
         "max_collision_probability": plan.max_collision_probability,
+        "max_position_sigma": plan.max_position_sigma,
+        "peak_sigma": plan.peak_sigma,
     }
 
 
@@ -134,7 +139,8 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
 
     # The params file's search.* constraints, each overridden by its flag when given.
     flags = {name: getattr(args, name) for name in ("max_collision_probability", "length_weight", "max_uncertainty",
-                                                    "dominance_tolerance", "label_budget", "max_edges")
+                                                    "dominance_tolerance", "label_budget", "max_edges",
+                                                    "max_position_sigma")
              if getattr(args, name) is not None}
     search = dataclasses.replace(search, **flags)
     planner = BeliefPlanner.build(world, roadmap_params, search, progress, start_covariance=start_covariance,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from .spec import BOOL, DOUBLE, INTEGER, STRING, Parameter, Section, block
 
 SAMPLERS = ("uniform", "medial_axis", "beacon_biased")
-METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
+METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact", "bounded")
 MEASURES = ("trace", "determinant", "max_eigenvalue")
 MEASURE_BLOCKS = ("full", "position")
 
@@ -63,4 +63,6 @@ SEARCH = Section(
                   low=0.0),
         Parameter("label_budget", INTEGER, 20000, "exact: labels before the best plan so far is returned", low=1),
         Parameter("max_edges", INTEGER, 0, "exact: only walks of at most this many edges (0 = no limit)", low=0),
+        Parameter("max_position_sigma", DOUBLE, 0.0, "bounded: the shortest path whose position σ = √tr Σxy stays "
+                  "≤ this after every EKF step (0 = unset; bounded requires it)", "m", low=0.0),
     ))

@@ -52,6 +52,11 @@ class Plan:
         the lower bound).
     max_collision_probability : float
         The bound δ the plan was searched under (1.0: none).
+    max_position_sigma : float or None
+        ``bounded``: the bound S [m] on σ after every EKF step (None: none).
+    peak_sigma : float or None
+        ``bounded``: the largest σ = √tr Σxy after any EKF step of the plan
+        [m], start included, as the search checked it.
     """
 
     method: str
@@ -68,6 +73,8 @@ class Plan:
     labels_created: int = 0
     labels_pruned: int = 0
     max_collision_probability: float = 1.0
+    max_position_sigma: Optional[float] = None
+    peak_sigma: Optional[float] = None
 
     @property
     def goal_covariance(self) -> np.ndarray:

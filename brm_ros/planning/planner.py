@@ -33,7 +33,7 @@ class SearchParams:
     Attributes
     ----------
     method : str
-        ``brm``, ``brm-ekf``, ``minmax``, ``shortest`` or ``exact``.
+        ``brm``, ``brm-ekf``, ``minmax``, ``shortest``, ``exact`` or ``bounded``.
     measure, measure_block : str
         See :func:`brm_ros.planning.measures.make_measure`.
     max_planning_time : float
@@ -50,6 +50,9 @@ class SearchParams:
         ``exact``: labels before the best plan so far is returned.
     max_edges : int
         ``exact``: only walks of at most this many edges (0 = no limit).
+    max_position_sigma : float
+        ``bounded``: the largest position σ = √tr Σxy [m] after any EKF step
+        (0 = unset; ``bounded`` requires it).
     """
 
     method: str = "brm"
@@ -62,6 +65,7 @@ class SearchParams:
     dominance_tolerance: float = 1e-5
     label_budget: int = 20_000
     max_edges: int = 0
+    max_position_sigma: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -72,7 +76,7 @@ class SearchParams:
         if not 0.0 < float(self.max_collision_probability) <= 1.0:
             raise ValueError("search.max_collision_probability: must be in (0, 1], got "
                              f"{self.max_collision_probability!r}")
-        for name in ("length_weight", "max_uncertainty", "dominance_tolerance"):
+        for name in ("length_weight", "max_uncertainty", "dominance_tolerance", "max_position_sigma"):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"search.{name}: must be a finite number >= 0, got {getattr(self, name)!r}")
@@ -98,7 +102,8 @@ class SearchParams:
                 "max_uncertainty": float(self.max_uncertainty) or None,
                 "dominance_tolerance": float(self.dominance_tolerance),
                 "label_budget": int(self.label_budget),
-                "max_edges": int(self.max_edges) or None}
+                "max_edges": int(self.max_edges) or None,
+                "max_position_sigma": float(self.max_position_sigma) or None}
 
 
 def world_from_parameters(occupancy_map: OccupancyMap, beacons, params: Mapping[str, Any],

@@ -15,6 +15,9 @@
   dominated in the PSD order, revisits allowed: optimal on the roadmap for the
   monotone measures (:mod:`brm_ros.planning.exact_search`), with an optional
   length weight, uncertainty bound, hop limit and label budget.
+* ``bounded``  — the shortest path whose position σ = √tr Σxy stays ≤
+  ``max_position_sigma`` after every EKF step of the driven trajectory: exact
+  and complete (:mod:`brm_ros.planning.bounded_search`).
 
 Collision-probability bound (``max_collision_probability`` δ < 1, every
 method): an edge exists for a search only when it is admissible from the
@@ -41,6 +44,7 @@ import numpy as np
 from ..core.validation import covariance_array
 from . import compiled_search
 from .baselines import admissible_shortest, shortest_path
+from .bounded_search import bounded_search
 from .collision_risk import QueryRisk
 from .errors import PlanningError, no_path
 from .exact_search import exact_search
@@ -50,14 +54,14 @@ from .plan import Plan, follow_path
 from .propagation import drive_by_ekf, drive_by_transfer, make_propagate
 from .query import Query
 
-METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
+METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact", "bounded")
 
 def plan_query(query: Query, start_covariance, method: str = "brm", measure: str = "trace",
                block: str = "full", max_planning_time: Optional[float] = None, *,
                max_collision_probability: float = 1.0, length_weight: float = 0.0,
                max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
                label_budget: int = 20_000, max_edges: Optional[int] = None,
-               compiled: Optional[bool] = None) -> Plan:
+               max_position_sigma: Optional[float] = None, compiled: Optional[bool] = None) -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -85,6 +89,10 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         ``exact``: stop after this many labels (incomplete plan).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
+    max_position_sigma : float, optional
+        ``bounded`` (required there): S [m], the largest position σ = √tr Σxy
+        allowed after any EKF step; ``dominance_tolerance`` is not used by
+        ``bounded`` (its pruning is exact).
     compiled : bool, optional
         ``brm`` / ``minmax`` (and ``exact``'s incumbent): None (default) runs
         the compiled loop (:mod:`brm_ros.planning.compiled_search`) where it
@@ -121,7 +129,10 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     edges = None                                # the path's edges, when the search knows them
     search_propagate = make_propagate(drive, risk)
     extra: dict = {"max_collision_probability": float(max_collision_probability)}
-    if method == "shortest":
+    if method == "bounded":
+        nodes, expansions, edges, extra = _bounded(query, start_covariance, max_position_sigma, risk, deadline,
+                                                   extra)
+    elif method == "shortest":
         nodes, expansions = shortest_path(query)
         if risk.active:
             nodes, expansions, extra = admissible_shortest(query, nodes, start_covariance, metric, risk,
@@ -182,6 +193,19 @@ def _best_label_search(query, start_covariance, metric, measure_block, risk, min
     if result is None:
         raise PlanningError("NO_VALID_PATH", "the goal is not reachable on the roadmap")
     return result
+
+
+def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra):
+    if max_position_sigma is None:
+        raise PlanningError("INVALID_PARAMETER", "bounded: max_position_sigma [m] is required "
+                                                 "(search.max_position_sigma, --max-position-sigma)")
+    if risk.active:
+        raise PlanningError("INVALID_PARAMETER", "bounded: not combined with max_collision_probability < 1")
+    result = bounded_search(query, start_covariance, max_position_sigma, deadline=deadline)
+    extra.update(complete=True, stop_reason="", labels_created=result.labels_created,
+                 labels_pruned=result.labels_pruned, max_position_sigma=float(max_position_sigma),
+                 peak_sigma=result.peak_sigma)
+    return result.nodes, result.expansions, np.asarray(result.edges, np.int64), extra
 
 
 def _exact(query, start_covariance, metric, measure_block, risk, deadline, extra, compiled, length_weight,

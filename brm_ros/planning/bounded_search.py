@@ -1,0 +1,313 @@
+"""The shortest path that stays localised: ``bounded``, exact and complete on the roadmap.
+
+An operator rarely asks for "the least uncertain path at any length"; the
+question is "the shortest path on which the robot stays localised to within
+S metres": the position uncertainty σ = √tr Σxy [m] must stay ≤ S after every
+EKF step of the driven trajectory — every step of every turn in place and every
+step along an edge, exactly the steps ``brm-plan --trace`` lists — from the
+start belief to the goal.
+
+Search
+------
+A label is (length g, Σ, the walk so far); it lives on a state (node, arrival
+edge), because the arrival edge fixes the heading the robot turns from.
+Labels are taken in order of g + h(node), with h the exact shortest roadmap
+distance to the goal (Dijkstra on the reversed graph: A* with a consistent,
+tight estimate). Expanding a label turns onto each out-edge and drives it by
+its sequential EKF steps (:mod:`brm_ros.planning.bounded_kernel`), dropping a
+move as soon as one step has tr Σxy > S². Walks may revisit nodes (a loop
+past a beacon can be the only way to stay localised).
+
+Pruning (exact): a move is dropped when an earlier one is no longer and no
+more uncertain in the PSD order at the same point of the trajectory, checked
+twice:
+
+* on the **departing state** (the out-edge, after the turn onto it): labels
+  that reached the node by different edges meet here, with the same heading;
+* on the **arrival state** (the edge, at its end).
+
+The EKF's predict (G Σ Gᵀ + R) and update ((Σ̄⁻¹ + M)⁻¹) are monotone in the
+PSD order, so from Σ' ⪯ Σ every later step of every continuation is at least
+as certain, and a g' ≤ g walk is no longer: nothing is lost. The first goal
+label taken is therefore the shortest feasible walk (``complete = True``);
+when the labels run out, no walk keeps the bound and ``NO_VALID_PATH`` says so,
+with the least bound that is achievable (the same loop ordered by the largest
+tr Σxy so far: a bottleneck search whose first goal label has the least
+largest σ of all walks, within the label budget).
+
+Tolerances: PSD comparisons accept differences down to −1e-12 of the larger
+covariance's entries (round-off only). An optional ``dominance_ratio`` ε
+accepts Σ' ⪯ Σ + εI: faster on maps with many near-equal walks, but then the
+answer is only guaranteed shortest among walks feasible by a margin; the
+returned plan itself always keeps the bound (its steps are the ones checked).
+
+The covariances a plan reports are those of the roadmap's transfers, as for
+every method; the bound is checked on the sequential steps, the same numbers
+to round-off (tested).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .errors import PlanningError
+from .query import Query
+
+#: PSD comparisons accept differences down to −ROUND_OFF × the larger covariance's largest entry.
+ROUND_OFF = 1e-12
+#: Labels stored before a search gives up (OUT_OF_LABELS: TIMEOUT, not a proof either way).
+DEFAULT_LABEL_BUDGET = 2_000_000
+
+
+@dataclass(frozen=True)
+class BoundedResult:
+    """What one :func:`bounded_search` found.
+
+    Attributes
+    ----------
+    nodes, edges : tuple of int
+        The walk: query node ids from start to goal, query edge ids between them.
+    length : float
+        Walk length [m].
+    peak_sigma : float
+        Largest σ = √tr Σxy after any step of the walk [m] (the start's included).
+    labels_created, labels_pruned, expansions : int
+        Labels stored, moves dropped (over the bound or dominated), labels expanded.
+    """
+
+    nodes: tuple
+    edges: tuple
+    length: float
+    peak_sigma: float
+    labels_created: int
+    labels_pruned: int
+    expansions: int
+
+
+class SearchGraph:
+    """The query graph as the kernel reads it: one CSR of out-slots, the step stores and the distance to go.
+
+    Parameters
+    ----------
+    query : Query
+    """
+
+    def __init__(self, query: Query) -> None:
+        roadmap = query.roadmap
+        count, base = query.node_count, roadmap.edge_count
+        sources = np.concatenate([roadmap.edge_source, query.extra_source]).astype(np.int64)
+        order = np.argsort(sources, kind="stable")             # per node: roadmap edges, then the query's
+        self.out_start = np.searchsorted(sources[order], np.arange(count + 1)).astype(np.int64)
+        self.out_edge = order.astype(np.int64)
+        targets = np.concatenate([roadmap.edge_target, query.extra_target]).astype(np.int64)
+        self.out_target = targets[order]
+        lengths = np.concatenate([roadmap.edge_length, query.extra_length]).astype(float)
+        self.out_length = lengths[order]
+        self.out_heading = np.concatenate([roadmap.edge_heading, query.extra_heading]).astype(float)[order]
+        is_extra = order >= base
+        self.out_store = is_extra.astype(np.int64)
+        local = np.where(is_extra, order - base, order)
+        first = np.where(is_extra, query.extra_steps.offsets[np.minimum(local, len(query.extra_length))],
+                         roadmap.steps.offsets[np.minimum(local, base)])
+        last = np.where(is_extra, query.extra_steps.offsets[np.minimum(local + 1, len(query.extra_length))],
+                        roadmap.steps.offsets[np.minimum(local + 1, base)])
+        self.out_first, self.out_last = first.astype(np.int64), last.astype(np.int64)
+        self.stores = tuple(np.ascontiguousarray(array, float) for store in (roadmap.steps, query.extra_steps)
+                            for array in (store.G, store.R, store.M))
+        self.sweep_information = np.ascontiguousarray(query.sweep_information(np.arange(count)), float)
+        noise = roadmap.world.noise
+        self.noise = np.array([noise.down_floor ** 2, noise.cross_floor ** 2, noise.turn_floor ** 2,
+                               noise.turn_per_sqrt_radian ** 2])
+        self.turn_step = float(roadmap.params.turn_step)
+        self.edge_count = base + len(query.extra_length)
+        self._edge_source, self._edge_target, self._edge_length = sources, targets, lengths
+        self.goal = query.goal
+        self.to_goal = distance_to_goal(count, sources, targets, lengths, query.goal)
+        self._floor: Optional[np.ndarray] = None
+
+    @property
+    def floor_peak(self) -> np.ndarray:
+        """Per out-slot: the largest tr Σxy [m²] of the edge's drive from Σ = 0 (a lower bound from any belief)."""
+        if self._floor is None:
+            self._floor = np.asarray(kernel().floor_peaks(self.out_first, self.out_last, self.out_store,
+                                                          *self.stores), float)
+        return self._floor
+
+    def distance_to_goal(self, usable: np.ndarray) -> np.ndarray:
+        """:func:`distance_to_goal` over the usable out-slots only [m]. Shape (N,)."""
+        edges = self.out_edge[usable]
+        return distance_to_goal(len(self.out_start) - 1, self._edge_source[edges], self._edge_target[edges],
+                                self._edge_length[edges], self.goal)
+
+
+def distance_to_goal(count: int, sources: np.ndarray, targets: np.ndarray, lengths: np.ndarray,
+                     goal: int) -> np.ndarray:
+    """Shortest distance [m] from every node to ``goal`` along directed edges (inf: none). Shape (count,).
+
+    Parallel edges keep their shortest length (a sparse matrix would add them).
+    """
+    key = sources * count + targets
+    order = np.lexsort((lengths, key))
+    first = np.ones(len(order), bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    keep = order[first]
+    # reversed graph: edge (s → t) becomes (t → s); zero lengths kept as tiny weights (a sparse zero vanishes)
+    graph = csr_matrix((np.maximum(lengths[keep], 1e-300), (targets[keep], sources[keep])), shape=(count, count))
+    return np.asarray(dijkstra(graph, directed=True, indices=goal), float)
+
+
+def kernel():
+    """The label loop (:mod:`brm_ros.planning.bounded_kernel`), compiled on first use when numba is available."""
+    from . import bounded_kernel
+    return bounded_kernel
+
+
+def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: int, bound: float,
+         dominance_ratio: float, label_budget: int, usable: Optional[np.ndarray] = None):
+    """One kernel run; ``usable`` (per out-slot, bool): the slots the walk may take (default all)."""
+    module = kernel()
+    out_start = graph.out_start
+    if usable is not None and not usable.all():
+        out_start, slots = _restrict(graph, usable)
+    else:
+        slots = slice(None)
+    estimate = graph.to_goal if usable is None else graph.distance_to_goal(usable)
+    if mode != module.BY_LENGTH:                                # inf still marks the nodes with no way on
+        estimate = np.where(np.isfinite(estimate), 0.0, np.inf)
+    return module.bounded_labels(
+        mode, float(bound), int(query.start), int(query.goal), np.ascontiguousarray(start_covariance, float),
+        float(query.start_pose[2]), out_start, graph.out_edge[slots], graph.out_target[slots],
+        graph.out_length[slots], graph.out_heading[slots], graph.out_store[slots], graph.out_first[slots],
+        graph.out_last[slots], *graph.stores, graph.sweep_information, graph.noise, graph.turn_step,
+        np.ascontiguousarray(estimate, float), int(graph.edge_count), float(dominance_ratio), ROUND_OFF,
+        int(label_budget))
+
+
+def _restrict(graph: SearchGraph, usable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR of the usable slots only: (out_start (N + 1,), the kept slot indices)."""
+    kept = np.flatnonzero(usable)
+    per_node = np.add.reduceat(usable.astype(np.int64), graph.out_start[:-1]) if len(usable) else \
+        np.zeros(len(graph.out_start) - 1, np.int64)
+    per_node = np.where(np.diff(graph.out_start) > 0, per_node, 0)       # reduceat of an empty run: not 0
+    return np.concatenate([[0], np.cumsum(per_node)]).astype(np.int64), kept
+
+
+def _walk(result) -> tuple[tuple, tuple]:
+    _, goal_label, _, _, _, label_node, label_edge, label_parent, _, _ = result
+    nodes, edges = [], []
+    label = int(goal_label)
+    while label >= 0:
+        nodes.append(int(label_node[label]))
+        if label_edge[label] >= 0:
+            edges.append(int(label_edge[label]))
+        label = int(label_parent[label])
+    return tuple(reversed(nodes)), tuple(reversed(edges))
+
+
+def least_achievable_sigma(query: Query, start_covariance, *, label_budget: int = DEFAULT_LABEL_BUDGET,
+                           graph: Optional[SearchGraph] = None) -> Optional[float]:
+    """The least S for which a walk to the goal keeps σ ≤ S at every step [m]; None if the goal is unreachable.
+
+    The bounded loop ordered by the largest tr Σxy so far (a bottleneck
+    search with the same PSD pruning); its first goal label has the least
+    largest σ of all walks.
+
+    Raises
+    ------
+    PlanningError
+        TIMEOUT when the label budget runs out first.
+    """
+    graph = graph or SearchGraph(query)
+    module = kernel()
+    result = _run(graph, query, np.asarray(start_covariance, float), module.BY_PEAK, np.inf, 0.0, label_budget)
+    if result[0] == module.OUT_OF_LABELS:
+        raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the least σ bound")
+    if result[0] == module.EXHAUSTED:
+        return None
+    return float(np.sqrt(result[9][result[1]]))
+
+
+def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
+                   deadline: Optional[float] = None, label_budget: int = DEFAULT_LABEL_BUDGET,
+                   dominance_ratio: float = 0.0) -> BoundedResult:
+    """The shortest walk on which σ = √tr Σxy stays ≤ ``max_position_sigma`` after every EKF step.
+
+    Parameters
+    ----------
+    query : Query
+    start_covariance : array_like, shape (3, 3)
+        Σ0 [m², m², rad²]; its own σ must keep the bound too.
+    max_position_sigma : float
+        S [m], > 0.
+    deadline : float, optional
+        ``time.perf_counter()`` value: a search that ends past it raises
+        TIMEOUT (the compiled loop is bounded by ``label_budget``, checked
+        when it returns).
+    label_budget : int
+        Labels stored before the search gives up (TIMEOUT).
+    dominance_ratio : float
+        ε [m², rad²] of the dominance test Σ' ⪯ Σ + εI (0: exact; see the module docstring).
+
+    Returns
+    -------
+    BoundedResult
+
+    Raises
+    ------
+    PlanningError
+        INVALID_PARAMETER for a bad bound; NO_VALID_PATH when no walk keeps
+        the bound (the search is complete), naming the least achievable
+        bound; TIMEOUT at the label budget or past ``deadline``.
+    """
+    sigma = float(max_position_sigma)
+    if not np.isfinite(sigma) or sigma <= 0:
+        raise PlanningError("INVALID_PARAMETER", "bounded: max_position_sigma must be a finite number of metres > 0, "
+                                                 f"got {max_position_sigma!r}")
+    if not np.isfinite(dominance_ratio) or dominance_ratio < 0:
+        raise PlanningError("INVALID_PARAMETER", "bounded: dominance_ratio must be a finite number >= 0, got "
+                                                 f"{dominance_ratio!r}")
+    start_covariance = np.asarray(start_covariance, float)
+    start_sigma = float(np.sqrt(start_covariance[0, 0] + start_covariance[1, 1]))
+    if start_sigma > sigma:
+        raise PlanningError("NO_VALID_PATH", f"the start belief's σ {start_sigma:.4f} m already exceeds "
+                                             f"max_position_sigma {sigma:g} m")
+    graph = SearchGraph(query)
+    module = kernel()
+    bound = sigma * sigma
+    usable = graph.floor_peak <= bound                     # edges some belief could still drive within the bound
+    if not np.isfinite(graph.distance_to_goal(usable)[query.start]):
+        raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step (even "
+                                             "from a perfectly known pose at each edge's start); "
+                                             + _least_hint(query, start_covariance, label_budget, graph))
+    result = _run(graph, query, start_covariance, module.BY_LENGTH, bound, dominance_ratio, label_budget,
+                  usable)
+    outcome, goal_label, labels, expansions, pruned = (int(v) for v in result[:5])
+    if deadline is not None and time.perf_counter() > deadline:
+        raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
+    if outcome == module.OUT_OF_LABELS:
+        raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal")
+    if outcome == module.EXHAUSTED:
+        raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step; "
+                                             + _least_hint(query, start_covariance, label_budget, graph))
+    nodes, edges = _walk(result)
+    return BoundedResult(nodes, edges, float(result[8][goal_label]), float(np.sqrt(result[9][goal_label])), labels,
+                         pruned, expansions)
+
+
+def _least_hint(query, start_covariance, label_budget, graph) -> str:
+    try:
+        least = least_achievable_sigma(query, start_covariance, label_budget=label_budget, graph=graph)
+    except PlanningError:
+        return "the least achievable bound was not found within the label budget"
+    if least is None:
+        return "the goal is not reachable on the roadmap"
+    return f"the least achievable bound is {least:.4f} m"
+
+
+__all__ = ["BoundedResult", "DEFAULT_LABEL_BUDGET", "ROUND_OFF", "SearchGraph", "bounded_search",
+           "distance_to_goal", "kernel", "least_achievable_sigma"]
