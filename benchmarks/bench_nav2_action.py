@@ -3,7 +3,7 @@
 Nav2's planner benchmark draws random start/goal pairs on a map and reports,
 per planner, the success rate, the path length and the ``planning_time`` of
 the ``ComputePathToPose`` result. This does the same against ``brm_planner``
-(a child process: ``python -m brm_ros.nodes.planner_node`` with the shipped
+(a child process: ``python -m brm_ros.nodes.planner.node`` with the shipped
 parameters files) with ``nav2_simple_commander.BasicNavigator`` as the
 client (its ``_getPathImpl``, what ``getPath`` calls, for the full result),
 for the planner ids ``brm``, ``minmax`` and ``shortest``, on
@@ -72,9 +72,10 @@ except ImportError as error:                                           # pragma:
     sys.exit(f"bench_nav2_action: needs nav2_simple_commander and nav2_msgs ({error}); "
              "run ../shared/nav2-tools/install.sh .venv")
 
-from brm_ros.config import load_node_parameters, load_parameters  # noqa: E402
-from brm_ros.planning.beacons import load_beacons_yaml  # noqa: E402
-from brm_ros.planning.occupancy_map import OccupancyMap, load_map_yaml  # noqa: E402
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import load_parameters  # noqa: E402
+from brm_ros.planning.world.beacons import load_beacons_yaml  # noqa: E402
+from brm_ros.planning.world.occupancy_map import OccupancyMap, load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402
 from brm_ros.resources import config_file  # noqa: E402
 from brm_ros.scenarios.synthetic import rectangles_map  # noqa: E402
@@ -160,7 +161,7 @@ def start_node(overrides: dict, extra_files: tuple = ()) -> subprocess.Popen:
     with tempfile.NamedTemporaryFile("w", prefix="bench_nav2_", suffix=".yaml", delete=False) as file:
         yaml.safe_dump({"brm_planner": {"ros__parameters": overrides}}, file)
     files = [config_file("brm_model.yaml"), config_file("brm_planner.yaml"), *extra_files, file.name]
-    command = [sys.executable, "-m", "brm_ros.nodes.planner_node", "--ros-args",
+    command = [sys.executable, "-m", "brm_ros.nodes.planner.node", "--ros-args",
                *[a for f in files for a in ("--params-file", str(f))], "--log-level", "brm_planner:=error"]
     return subprocess.Popen(command, env=os.environ.copy())
 

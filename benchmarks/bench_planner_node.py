@@ -1,6 +1,6 @@
 """Benchmark: the brm_planner node over loopback DDS on the bundled office map.
 
-The node runs in a child process (``python -m brm_ros.nodes.planner_node``
+The node runs in a child process (``python -m brm_ros.nodes.planner.node``
 with the shipped ``config/brm_planner.yaml`` plus ``map_yaml`` /
 ``beacons_yaml`` of the office map, ``replan_on_belief`` on); this process is
 the client. Discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
@@ -49,9 +49,9 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
-from brm_ros.config import load_node_parameters  # noqa: E402
-from brm_ros.planning.beacons import load_beacons_yaml  # noqa: E402
-from brm_ros.planning.occupancy_map import load_map_yaml  # noqa: E402
+from brm_ros.nodes.schemas import load_node_parameters  # noqa: E402
+from brm_ros.planning.world.beacons import load_beacons_yaml  # noqa: E402
+from brm_ros.planning.world.occupancy_map import load_map_yaml  # noqa: E402
 from brm_ros.planning.planner import world_from_parameters  # noqa: E402
 from brm_ros.resources import config_file  # noqa: E402
 from msg_adapters import gaussian_to_pose_with_covariance_stamped, path_to_poses, xytheta_to_pose  # noqa: E402
@@ -148,7 +148,7 @@ def run(args) -> int:
                  "replan_on_belief": True, "replan_min_interval": 0.0, "publish_markers": not args.no_markers}
     with tempfile.NamedTemporaryFile("w", prefix="bench_planner_", suffix=".yaml", delete=False) as file:
         yaml.safe_dump({"brm_planner": {"ros__parameters": overrides}}, file)
-    command = [sys.executable, "-m", "brm_ros.nodes.planner_node", "--ros-args",
+    command = [sys.executable, "-m", "brm_ros.nodes.planner.node", "--ros-args",
                "--params-file", str(config_file("brm_model.yaml")),
                "--params-file", str(config_file("brm_planner.yaml")),
                "--params-file", file.name,

@@ -14,12 +14,12 @@ import pytest
 
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
-from brm_ros.planning.occupancy_map import OccupancyMap
+from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.planner import plan_steps
-from brm_ros.planning.query import attach_query
-from brm_ros.planning.roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.search import METHODS, plan_query
-from brm_ros.planning.world import World
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.search.dispatch import METHODS, plan_query
+from brm_ros.planning.world.planning_world import PlanningWorld
 from planning_fixtures import empty_grid
 
 START_COV = np.diag([0.02, 0.02, 0.005])
@@ -28,8 +28,8 @@ RANGE = RangeModel(max_range=7.0, line_of_sight=True)
 BEACONS = np.array([[4.0, 8.5], [10.0, 1.5], [16.0, 8.5], [18.5, 2.0]])
 
 
-def open_world() -> World:
-    return World(OccupancyMap(empty_grid(20.0, 10.0, 0.1), 0.1, (0.0, 0.0, 0.0)), BEACONS, noise=NOISE,
+def open_world() -> PlanningWorld:
+    return PlanningWorld(OccupancyMap(empty_grid(20.0, 10.0, 0.1), 0.1, (0.0, 0.0, 0.0)), BEACONS, noise=NOISE,
                  range_model=RANGE, robot_radius=0.2)
 
 
@@ -199,7 +199,7 @@ def test_splitting_a_straight_edge_by_a_node_leaves_the_prediction_unchanged(off
 
 def test_simulator_defaults_take_the_sweeps_the_planner_predicts():
     """One sweep per step_length of driving and per turn_step of turning, in the shipped configs."""
-    from brm_ros.config import load_node_parameters
+    from brm_ros.nodes.schemas import load_node_parameters
 
     planner = load_node_parameters("brm_planner")
     sim = load_node_parameters("brm_sim")

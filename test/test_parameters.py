@@ -20,15 +20,23 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 from rclpy.parameter import Parameter as RosParameter
 
-from brm_ros import parameters as schema_module
-from brm_ros.config import load_node_parameters, load_parameters
+from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.parameters.files import load_parameters
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.localization.settings import localizer_settings_from
-from brm_ros.nodes.planner_settings import planner_settings_from
-from brm_ros.parameters import (BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, LOCALIZER, MODEL_SECTIONS, NODE_SCHEMAS,
-                                PLANNER, SIM, STRING, Parameter, covariance_from_list)
-from brm_ros.parameters.docs import parameters_markdown
+from brm_ros.nodes.planner.settings import planner_settings_from
+from brm_ros.localization.schema import LOCALIZER
+from brm_ros.localization import schema as localizer_schema
+from brm_ros.nodes.schemas import node_schemas
+from brm_ros.planning import schema as planner_schema
+from brm_ros.sim import schema as sim_schema
+
+NODE_SCHEMAS = node_schemas()
+from brm_ros.parameters import BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, MODEL_SECTIONS, STRING, Parameter, covariance_from_list
+from brm_ros.planning.schema import PLANNER
+from brm_ros.sim.schema import SIM
+from brm_ros.nodes.parameter_docs import parameters_markdown
 from brm_ros.sim.settings import config_directory, sim_settings_from
 
 REPO = Path(__file__).resolve().parent.parent
@@ -113,9 +121,9 @@ def test_the_model_sections_are_the_core_dataclasses():
 
 
 def test_the_choices_are_the_planning_and_simulation_tuples():
-    from brm_ros.planning.measures import BLOCKS, MEASURES
-    from brm_ros.planning.sampling import DEFAULT_TILE_SIZE, SAMPLERS
-    from brm_ros.planning.search import METHODS
+    from brm_ros.planning.search.measures import BLOCKS, MEASURES
+    from brm_ros.planning.roadmap.sampling import DEFAULT_TILE_SIZE, SAMPLERS
+    from brm_ros.planning.search.dispatch import METHODS
     from brm_ros.sim.simulation import STEER_SOURCES
 
     assert PLANNER["roadmap.sampler"].choices == SAMPLERS
@@ -127,13 +135,13 @@ def test_the_choices_are_the_planning_and_simulation_tuples():
 
 
 def _roadmap_fields():
-    from brm_ros.planning.roadmap import RoadmapParams
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
     return [f.name for f in fields(RoadmapParams)]
 
 
 @pytest.mark.parametrize("name", _roadmap_fields())
 def test_roadmap_params_defaults_are_the_schema_defaults(name):
-    from brm_ros.planning.roadmap import RoadmapParams
+    from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
     assert getattr(RoadmapParams(), name) == PLANNER[f"roadmap.{name}"].default
 
 
@@ -276,7 +284,7 @@ NODE_OVERRIDES = {
 
 def make_node(name: str, context, **overrides):
     from brm_ros.nodes.localizer_node import LocalizerNode
-    from brm_ros.nodes.planner_node import PlannerNode
+    from brm_ros.nodes.planner.node import PlannerNode
     from brm_ros.nodes.sim_node import SimNode
 
     cls = {"brm_planner": PlannerNode, "brm_sim": SimNode, "brm_localizer": LocalizerNode}[name]
@@ -306,9 +314,9 @@ def test_a_node_declares_exactly_its_schema_with_descriptors(name, context):
 def test_a_parameter_added_once_is_declared_validated_and_documented(context, monkeypatch):
     extra = Parameter("test_extra_margin", DOUBLE, 0.25, "a parameter that exists only in this test", "m",
                       low=0.0)
-    for node_name in NODE_SCHEMAS:
-        section = NODE_SCHEMAS[node_name].sections[-1].key
-        monkeypatch.setitem(NODE_SCHEMAS, node_name, NODE_SCHEMAS[node_name].with_parameter(section, extra))
+    for owner, name in ((planner_schema, "PLANNER"), (sim_schema, "SIM"), (localizer_schema, "LOCALIZER")):
+        schema = getattr(owner, name)                   # added once, where the node's schema is declared
+        monkeypatch.setattr(owner, name, schema.with_parameter(schema.sections[-1].key, extra))
     # Validation, in every node's settings function and the file loader.
     for settings_from in (planner_settings_from, sim_settings_from, localizer_settings_from):
         settings_from({"test_extra_margin": 1})
@@ -328,7 +336,6 @@ def test_a_parameter_added_once_is_declared_validated_and_documented(context, mo
         assert node.get_parameter("test_extra_margin").value == 3.0
     finally:
         node.destroy_node()
-    assert "test_extra_margin" not in schema_module.PLANNER       # the module's own schema is untouched
 
 
 def another_value(parameter: Parameter):
@@ -376,7 +383,7 @@ def as_plain(value):
     return list(value) if not isinstance(value, (str, bool, int, float)) else value
 
 
-#: World sources of the planner: applied by loading files (test_planner_core covers them).
+#: World sources of the planner: applied by loading files (test_planner_state covers them).
 WORLD_SOURCES = {"map_yaml", "beacons_yaml", "beacons"}
 
 
@@ -411,7 +418,7 @@ def test_every_run_time_change_is_applied_or_refused_with_a_reason(name, context
 def live_value(node, name: str):
     """The value the running node uses (its settings or its live objects), as plain Python."""
     if node.get_name() == "brm_planner":
-        settings = node.core.settings
+        settings = node.state.settings
         if name.startswith("search."):
             return getattr(settings.search, name[len("search."):])
         if name == "max_planning_time":
@@ -419,7 +426,7 @@ def live_value(node, name: str):
         if name == "default_start_covariance":
             return list(np.diag(settings.default_start_covariance))
         if name.startswith(("motion.", "range.", "roadmap.")):
-            return node.core.params[name]
+            return node.state.params[name]
         return getattr(settings, name)
     settings = node.settings
     if node.get_name() == "brm_sim":
@@ -484,7 +491,7 @@ def test_one_model_file_reaches_all_three_nodes_through_ros(tmp_path):
         for name in NODE_SCHEMAS:
             nodes.append(make_node(name, context))
         planner, sim, localizer = nodes
-        assert planner.core.params["range.max_range"] == 6.5            # the node file wins over the model file
+        assert planner.state.params["range.max_range"] == 6.5            # the node file wins over the model file
         assert sim.settings.range_model.max_range == 7.5 == localizer.settings.range_model.max_range
         for node in nodes:
             assert node.get_parameter("motion.turn_floor").value == 0.0002
