@@ -185,7 +185,8 @@ def _heap_pop(keys, ties, items, size):
 
 
 @_compile
-def _dominated(head, entry_cost, entry_cov, entry_next, entry_label, label_dead, state, cost, cov, ratio, rtol):
+def _dominated(head, entry_cost, entry_cov, entry_next, entry_label, label_dead, state, cost, cov, ratio, rtol,
+               cost_tolerance):
     """Whether a kept entry of ``state`` has cost ≤ ``cost`` and Σ ⪯ (1 + ratio) ``cov``; unlinks the entries the
     new one beats exactly (cost ≤ and Σ ⪯).
 
@@ -196,9 +197,9 @@ def _dominated(head, entry_cost, entry_cov, entry_next, entry_label, label_dead,
     entry = head[state]
     while entry >= 0:
         following = entry_next[entry]
-        if entry_cost[entry] <= cost and covers(entry_cov[entry], cov, 1.0, ratio, rtol):
+        if entry_cost[entry] <= cost + cost_tolerance and covers(entry_cov[entry], cov, 1.0, ratio, rtol):
             return True, removed
-        if cost <= entry_cost[entry] and covers(entry_cov[entry], cov, -1.0, 0.0, rtol):
+        if cost <= entry_cost[entry] + cost_tolerance and covers(entry_cov[entry], cov, -1.0, 0.0, rtol):
             if previous >= 0:                       # the new label dominates this entry (exactly): unlink it
                 entry_next[previous] = following
             else:
@@ -224,7 +225,7 @@ def _grow_int(values, size):
 @_compile
 def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start, out_edge, out_target, out_length,
                    out_heading, out_store, out_first, out_last, G0, R0, M0, G1, R1, M1, sweep_info, noise,
-                   turn_step, estimate, edge_count, ratio, rtol, label_budget):
+                   turn_step, estimate, edge_count, ratio, rtol, cost_tolerance, label_budget):
     """Label search over (node, arrival edge) with dominance after the turn and after the drive.
 
     Parameters
@@ -263,7 +264,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     Returns
     -------
     outcome, goal_label, labels, expansions, pruned, label_node, label_edge, label_parent, label_length,
-    label_peak
+    label_peak, label_cov (labels, 9), label_dead
     """
     capacity = 1024
     label_node = np.empty(capacity, np.int64)
@@ -352,7 +353,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
             #    edges meet here.
             cost = length if mode == BY_LENGTH else new_peak
             dominated, _ = _dominated(depart_head, entry_cost, entry_cov, entry_next, entry_label, label_dead, edge,
-                                      cost, turned, ratio, rtol)
+                                      cost, turned, ratio, rtol, cost_tolerance)
             if dominated:
                 pruned += 1
                 continue
@@ -396,7 +397,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
             new_length = length + out_length[slot]
             cost = new_length if mode == BY_LENGTH else new_peak
             dominated, _ = _dominated(arrive_head, entry_cost, entry_cov, entry_next, entry_label, label_dead, edge,
-                                      cost, cov, ratio, rtol)
+                                      cost, cov, ratio, rtol, cost_tolerance)
             if dominated:
                 pruned += 1
                 continue
@@ -459,7 +460,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
         if outcome == OUT_OF_LABELS:
             break
     return (outcome, goal_label, labels, expansions, pruned, label_node[:labels], label_edge[:labels],
-            label_parent[:labels], label_length[:labels], label_peak[:labels])
+            label_parent[:labels], label_length[:labels], label_peak[:labels], label_cov[:labels], label_dead[:labels])
 
 
 @_compile

@@ -168,7 +168,8 @@ def kernel():
 
 
 def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: int, bound: float,
-         dominance_ratio: float, label_budget: int, usable: Optional[np.ndarray] = None):
+         dominance_ratio: float, label_budget: int, usable: Optional[np.ndarray] = None,
+         cost_tolerance: float = 0.0):
     """One kernel run; ``usable`` (per out-slot, bool): the slots the walk may take (default all)."""
     module = kernel()
     out_start = graph.out_start
@@ -185,20 +186,19 @@ def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: i
         graph.out_length[slots], graph.out_heading[slots], graph.out_store[slots], graph.out_first[slots],
         graph.out_last[slots], *graph.stores, graph.sweep_information, graph.noise, graph.turn_step,
         np.ascontiguousarray(estimate, float), int(graph.edge_count), float(dominance_ratio), ROUND_OFF,
-        int(label_budget))
+        float(cost_tolerance), int(label_budget))
 
 
 def _restrict(graph: SearchGraph, usable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The CSR of the usable slots only: (out_start (N + 1,), the kept slot indices)."""
     kept = np.flatnonzero(usable)
-    per_node = np.add.reduceat(usable.astype(np.int64), graph.out_start[:-1]) if len(usable) else \
-        np.zeros(len(graph.out_start) - 1, np.int64)
-    per_node = np.where(np.diff(graph.out_start) > 0, per_node, 0)       # reduceat of an empty run: not 0
-    return np.concatenate([[0], np.cumsum(per_node)]).astype(np.int64), kept
+    # usable slots before each node's first slot (nodes without slots included: reduceat would misread them)
+    before = np.concatenate([[0], np.cumsum(usable.astype(np.int64))])
+    return before[graph.out_start].astype(np.int64), kept
 
 
 def _walk(result) -> tuple[tuple, tuple]:
-    _, goal_label, _, _, _, label_node, label_edge, label_parent, _, _ = result
+    _, goal_label, _, _, _, label_node, label_edge, label_parent = result[:8]
     nodes, edges = [], []
     label = int(goal_label)
     while label >= 0:

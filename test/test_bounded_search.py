@@ -1,0 +1,228 @@
+"""``bounded``: the shortest walk whose σ = √tr Σxy stays ≤ S after every EKF step, against brute force.
+
+The brute force is written here from the model: every walk (revisits
+allowed) from the start, shorter than bounded's answer, driven step by step —
+the turn in place at each node (``reference_turn``: n = max(round(|T| /
+turn_step), 1) steps of G = I, R = V W Vᵀ, a sweep after each when the turn
+takes sweeps) and then the edge's straight steps Σ̄ = G Σ Gᵀ + R,
+Σ = (Σ̄⁻¹ + M)⁻¹ — with a prefix dropped as soon as one step has σ > S (the
+bound is per step, so no continuation of it can be feasible). No such walk
+may exist, and bounded's own walk, re-driven here, must keep the bound and
+have the length it reports.
+"""
+import numpy as np
+import pytest
+
+from brm_ros.planning.errors import PlanningError
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.search.bounded_search import bounded_search, least_achievable_sigma
+from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.search.plan import plan_steps
+from planning_fixtures import edge_heading, random_world
+
+START_COV = np.diag([0.02, 0.02, 0.005])
+#: σ [m] compared with this slack: the test's inverse-form EKF and the kernel's solve differ by round-off.
+SLACK = 1e-9
+
+
+def _query(seed, samples, k=4, beacons=5):
+    world = random_world(seed, beacons=beacons)
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
+    rng = np.random.default_rng(seed)
+    start, goal = rng.choice(roadmap.node_count, 2, replace=False)
+    return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
+
+
+def _sigma(covariance):
+    return float(np.sqrt(covariance[0, 0] + covariance[1, 1]))
+
+
+def _drive(query, edge, covariance, bound):
+    """The edge's straight steps from ``covariance``: (Σ at its end, largest σ on the way), or None past ``bound``."""
+    store, steps = query.edge_steps(edge)
+    peak = 0.0
+    for G, R, M in zip(store.G[steps], store.R[steps], store.M[steps]):
+        predicted = G @ covariance @ G.T + R
+        covariance = np.linalg.inv(np.linalg.inv(predicted) + M)
+        peak = max(peak, _sigma(covariance))
+        if peak > bound + SLACK:
+            return None
+    return covariance, peak
+
+
+def _turn(query, node, heading_in, heading_out, covariance, bound):
+    """``reference_turn`` one step at a time, every step's σ checked: (Σ after it, largest σ), or None past ``bound``."""
+    turn = (heading_out - heading_in + np.pi) % (2 * np.pi) - np.pi
+    if turn == -np.pi:
+        turn = np.pi
+    if turn == 0.0:
+        return covariance, 0.0
+    sweeps = int(np.rint(abs(turn) / query.roadmap.params.turn_step))
+    n = max(sweeps, 1)
+    noise = query.roadmap.world.noise
+    xy = query.position(node)
+    M = query.roadmap.world.information(np.array([[xy[0], xy[1], 0.0]]))[0] if sweeps else np.zeros((3, 3))
+    peak = 0.0
+    for k in range(n):
+        phi = heading_in + (k + 0.5) * turn / n
+        V = np.array([[np.cos(phi), np.cos(phi + np.pi / 2), 0.0], [np.sin(phi), np.sin(phi + np.pi / 2), 0.0],
+                      [0.0, 0.0, 1.0]])
+        W = np.diag([noise.down_floor ** 2, noise.cross_floor ** 2,
+                     noise.turn_floor ** 2 + noise.turn_per_sqrt_radian ** 2 * abs(turn / n)])
+        covariance = np.linalg.inv(np.linalg.inv(covariance + V @ W @ V.T) + M)
+        peak = max(peak, _sigma(covariance))
+        if peak > bound + SLACK:
+            return None
+    return covariance, peak
+
+
+def _edge(query, a, b):
+    ids, targets = query.out_edges(a)
+    return int(ids[list(targets).index(b)])
+
+
+def drive_walk(query, nodes, start_cov, bound=np.inf):
+    """(largest σ [m] after any step of the walk through ``nodes``, the start's own included; its length [m]),
+    or None when a step has σ > ``bound``."""
+    covariance, heading, peak, length = start_cov, query.start_pose[2], _sigma(start_cov), 0.0
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        edge, out = _edge(query, a, b), edge_heading(query, a, b)
+        turned = _turn(query, a, heading, out, covariance, bound)
+        driven = None if turned is None else _drive(query, edge, turned[0], bound)
+        if driven is None:
+            return None
+        covariance, heading = driven[0], out
+        peak, length = max(peak, turned[1], driven[1]), length + query.edge_length(edge)
+    return peak, length
+
+
+def brute_force_shorter(query, start_cov, bound, shorter_than):
+    """Every walk start → goal of length < ``shorter_than`` [m] keeping σ ≤ ``bound`` at every step (DFS)."""
+    found = []
+    if _sigma(start_cov) > bound:
+        return found
+
+    def visit(node, covariance, heading, length, walk):
+        if node == query.goal:
+            found.append((length, walk))
+            return
+        ids, targets = query.out_edges(node)
+        for edge, target in zip(ids.tolist(), targets.tolist()):
+            new_length = length + query.edge_length(edge)
+            if new_length >= shorter_than - 1e-9:
+                continue
+            out = edge_heading(query, node, target)
+            turned = _turn(query, node, heading, out, covariance, bound)
+            if turned is None:
+                continue
+            driven = _drive(query, edge, turned[0], bound)
+            if driven is None:
+                continue
+            visit(target, driven[0], out, new_length, walk + (target,))
+
+    visit(query.start, start_cov, query.start_pose[2], 0.0, (query.start,))
+    return found
+
+
+def _shortest_sigma_peak(query):
+    shortest = plan_query(query, START_COV, "shortest")
+    return drive_walk(query, shortest.nodes, START_COV)[0], shortest.length_m
+
+
+CASES = [(seed, 7 + seed % 4) for seed in range(14)]
+
+
+def _cases():
+    cases = []
+    for seed, samples in CASES:
+        query = _query(seed, samples)
+        try:
+            peak, shortest = _shortest_sigma_peak(query)
+        except PlanningError:
+            continue                                  # goal not reachable on this small roadmap
+        cases.append((seed, query, peak, shortest))
+    return cases
+
+
+@pytest.fixture(scope="module")
+def cases():
+    return _cases()
+
+
+def test_bounded_is_the_shortest_walk_keeping_the_bound_by_brute_force(cases):
+    assert len(cases) >= 6
+    answered = refused = 0
+    for seed, query, shortest_peak, shortest_length in cases:
+        floor = _sigma(START_COV)
+        for fraction in (1.01, 0.9, 0.75, 0.6):
+            bound = floor + fraction * (shortest_peak - floor)
+            try:
+                result = bounded_search(query, START_COV, bound)
+            except PlanningError as error:
+                assert error.code == "NO_VALID_PATH", (seed, bound, error)
+                assert f"{bound:g}" in str(error) and "least achievable bound" in str(error)
+                # nothing shorter than a generous horizon keeps the bound (the search proved: none at all)
+                assert not brute_force_shorter(query, START_COV, bound, 1.5 * shortest_length), (seed, bound)
+                refused += 1
+                continue
+            assert result.nodes[0] == query.start and result.nodes[-1] == query.goal
+            peak, length = drive_walk(query, list(result.nodes), START_COV)
+            assert length == pytest.approx(result.length, rel=1e-12)
+            assert peak == pytest.approx(result.peak_sigma, rel=1e-7)
+            # bounded's walk keeps the bound at every step (the test's own EKF, turn steps included)
+            assert drive_walk(query, list(result.nodes), START_COV, bound) is not None, (seed, bound)
+            assert brute_force_shorter(query, START_COV, bound, result.length) == [], (seed, bound)
+            assert length >= shortest_length - 1e-9
+            if fraction > 1:
+                assert length == pytest.approx(shortest_length, rel=1e-12)   # shortest itself is feasible
+            answered += 1
+    assert answered >= 10 and refused >= 1, (answered, refused)
+
+
+def test_the_bound_holds_along_the_trace(cases):
+    checked = 0
+    for seed, query, shortest_peak, _ in cases[:6]:
+        bound = _sigma(START_COV) + 0.8 * (shortest_peak - _sigma(START_COV))
+        try:
+            plan = plan_query(query, START_COV, "bounded", max_position_sigma=bound)
+        except PlanningError:
+            continue
+        assert plan.complete and plan.labels > 0 and plan.max_position_sigma == bound
+        covariance = START_COV
+        assert _sigma(covariance) <= bound
+        for step in plan_steps(query, plan):         # re-run the trace's steps with this test's EKF
+            G, R, M = (np.array(step[name]) for name in ("G", "R", "M"))
+            covariance = np.linalg.inv(np.linalg.inv(G @ covariance @ G.T + R) + M)
+            assert _sigma(covariance) <= bound + SLACK, (seed, step["leg"], step["kind"])
+        checked += 1
+    assert checked >= 3
+
+
+def test_a_bound_below_the_start_or_unreachable_is_no_valid_path_naming_both_bounds(cases):
+    _, query, _, _ = cases[0]
+    with pytest.raises(PlanningError) as error:
+        bounded_search(query, START_COV, 0.5 * _sigma(START_COV))
+    assert error.value.code == "NO_VALID_PATH" and "exceeds" in str(error.value)
+    # a case whose least bound is set by the walk, not by the start belief itself
+    least, query = next((value, q) for value, q in ((least_achievable_sigma(q, START_COV), q) for _, q, _, _ in cases)
+                        if value > 1.01 * _sigma(START_COV))
+    # just above the least bound a walk exists, and no walk's peak is below the least bound
+    result = bounded_search(query, START_COV, least * (1 + 1e-6))
+    assert drive_walk(query, list(result.nodes), START_COV)[0] >= least * (1 - 1e-9)
+    below = least * (1 - 1e-3)
+    with pytest.raises(PlanningError) as error:
+        plan_query(query, START_COV, "bounded", max_position_sigma=below)
+    assert error.value.code == "NO_VALID_PATH"
+    assert f"{below:g}" in str(error.value) and f"least achievable bound is {least:.4f}" in str(error.value)
+
+
+def test_bad_bounds_are_refused(cases):
+    _, query, _, _ = cases[0]
+    for bad in (0.0, -1.0, np.nan, np.inf):
+        with pytest.raises(PlanningError) as error:
+            bounded_search(query, START_COV, bad)
+        assert error.value.code == "INVALID_PARAMETER"
+    with pytest.raises(PlanningError) as error:
+        plan_query(query, START_COV, "bounded")
+    assert error.value.code == "INVALID_PARAMETER" and "max_position_sigma" in str(error.value)
