@@ -226,3 +226,10 @@ def test_bad_bounds_are_refused(cases):
     with pytest.raises(PlanningError) as error:
         plan_query(query, START_COV, "bounded")
     assert error.value.code == "INVALID_PARAMETER" and "max_position_sigma" in str(error.value)
+
+
+def test_the_label_budget_ends_a_search_with_timeout_not_a_hang(cases):
+    _, query, shortest_peak, _ = cases[0]
+    with pytest.raises(PlanningError) as error:
+        plan_query(query, START_COV, "bounded", max_position_sigma=2 * shortest_peak, label_budget=1)
+    assert error.value.code == "TIMEOUT" and "label budget 1" in str(error.value)

@@ -68,7 +68,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--dominance-tolerance", type=float, default=None, metavar="EPS",
                         help="exact: a label is dropped when another has covariance <= its own + EPS*I")
     parser.add_argument("--label-budget", type=int, default=None, metavar="N",
-                        help="exact: stop after N labels and return the best plan so far (marked incomplete)")
+                        help="exact: stop after N labels and return the best plan so far (marked incomplete); "
+                             "bounded: give up (TIMEOUT) after N labels")
     parser.add_argument("--max-edges", type=int, default=None, metavar="N",
                         help="exact: only walks of at most N edges")
     parser.add_argument("--max-position-sigma", type=float, default=None, metavar="S",

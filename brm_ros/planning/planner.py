@@ -47,7 +47,8 @@ class SearchParams:
     dominance_tolerance : float
         ``exact``: ε of the PSD dominance test.
     label_budget : int
-        ``exact``: labels before the best plan so far is returned.
+        ``exact``: labels before the best plan so far is returned;
+        ``bounded``: labels before it gives up (TIMEOUT).
     max_edges : int
         ``exact``: only walks of at most this many edges (0 = no limit).
     max_position_sigma : float

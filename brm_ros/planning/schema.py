@@ -65,7 +65,8 @@ SEARCH = Section(
                   low=0.0),
         Parameter("dominance_tolerance", DOUBLE, 1e-5, "exact: ε of the PSD dominance test", "m², rad²",
                   low=0.0),
-        Parameter("label_budget", INTEGER, 20000, "exact: labels before the best plan so far is returned", low=1),
+        Parameter("label_budget", INTEGER, 20000, "exact: labels before the best plan so far is returned; "
+                  "bounded: labels before it gives up (TIMEOUT)", low=1),
         Parameter("max_edges", INTEGER, 0, "exact: only walks of at most this many edges (0 = no limit)", low=0),
         Parameter("max_position_sigma", DOUBLE, 0.0, "bounded: the shortest path whose position σ = √tr Σxy stays "
                   "≤ this after every EKF step (0 = unset; bounded requires it)", "m", low=0.0),

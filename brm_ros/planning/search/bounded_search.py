@@ -290,7 +290,10 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     if deadline is not None and time.perf_counter() > deadline:
         raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
     if outcome == module.OUT_OF_LABELS:
-        raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal")
+        raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
+                                       f"max_position_sigma {sigma:g} m: too many mutually non-dominated walks "
+                                       "(a bound close to the least achievable one); raise search.label_budget "
+                                       "or loosen the bound")
     if outcome == module.EXHAUSTED:
         raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step; "
                                              + _least_hint(query, start_covariance, label_budget, graph))

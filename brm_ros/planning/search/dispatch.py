@@ -86,7 +86,9 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     dominance_tolerance : float
         ``exact``: ε of the dominance test Σa ⪯ Σb + εI.
     label_budget : int
-        ``exact``: stop after this many labels (incomplete plan).
+        ``exact``: stop after this many labels (incomplete plan); ``bounded``:
+        labels stored before it gives up with TIMEOUT (it never returns an
+        unproven plan).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
     max_position_sigma : float, optional
@@ -131,7 +133,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     extra: dict = {"max_collision_probability": float(max_collision_probability)}
     if method == "bounded":
         nodes, expansions, edges, extra = _bounded(query, start_covariance, max_position_sigma, risk, deadline,
-                                                   extra)
+                                                   extra, label_budget)
     elif method == "shortest":
         nodes, expansions = shortest_path(query)
         if risk.active:
@@ -195,13 +197,14 @@ def _best_label_search(query, start_covariance, metric, measure_block, risk, min
     return result
 
 
-def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra):
+def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra, label_budget):
     if max_position_sigma is None:
         raise PlanningError("INVALID_PARAMETER", "bounded: max_position_sigma [m] is required "
                                                  "(search.max_position_sigma, --max-position-sigma)")
     if risk.active:
         raise PlanningError("INVALID_PARAMETER", "bounded: not combined with max_collision_probability < 1")
-    result = bounded_search(query, start_covariance, max_position_sigma, deadline=deadline)
+    result = bounded_search(query, start_covariance, max_position_sigma, deadline=deadline,
+                            label_budget=int(label_budget))
     extra.update(complete=True, stop_reason="", labels_created=result.labels_created,
                  labels_pruned=result.labels_pruned, max_position_sigma=float(max_position_sigma),
                  peak_sigma=result.peak_sigma)
