@@ -75,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-position-sigma", type=float, default=None, metavar="S",
                         help="bounded: the shortest path whose position sigma sqrt(tr Sxy) stays <= S [m] after "
                              "every EKF step (default: search.max_position_sigma)")
+    parser.add_argument("--pareto", action="store_true",
+                        help="print the plans not dominated in (length, goal sigma): shortest, brm, minmax and exact "
+                             "with length weights swept; with --plot, the trade-off figure")
     parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
     parser.add_argument("--model", default=None,
                         help=f"shared motion/range model file, read before --params (default: {default_model_file()})")
@@ -154,6 +157,9 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
     query = planner.attach(args.start, args.goal)
 
+    if args.pareto:
+        return _report_pareto(args, planner, query, start_covariance, say)
+
     def plan_with(method: str) -> Plan:
         return planner.plan(query=query, method=method)
 
@@ -208,6 +214,26 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
             print(f"{entry['method']:<10} failed: {entry['code']}: {entry['message']}")
         joined = f" ({roadmap.bridge_nodes} bridge nodes join components)" if roadmap.bridge_nodes else ""
         print(f"roadmap: {roadmap.node_count} nodes{joined}, {roadmap.edge_count} edges; total {total:.2f} s")
+    return 0
+
+
+def _report_pareto(args, planner, query, start_covariance, say) -> int:
+    """``--pareto``: the trade-off plans as a table or JSON (``pareto``: one plan summary each), and the figure."""
+    from brm_ros.planning.search.pareto import pareto_plans
+
+    plans = pareto_plans(query, start_covariance, label_budget=planner.search.label_budget)
+    if args.plot:
+        from brm_ros.planning.plotting import plot_pareto
+
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+        plot_pareto(args.plot, plans, title=f"{Path(args.map).stem}: length against goal σ")
+        say(f"figure written to {args.plot}")
+    if args.json:
+        print(json.dumps({"pareto": [plan_summary(p) for p in plans]}))
+        return 0
+    print(f"{'plan':<16} {'length [m]':>10} {'goal σ [m]':>10} {'complete':>8}")
+    for p in plans:
+        print(f"{p.method:<16} {p.length_m:>10.2f} {p.goal_sigma:>10.4f} {str(p.complete):>8}")
     return 0
 
 

@@ -102,3 +102,29 @@ def plot_plans(path: str, query: Query, plans: Sequence[Plan], title: str = "",
     ax.set_title(title or "Belief roadmap plans (1σ and 3σ position ellipses)")
     figure.tight_layout()
     figure.savefig(path, dpi=130)
+
+
+def plot_pareto(path: str, plans: Sequence[Plan], title: str = "") -> None:
+    """Write a figure of the trade-off curve: goal σ [m] against path length [m], one labelled point per plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    lengths = [p.length_m for p in plans]
+    sigmas = [p.goal_sigma for p in plans]
+    ax.plot(lengths, sigmas, "-", color="0.6", drawstyle="steps-post", zorder=1)
+    for plan in plans:
+        marker = "o" if plan.complete else "s"
+        ax.plot(plan.length_m, plan.goal_sigma, marker, color="tab:blue", zorder=2)
+        ax.annotate(plan.method, (plan.length_m, plan.goal_sigma), textcoords="offset points", xytext=(4, 4),
+                    fontsize=8)
+    ax.set_xlabel("path length [m]")
+    ax.set_ylabel("goal σ = √tr Σxy [m]")
+    ax.set_title(title or "trade-off: length against goal uncertainty (squares: exact stopped at its budget)",
+                 fontsize=9)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
