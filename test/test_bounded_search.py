@@ -130,7 +130,7 @@ def _shortest_sigma_peak(query):
     return drive_walk(query, shortest.nodes, START_COV)[0], shortest.length_m
 
 
-CASES = [(seed, 7 + seed % 4) for seed in range(14)]
+CASES = [(seed, 7 + seed % 4) for seed in range(9)]      # seed 9: 25 s of brute force
 
 
 def _cases():
@@ -177,7 +177,7 @@ def test_bounded_is_the_shortest_walk_keeping_the_bound_by_brute_force(cases):
             if fraction > 1:
                 assert length == pytest.approx(shortest_length, rel=1e-12)   # shortest itself is feasible
             answered += 1
-    assert answered >= 10 and refused >= 1, (answered, refused)
+    assert answered >= 8 and refused >= 1, (answered, refused)
 
 
 def test_the_bound_holds_along_the_trace(cases):
@@ -233,3 +233,22 @@ def test_the_label_budget_ends_a_search_with_timeout_not_a_hang(cases):
     with pytest.raises(PlanningError) as error:
         plan_query(query, START_COV, "bounded", max_position_sigma=2 * shortest_peak, label_budget=1)
     assert error.value.code == "TIMEOUT" and "label budget 1" in str(error.value)
+
+
+def test_acceptance_on_the_bundled_office_with_the_bound_of_brms_own_plan():
+    """S = the largest σ along brm's own driven plan: bounded is no longer than brm, no shorter than shortest."""
+    from brm_ros.planning.planner import BeliefPlanner
+    from brm_ros.planning.search.plan import step_covariances
+    from brm_ros.resources import config_file
+
+    planner = BeliefPlanner.from_files(config_file("maps/office.yaml"), config_file("maps/office_beacons.yaml"),
+                                       notice=None)
+    query = planner.attach((3.0, 12.0, 0.0), (37.0, 12.0))
+    brm = planner.plan(query=query, method="brm")
+    shortest = planner.plan(query=query, method="shortest")
+    _, covariances = step_covariances(query, brm)
+    bound = float(np.sqrt(covariances[:, 0, 0] + covariances[:, 1, 1]).max())
+    plan = plan_query(query, planner.start_covariance, "bounded", max_position_sigma=bound)
+    assert plan.complete and plan.labels > 0
+    assert shortest.length_m - 1e-9 <= plan.length_m <= brm.length_m + 1e-9
+    assert plan.peak_sigma <= bound
