@@ -12,6 +12,9 @@ start/goal pairs (far apart, random free positions):
   asserted equal (same nodes and edges, covariances to 1e-12);
 * ``brm-ekf``, the sequential-EKF baseline (same plans, asserted to 1e-9).
 
+Then (#22) ``bounded`` at two bounds per pair, next to brm and shortest
+(:func:`bounded_table`; ``--bounded-only`` runs just that section).
+
 Times are ``Plan.search_s`` (the search only) and the whole ``plan_query``
 call (search + covariance along the path + packaging), best of
 ``--repeats`` per pair, median over the pairs; every ratio is computed from
@@ -49,6 +52,7 @@ from brm_ros.planning.search import compiled_search
 from brm_ros.planning.roadmap.query import attach_query
 from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.search.plan import step_covariances
 
 COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 GOAL_RATIO = 20.0
@@ -101,6 +105,7 @@ REFERENCE_WORKER = inspect.getsource(make_world) + textwrap.dedent('''
     from brm_ros.planning.roadmap.query import attach_query
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.search.plan import step_covariances
 
     spec = json.loads(sys.argv[1])
     world, params = make_world(spec)
@@ -131,6 +136,7 @@ JIT_WORKER = textwrap.dedent('''
     from brm_ros.planning.roadmap.query import attach_query
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     from brm_ros.planning.search.dispatch import plan_query
+from brm_ros.planning.search.plan import step_covariances
     from brm_ros.planning.world.occupancy_map import OccupancyMap
     from brm_ros.planning.world.planning_world import PlanningWorld
     imported = time.perf_counter() - clock
@@ -309,6 +315,53 @@ def heading_exact_cost(args, pairs_of: dict) -> None:
               f"now / before {t_now / t_before:.2f}x, per expansion {(t_now / e_now) / (t_before / e_before):.2f}x")
 
 
+def peak_sigma(query, plan) -> float:
+    """Largest σ = √tr Σxy [m] after any EKF step of a plan (turns included)."""
+    _, covariances = step_covariances(query, plan)
+    return float(np.sqrt(covariances[:, 0, 0] + covariances[:, 1, 1]).max())
+
+
+def bounded_table(args) -> None:
+    """Section 2 (#22): brm, bounded at two bounds and shortest on the same roadmaps and pairs.
+
+    The bounds come from each pair's own plans: S_loose = the larger of brm's and shortest's largest σ along
+    their driven paths (shortest keeps it: bounded must return its length), S_tight = ``--tight`` x
+    shortest's largest σ (shortest breaks it: a detour or a refusal).
+    """
+    print(f"\n== bounded (#22): time [ms] and length [m]; S_loose = max(peak σ of brm, of shortest), S_tight = "
+          f"{args.tight:g} x peak σ of shortest; label budget {args.bounded_budget} ==")
+    print(f"{'map':<10}{'nodes':>6} | {'brm ms':>7}{'brm m':>7} | {'S_loose':>7}{'ms':>8}{'m':>7} | {'S_tight':>7}"
+          f"{'ms':>8}{'m / outcome':>16}{'labels':>8} | {'short ms':>8}{'short m':>8}")
+    for map_name in args.maps:
+        world, params = make_world({"map": map_name, "seed": args.seed})
+        pairs = free_pairs(world, args.pairs, args.seed)
+        for samples in args.sizes:
+            roadmap = build_roadmap(world, roadmap_parameters(params, samples))
+            for start, goal in pairs:
+                try:
+                    query = attach_query(roadmap, start, goal)
+                    short = plan_query(query, COVARIANCE, "shortest")
+                except PlanningError:
+                    continue
+                brm = plan_query(query, COVARIANCE, "brm", compiled=True)
+                loose = max(peak_sigma(query, brm), peak_sigma(query, short))
+                tight = args.tight * peak_sigma(query, short)
+                cells = []
+                for bound in (loose, tight):
+                    clock = time.perf_counter()
+                    try:
+                        plan = plan_query(query, COVARIANCE, "bounded", max_position_sigma=bound,
+                                          label_budget=args.bounded_budget)
+                        outcome, labels = f"{plan.length_m:.2f}", plan.labels
+                    except PlanningError as error:
+                        outcome, labels = error.code, 0
+                    cells.append((bound, (time.perf_counter() - clock) * 1e3, outcome, labels))
+                (s1, t1, o1, _), (s2, t2, o2, l2) = cells
+                print(f"{map_name:<10}{roadmap.node_count:>6} | {brm.search_s * 1e3:>7.2f}{brm.length_m:>7.2f} | "
+                      f"{s1:>7.3f}{t1:>8.1f}{o1:>7} | {s2:>7.3f}{t2:>8.1f}{o2:>16}{l2:>8} | "
+                      f"{short.search_s * 1e3:>8.2f}{short.length_m:>8.2f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[500, 2000, 8000], help="roadmap samples")
@@ -320,6 +373,10 @@ def main(argv=None) -> int:
     parser.add_argument("--no-jit", action="store_true", help="skip the JIT compile / cached load section")
     parser.add_argument("--old-tree", default=None, help="checkout of the commit before heading-exact turns")
     parser.add_argument("--old-sizes", type=int, nargs="+", default=[2000], help="sizes for --old-tree")
+    parser.add_argument("--no-bounded", action="store_true", help="skip the bounded section (#22)")
+    parser.add_argument("--bounded-only", action="store_true", help="only the bounded section")
+    parser.add_argument("--tight", type=float, default=0.95, help="S_tight as a fraction of shortest's peak σ")
+    parser.add_argument("--bounded-budget", type=int, default=20000, help="bounded's label budget")
     args = parser.parse_args(argv)
     if not compiled_search.available():
         print("numba is not importable (or BRM_ROS_DISABLE_JIT is set): nothing to compare", file=sys.stderr)
@@ -330,7 +387,12 @@ def main(argv=None) -> int:
     roadmap = build_roadmap(world, roadmap_parameters(params, 400))
     start, goal = free_pairs(world, 1, 1)[0]
     plan_query(attach_query(roadmap, start, goal), COVARIANCE, "brm", compiled=True)
+    if args.bounded_only:
+        bounded_table(args)
+        return 0
     pairs_of = search_table(args)
+    if not args.no_bounded:
+        bounded_table(args)
     if not args.no_jit:
         jit_costs()
     if args.old_tree:
