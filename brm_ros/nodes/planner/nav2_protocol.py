@@ -51,7 +51,8 @@ def method_for_planner_id(planner_id: str) -> Optional[str]:
     planner_id : str
         ``""`` or ``GridBased`` (Nav2's default id): the configured
         ``search.method``; ``brm``, ``brm-ekf``, ``minmax``, ``shortest``,
-        ``exact``: that method.
+        ``exact``, ``bounded`` (with the node's ``search.max_position_sigma``):
+        that method.
 
     Returns
     -------

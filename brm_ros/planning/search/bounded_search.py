@@ -36,10 +36,15 @@ tr Σxy so far: a bottleneck search whose first goal label has the least
 largest σ of all walks, within the label budget).
 
 Tolerances: PSD comparisons accept differences down to −1e-12 of the larger
-covariance's entries (round-off only). An optional ``dominance_ratio`` ε
-accepts Σ' ⪯ Σ + εI: faster on maps with many near-equal walks, but then the
-answer is only guaranteed shortest among walks feasible by a margin; the
-returned plan itself always keeps the bound (its steps are the ones checked).
+covariance's entries (round-off only). An optional ``dominance_ratio`` ρ
+accepts Σ' ⪯ (1 + ρ) Σ: the EKF step is sub-homogeneous (f(cΣ) ⪯ c f(Σ) for
+c ≥ 1: c G Σ Gᵀ + R ⪯ c (G Σ Gᵀ + R), ((cΣ̄)⁻¹ + M)⁻¹ ⪯ c (Σ̄⁻¹ + M)⁻¹), so the
+answer is then no longer than the shortest walk of n edges that keeps
+σ ≤ S / (1 + ρ)^n; the returned plan itself always keeps S (its own steps are
+the ones checked). Measured on the office roadmap, ρ up to 2 % (and a length
+tolerance of 1 mm in the kernel) does not stop the label explosion of a bound
+near the least achievable one; see doc/methods.md. ``label_budget`` ends such
+a search with TIMEOUT, never with an unproven plan.
 
 The covariances a plan reports are those of the roadmap's transfers, as for
 every method; the bound is checked on the sequential steps, the same numbers
@@ -60,8 +65,9 @@ from brm_ros.planning.roadmap.query import Query
 
 #: PSD comparisons accept differences down to −ROUND_OFF × the larger covariance's largest entry.
 ROUND_OFF = 1e-12
-#: Labels stored before a search gives up (OUT_OF_LABELS: TIMEOUT, not a proof either way).
-DEFAULT_LABEL_BUDGET = 2_000_000
+#: Labels stored before a search gives up (OUT_OF_LABELS: TIMEOUT, not a proof either way); about 0.1-0.6 s
+#: on the bundled office (2 cores), as ``search.label_budget``'s default.
+DEFAULT_LABEL_BUDGET = 20_000
 
 
 @dataclass(frozen=True)
@@ -246,12 +252,12 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
         S [m], > 0.
     deadline : float, optional
         ``time.perf_counter()`` value: a search that ends past it raises
-        TIMEOUT (the compiled loop is bounded by ``label_budget``, checked
-        when it returns).
+        TIMEOUT (the compiled loop is not interrupted: ``label_budget`` bounds
+        it; the deadline is checked when it returns).
     label_budget : int
         Labels stored before the search gives up (TIMEOUT).
     dominance_ratio : float
-        ε [m², rad²] of the dominance test Σ' ⪯ Σ + εI (0: exact; see the module docstring).
+        ρ of the dominance test Σ' ⪯ (1 + ρ) Σ (0: exact; see the module docstring).
 
     Returns
     -------
