@@ -226,6 +226,9 @@ def test_bad_bounds_are_refused(cases):
     with pytest.raises(PlanningError) as error:
         plan_query(query, START_COV, "bounded")
     assert error.value.code == "INVALID_PARAMETER" and "max_position_sigma" in str(error.value)
+    with pytest.raises(PlanningError) as error:                # not combined with a collision bound (yet)
+        plan_query(query, START_COV, "bounded", max_position_sigma=1.0, max_collision_probability=0.5)
+    assert error.value.code == "INVALID_PARAMETER" and "max_collision_probability" in str(error.value)
 
 
 def test_the_label_budget_ends_a_search_with_timeout_not_a_hang(cases):

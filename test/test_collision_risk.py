@@ -15,6 +15,9 @@ from brm_ros.planning.search import collision_risk as cr
 from brm_ros.planning.roadmap.query import attach_query
 from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
 from brm_ros.planning.search.dispatch import METHODS, plan_query
+
+#: The methods that take a collision bound (bounded refuses one: INVALID_PARAMETER, test_bounded_search).
+RISK_METHODS = tuple(m for m in METHODS if m != "bounded")
 from planning_fixtures import random_world, two_corridor_world
 
 START_COV = np.diag([0.02, 0.02, 0.005])
@@ -354,7 +357,7 @@ def test_sorted_store_matches_a_dict():
     assert len(store) == len(truth)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", RISK_METHODS)
 def test_plans_under_the_bound_keep_k_sigma_clear_of_walls(queries, method):
     """Re-propagated by a plain EKF: k σ_max ≤ the true clearance at every step, for every method."""
     kwargs = {"label_budget": 2000} if method == "exact" else {}
@@ -375,7 +378,7 @@ def test_plans_under_the_bound_keep_k_sigma_clear_of_walls(queries, method):
     assert checked >= 3
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", RISK_METHODS)
 def test_delta_one_and_delta_to_one_give_the_unconstrained_plan(queries, method):
     kwargs = {"label_budget": 2000} if method == "exact" else {}
     for query in queries:
@@ -386,7 +389,7 @@ def test_delta_one_and_delta_to_one_give_the_unconstrained_plan(queries, method)
             np.testing.assert_array_equal(plan.covariances, free.covariances)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", RISK_METHODS)
 def test_a_tiny_delta_is_no_valid_path(queries, method):
     with pytest.raises(PlanningError, match="NO_VALID_PATH") as error:
         plan_query(queries[0], START_COV, method, max_collision_probability=1e-300)

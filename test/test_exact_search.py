@@ -202,7 +202,8 @@ def test_budget_and_time_limits_return_the_best_plan_so_far_marked_incomplete():
 def test_other_methods_report_complete_plans():
     query = _reachable_query(102, 40, k=5)
     for method in set(METHODS) - {"exact"}:
-        plan = plan_query(query, START_COV, method)
+        options = {"max_position_sigma": 100.0} if method == "bounded" else {}    # bounded needs its bound
+        plan = plan_query(query, START_COV, method, **options)
         assert plan.complete and plan.stop_reason == "" and plan.max_collision_probability == 1.0
 
 

@@ -90,7 +90,8 @@ def roadmap():
 
 def _plan(roadmap, start, goal, method="brm"):
     query = attach_query(roadmap, start, goal)
-    return query, plan_query(query, START_COV, method)
+    options = {"max_position_sigma": 100.0} if method == "bounded" else {}    # bounded needs its bound
+    return query, plan_query(query, START_COV, method, **options)
 
 
 # ---------------------------------------------------------------- tests
