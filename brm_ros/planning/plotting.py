@@ -11,6 +11,7 @@ from brm_ros.planning.search.plan import Plan, step_covariances
 
 #: Colours per method in every figure.
 METHOD_COLOURS = {"brm": "tab:blue", "brm-ekf": "tab:cyan", "minmax": "tab:purple", "shortest": "tab:red",
+                  "bounded": "tab:olive",
                   "exact": "tab:green"}
 
 
