@@ -247,8 +247,8 @@ def test_acceptance_on_the_bundled_office_with_the_bound_of_brms_own_plan():
     planner = BeliefPlanner.from_files(config_file("maps/office.yaml"), config_file("maps/office_beacons.yaml"),
                                        notice=None)
     query = planner.attach((3.0, 12.0, 0.0), (37.0, 12.0))
-    brm = planner.plan(query=query, method="brm")
-    shortest = planner.plan(query=query, method="shortest")
+    brm = planner.plan_attached(query, search="brm")
+    shortest = planner.plan_attached(query, search="shortest")
     _, covariances = step_covariances(query, brm)
     bound = float(np.sqrt(covariances[:, 0, 0] + covariances[:, 1, 1]).max())
     plan = plan_query(query, planner.start_covariance, "bounded", max_position_sigma=bound)

@@ -16,6 +16,7 @@ from brm_ros.planning.world.planning_world import PlanningWorld, obstacle_distan
 from planning_fixtures import empty_grid, random_world, two_corridor_world
 
 ARRAYS = ("nodes", "edge_source", "edge_target", "edge_length", "out_start", "transfers")
+GEOMETRY_ARRAYS = ("a", "b", "reverse", "lengths", "offsets")
 STEP_ARRAYS = ("lengths", "offsets", "states_before", "controls", "states_after", "G", "R", "M", "visible")
 SAMPLERS = ("uniform", "medial_axis")
 
@@ -26,7 +27,11 @@ def assert_same_graph(got, want):
         a, b = getattr(got, name), getattr(want, name)
         assert a.shape == b.shape and a.dtype == b.dtype, name
         assert np.array_equal(a, b), name
-    for name in STEP_ARRAYS:
+    for name in GEOMETRY_ARRAYS:
+        a, b = getattr(got.geometry, name), getattr(want.geometry, name)
+        assert a.shape == b.shape and a.dtype == b.dtype, f"geometry.{name}"
+        assert np.array_equal(a, b), f"geometry.{name}"
+    for name in STEP_ARRAYS:                    # the steps both recompute from their geometry and world
         a, b = getattr(got.steps, name), getattr(want.steps, name)
         assert a.shape == b.shape and a.dtype == b.dtype, f"steps.{name}"
         assert np.array_equal(a, b), f"steps.{name}"
@@ -124,8 +129,8 @@ def test_local_beacon_move_recomputes_a_fraction_of_the_transfers():
     assert_same_graph(updated, build_roadmap(world.with_beacons(moved), roadmap.params, density=roadmap.density))
     assert 0 < stats.transfers_recomputed < 0.4 * stats.edge_count
     assert stats.steps_updated < 0.4 * len(roadmap.steps.M)
-    # Untouched edges keep their transfers; the shared step geometry is the old arrays.
-    assert updated.steps.G is roadmap.steps.G
+    # Untouched edges keep their transfers; the edge geometry is the old arrays, shared.
+    assert updated.geometry is roadmap.geometry
     assert np.mean(np.all(updated.transfers == roadmap.transfers, axis=(1, 2))) > 0.6
 
 
@@ -309,3 +314,42 @@ def test_world_with_map_masks_equal_a_fresh_world(radius):
     np.testing.assert_array_equal(sight_clearance(world.occupancy_map, world.obstacles),
                                   sight_clearance(world.occupancy_map, world.obstacles,
                                                   obstacle_distance(world.obstacles)))
+
+
+def tiled_site(seed: int, copies: int) -> PlanningWorld:
+    """``copies`` × ``copies`` copies of random_world(seed) (20 m × 12 m at 10 cm) side by side, beacons of 4 m."""
+    block = random_world(seed)
+    rows, cols = block.occupancy_map.data.shape
+    resolution = block.occupancy_map.resolution
+    beacons = np.concatenate([block.beacons + [j * cols * resolution, i * rows * resolution]
+                              for i in range(copies) for j in range(copies)])
+    return PlanningWorld(OccupancyMap(np.tile(block.occupancy_map.data, (copies, copies)), resolution), beacons,
+                         range_model=RangeModel(max_range=4.0))
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_map_update_work_follows_the_change_not_the_site(seed):
+    """The same box added at the same place of a site one and nine blocks large: the nine-block roadmap has
+    ~9× the edges but its update recomputes about as many transfers (and the same tiles); a larger box
+    recomputes more. The nine-block update still equals a full rebuild."""
+    recomputed = {}
+    for copies in (1, 3):
+        world = tiled_site(seed, copies)
+        roadmap = build_roadmap(world, params(samples=160 * copies ** 2))
+        for side in (10, 40):                                       # 1 m and 4 m boxes around (10 m, 6 m)
+            data = world.occupancy_map.data.copy()
+            data[60 - side // 2:60 + side // 2, 100 - side // 2:100 + side // 2] = 100
+            changed = OccupancyMap(data, world.occupancy_map.resolution)
+            updated, stats = update_map(roadmap, changed)
+            assert not stats.full_rebuild and stats.cells_changed > 0
+            recomputed[copies, side] = (stats.transfers_recomputed, stats.tiles_resampled, roadmap.edge_count)
+            if copies == 3 and side == 40:
+                assert_same_graph(updated, build_roadmap(rebuilt_world(world, changed), roadmap.params,
+                                                         density=roadmap.density))
+    for side in (10, 40):
+        (small, small_tiles, small_edges), (large, large_tiles, large_edges) = recomputed[1, side], recomputed[3, side]
+        assert large_edges > 7 * small_edges
+        assert large_tiles == small_tiles
+        assert 0 < large <= 1.5 * small + 20, recomputed
+        assert large < 0.04 * large_edges, recomputed
+    assert recomputed[3, 40][0] > recomputed[3, 10][0]

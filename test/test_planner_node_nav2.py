@@ -144,11 +144,11 @@ def test_the_real_get_path_and_planner_ids(start_system, navigator):
                                ("shortest", "shortest"), ("brm-ekf", "brm")):
         path = in_thread(system, lambda: navigator.getPath(stamped(*START), stamped(*GOAL), planner_id, True),
                          f"getPath {planner_id!r}")
-        expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method=method)
+        expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method)
         np.testing.assert_allclose(path_to_poses(path), expected.waypoints, atol=1e-9, err_msg=planner_id)
         assert system.planner.last_outcome.plan.method == (planner_id if planner_id not in ("", "GridBased")
                                                            else "brm")
-    shortest = offline.plan(START, GOAL, DEFAULT_COVARIANCE, method="shortest")
+    shortest = offline.plan(START, GOAL, DEFAULT_COVARIANCE, "shortest")
     assert shortest.length_m < offline.plan(START, GOAL, DEFAULT_COVARIANCE).length_m   # the ids differ in effect
     path = in_thread(system, lambda: navigator.getPath(stamped(*START), stamped(*GOAL), "NavfnPlanner", True),
                      "getPath unknown id")
@@ -232,13 +232,13 @@ def test_cancel_ends_the_goal_canceled_and_the_node_keeps_serving(start_system, 
     system.publish_world()
     planner = system.planner.state.graph.planner
     entered, release = threading.Event(), threading.Event()
-    plan = planner.plan
+    plan = planner.plan_attached
 
     def blocking_plan(*args, **kwargs):
         entered.set()
         assert release.wait(CALL_TIMEOUT)
         return plan(*args, **kwargs)
-    monkeypatch.setattr(planner, "plan", blocking_plan)
+    monkeypatch.setattr(planner, "plan_attached", blocking_plan)
     client = ActionClient(system.probe.node, ComputePathToPose, "/compute_path_to_pose")
     system.spin_until(client.server_is_ready, DISCOVERY_TIMEOUT, "action server")
     goal = ComputePathToPose.Goal(start=stamped(*START), goal=stamped(*GOAL), use_start=True)

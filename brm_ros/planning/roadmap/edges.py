@@ -57,6 +57,10 @@ class EdgeSteps:
         """Slice of edge ``index``'s steps in the flat arrays."""
         return slice(int(self.offsets[index]), int(self.offsets[index + 1]))
 
+    def select(self, edges) -> "EdgeSteps":
+        """The steps of ``edges``, in that order (:func:`select_edges`)."""
+        return select_edges(self, edges)
+
 
 def straight_step_counts(lengths_m: np.ndarray, step_length: float) -> np.ndarray:
     """Straight steps per edge: ceil(length / step_length), at least 1. Shape (E,)."""
@@ -160,7 +164,11 @@ def discretise_edge_pairs(world: PlanningWorld, a, b, step_length: float) -> Edg
     states_before = np.column_stack([points[before_index], theta])
     states_after = np.column_stack([points[after_index], theta])
     controls = np.column_stack([length[pair] / n, np.zeros(len(edge)), np.zeros(len(edge))])
-    _, G, R = linearize_motion(states_before, controls, world.noise)
+    # G and R depend on the heading and the control only, which are the same for every step of an
+    # edge: linearise once per edge (its first step) and repeat — the same bits as per step, 1/n the work.
+    first = offsets[:-1]
+    _, G_edge, R_edge = linearize_motion(states_before[first], controls[first], world.noise)
+    G, R = np.repeat(G_edge, lengths, axis=0), np.repeat(R_edge, lengths, axis=0)
     return EdgeSteps(lengths, offsets, states_before, controls, states_after, G, R,
                      information_at[after_index], visible_at[after_index])
 
@@ -172,6 +180,9 @@ def discretise_edge_pairs(world: PlanningWorld, a, b, step_length: float) -> Edg
 MIN_BATCH = 16
 #: Padded steps per vectorised batch of :func:`edge_transfers` (memory bound).
 CHUNK_STEPS = 200_000
+#: Most identity padding per batch of :func:`edge_transfers`, as a fraction of its real steps: edges of
+#: 1 to 60 steps padded to the longest would compose ~2-4 times the star products they need.
+PAD_FRACTION = 0.25
 
 
 def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.ndarray:
@@ -180,7 +191,8 @@ def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.nd
     Bit-reproducible per edge: the transfer of an edge depends only on its
     own steps (G, R, M), not on the other edges of ``steps`` nor on their
     number. Edges are composed as balanced trees of star products
-    (:func:`~brm_ros.core.composition.tree_reduce`), batched by length; a
+    (:func:`~brm_ros.core.composition.tree_reduce`), batched by length (edges
+    sorted by step count, at most :data:`PAD_FRACTION` padding per batch); a
     shorter edge is padded at its end with identity layers, which the star
     product passes through exactly (S ⋆ I = S bit for bit: every product with
     the identity's 0 and 1 entries is exact), so the padded tree equals the
@@ -198,11 +210,11 @@ def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.nd
     starts = np.asarray(steps.offsets[:-1], dtype=np.int64)
     out = np.empty((E, 6, 6))
     order = np.argsort(lengths, kind="stable")
+    sorted_lengths = lengths[order]
+    real = np.concatenate([[0], np.cumsum(sorted_lengths)])   # real steps of sorted edges [0, i)
     begin = 0
     while begin < E:
-        end = begin + 1
-        while end < E and (end + 1 - begin) * int(lengths[order[end]]) <= chunk_steps:
-            end += 1
+        end = _batch_end(sorted_lengths, real, begin, chunk_steps)
         chunk = order[begin:end]
         longest = int(lengths[chunk[-1]])
         index = starts[chunk][:, None] + np.arange(longest)
@@ -214,6 +226,24 @@ def edge_transfers(steps: EdgeSteps, *, chunk_steps: int = CHUNK_STEPS) -> np.nd
         out[chunk] = tree_reduce(block, star)[:len(chunk)]
         begin = end
     return out
+
+
+def _batch_end(sorted_lengths: np.ndarray, real: np.ndarray, begin: int, chunk_steps: int) -> int:
+    """End of the batch of length-sorted edges starting at ``begin``.
+
+    A batch grows while its padded steps (count × longest) stay within
+    ``chunk_steps`` (memory) and within :data:`PAD_FRACTION` over its real steps
+    (time: an identity layer costs a star product like a real one), but it
+    takes at least :data:`MIN_BATCH` edges where there are (fewer would be
+    padded with dummy edges anyway). The batching does not change any bits.
+    """
+    candidate = np.arange(begin + 1, len(sorted_lengths))       # the edge that would join the batch
+    count = candidate + 1 - begin
+    padded = count * sorted_lengths[candidate]
+    stop = (padded > chunk_steps) | ((count > MIN_BATCH)
+                                     & (padded > (1.0 + PAD_FRACTION) * (real[candidate + 1] - real[begin])))
+    first = int(np.argmax(stop)) if stop.any() else len(candidate)
+    return begin + 1 + first
 
 
 def _step_layers(G: np.ndarray, R: np.ndarray, M: np.ndarray) -> np.ndarray:

@@ -116,18 +116,30 @@ def tile_offsets(seed: int, count: int) -> np.ndarray:
 
 # --- candidate cells -------------------------------------------------------------------------
 
-def medial_axis_mask(world: PlanningWorld) -> np.ndarray:
-    """(H, W) bool: free cells on the ridge of the obstacle distance map (see :func:`medial_axis_cells`)."""
-    free = ~world.inflated
-    distance = world.distance if world.obstacles.any() else ndimage.distance_transform_edt(~world.obstacles)
-    padded = np.pad(distance, 1, mode="constant", constant_values=0.0)
-    core = padded[1:-1, 1:-1]
-    ridge = np.zeros_like(free)
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        before = padded[1 - dr:padded.shape[0] - 1 - dr, 1 - dc:padded.shape[1] - 1 - dc]
-        after = padded[1 + dr:padded.shape[0] - 1 + dr, 1 + dc:padded.shape[1] - 1 + dc]
-        ridge |= (core >= before) & (core >= after) & ((core > before) | (core > after))
-    return ridge & free
+def medial_axis_mask(world: PlanningWorld, band_rows: int = 512) -> np.ndarray:
+    """(H, W) bool: free cells on the ridge of the obstacle distance map (see :func:`medial_axis_cells`).
+
+    Computed in bands of ``band_rows`` rows (each with its neighbour rows), so
+    the temporaries are a band's, not the grid's; every cell compares the same
+    values as on the whole grid, so the mask is the same.
+    """
+    source = world.distance_squared if world.obstacles.any() else ndimage.distance_transform_edt(~world.obstacles)
+    root = world.obstacles.any()                 # the world keeps squared distances: the root, band by band
+    height = source.shape[0]
+    ridge = np.zeros(source.shape, dtype=bool)
+    for r0 in range(0, height, max(int(band_rows), 1)):
+        r1 = min(r0 + max(int(band_rows), 1), height)
+        block = source[max(r0 - 1, 0):min(r1 + 1, height)]
+        block = np.sqrt(block, dtype=float) if root else block
+        padded = np.pad(block, ((int(r0 == 0), int(r1 == height)), (1, 1)), mode="constant", constant_values=0.0)
+        core = padded[1:-1, 1:-1]
+        band = np.zeros(core.shape, dtype=bool)
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            before = padded[1 - dr:padded.shape[0] - 1 - dr, 1 - dc:padded.shape[1] - 1 - dc]
+            after = padded[1 + dr:padded.shape[0] - 1 + dr, 1 + dc:padded.shape[1] - 1 + dc]
+            band |= (core >= before) & (core >= after) & ((core > before) | (core > after))
+        ridge[r0:r1] = band & ~world.inflated[r0:r1]
+    return ridge
 
 
 def medial_axis_cells(world: PlanningWorld) -> np.ndarray:
@@ -196,10 +208,10 @@ def candidates(world: PlanningWorld, sampler: str, tiles: TileGrid) -> Candidate
         mask = medial_axis_mask(world)
         # Tiles with free cells but no ridge cell sample their free cells.
         bare = tiles.per_tile(free, np.logical_or) & ~tiles.per_tile(mask, np.logical_or)
-        if bare.any():
-            tile_of_cell = _tile_index_grid(tiles)
-            mask = mask | (free & bare[tile_of_cell])
-        area = tiles.per_tile(free.astype(np.int64)) * cell_area
+        for t in np.flatnonzero(bare):                  # tile by tile: no (H, W) tile-index grid
+            rows, cols = tiles.window(t)
+            mask[rows, cols] |= free[rows, cols]
+        area = tiles.per_tile(free) * cell_area          # counts (int64) summed from the bool grid
     elif sampler == "beacon_biased":
         mask = free
         cells = np.argwhere(free)
@@ -212,15 +224,8 @@ def candidates(world: PlanningWorld, sampler: str, tiles: TileGrid) -> Candidate
         area = tiles.per_tile(weights) * cell_area
     else:
         mask = free
-        area = tiles.per_tile(free.astype(np.int64)) * cell_area
+        area = tiles.per_tile(free) * cell_area
     return Candidates(mask, weights, area)
-
-
-def _tile_index_grid(tiles: TileGrid) -> np.ndarray:
-    """(H, W) int: tile index of every cell."""
-    rows = np.arange(tiles.height) // tiles.cells
-    cols = np.arange(tiles.width) // tiles.cells
-    return rows[:, None] * tiles.cols + cols[None, :]
 
 
 # --- counts ----------------------------------------------------------------------------------

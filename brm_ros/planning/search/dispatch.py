@@ -61,7 +61,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
                max_collision_probability: float = 1.0, length_weight: float = 0.0,
                max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
                label_budget: int = 20_000, max_edges: Optional[int] = None,
-               max_position_sigma: Optional[float] = None, compiled: Optional[bool] = None) -> Plan:
+               max_position_sigma: Optional[float] = None, compiled: Optional[bool] = None,
+               collision_bound: str = "block") -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -100,6 +101,9 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         the compiled loop (:mod:`brm_ros.planning.search.compiled_search`) where it
         applies, False always the Python reference, True requires the
         compiled loop (INVALID_PARAMETER where it does not apply).
+    collision_bound : {"block", "isotropic"}
+        Which conservative collision bound :class:`QueryRisk` uses when
+        ``max_collision_probability`` < 1 (``isotropic``: the older bound, for comparisons).
 
     Returns
     -------
@@ -118,13 +122,15 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     if method not in METHODS:
         raise PlanningError("UNKNOWN_METHOD", f"method {method!r} (choose from {', '.join(METHODS)})")
     try:
-        risk = QueryRisk(query, max_collision_probability)
+        risk = QueryRisk(query, max_collision_probability, collision_bound)
         _check_exact_parameters(length_weight, max_uncertainty, dominance_tolerance, label_budget, max_edges)
     except ValueError as error:
         raise PlanningError("INVALID_PARAMETER", str(error)) from None
     metric = make_measure(measure, block)
     if compiled is not False and method != "brm-ekf":
         compiled_search.warm_up()               # compile (once per install) before the clock starts
+    if method in ("brm-ekf", "bounded") and hasattr(query.roadmap.steps, "materialise"):
+        query.roadmap.steps.materialise()       # these read every EKF step: computed once, before the clock
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
     drive = drive_by_ekf if method == "brm-ekf" else drive_by_transfer
