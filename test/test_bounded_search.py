@@ -255,3 +255,20 @@ def test_acceptance_on_the_bundled_office_with_the_bound_of_brms_own_plan():
     assert plan.complete and plan.labels > 0
     assert shortest.length_m - 1e-9 <= plan.length_m <= brm.length_m + 1e-9
     assert plan.peak_sigma <= bound
+
+
+def test_brm_plan_bounded_and_pareto_json(capsys):
+    import json
+
+    from brm_ros.cli.plan import run
+
+    assert run(["--method", "bounded", "--max-position-sigma", "1.3552", "--json", "--quiet"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["method"] == "bounded" and document["complete"] is True and document["labels"] > 0
+    assert document["max_position_sigma"] == 1.3552 and document["peak_sigma"] <= 1.3552
+    assert run(["--pareto", "--json", "--quiet"]) == 0
+    front = json.loads(capsys.readouterr().out)["pareto"]
+    assert front[0]["method"] == "shortest"
+    lengths = [p["path_length_m"] for p in front]
+    sigmas = [np.sqrt(p["goal_covariance"][0][0] + p["goal_covariance"][1][1]) for p in front]
+    assert np.all(np.diff(lengths) > 0) and np.all(np.diff(sigmas) < 0)
