@@ -68,9 +68,16 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--dominance-tolerance", type=float, default=None, metavar="EPS",
                         help="exact: a label is dropped when another has covariance <= its own + EPS*I")
     parser.add_argument("--label-budget", type=int, default=None, metavar="N",
-                        help="exact: stop after N labels and return the best plan so far (marked incomplete)")
+                        help="exact: stop after N labels and return the best plan so far (marked incomplete); "
+                             "bounded: give up (TIMEOUT) after N labels")
     parser.add_argument("--max-edges", type=int, default=None, metavar="N",
                         help="exact: only walks of at most N edges")
+    parser.add_argument("--max-position-sigma", type=float, default=None, metavar="S",
+                        help="bounded: the shortest path whose position sigma sqrt(tr Sxy) stays <= S [m] after "
+                             "every EKF step (default: search.max_position_sigma)")
+    parser.add_argument("--pareto", action="store_true",
+                        help="print the plans not dominated in (length, goal sigma): shortest, brm, minmax and exact "
+                             "with length weights swept; with --plot, the trade-off figure")
     parser.add_argument("--params", default=None, help=f"ROS 2 params file (default: {default_params_file()})")
     parser.add_argument("--model", default=None,
                         help=f"shared motion/range model file, read before --params (default: {default_model_file()})")
@@ -103,9 +110,12 @@ def plan_summary(plan: Plan) -> dict:
         "search_s": plan.search_s,
         "complete": plan.complete,
         "stop_reason": plan.stop_reason,
+        "labels": plan.labels,
         "labels_created": plan.labels_created,
         "labels_pruned": plan.labels_pruned,
         "max_collision_probability": plan.max_collision_probability,
+        "max_position_sigma": plan.max_position_sigma,
+        "peak_sigma": plan.peak_sigma,
     }
 
 
@@ -145,7 +155,8 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
 
     # The params file's search.* constraints, each overridden by its flag when given.
     flags = {name: getattr(args, name) for name in ("max_collision_probability", "length_weight", "max_uncertainty",
-                                                    "dominance_tolerance", "label_budget", "max_edges")
+                                                    "dominance_tolerance", "label_budget", "max_edges",
+                                                    "max_position_sigma")
              if getattr(args, name) is not None}
     search = dataclasses.replace(search, **flags)
     planner = BeliefPlanner.build(world, roadmap_params, search, progress, start_covariance=start_covariance,
@@ -155,6 +166,9 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
         f"{roadmap.edge_count} directed edges, "
         f"{roadmap.mean_steps_per_edge():.1f} EKF steps per edge, built in {planner.build_s:.2f} s")
     query = planner.attach(args.start, args.goal)
+
+    if args.pareto:
+        return _report_pareto(args, planner, query, start_covariance, say)
 
     def plan_with(method: str) -> Plan:
         return planner.plan_attached(query, search=method)
@@ -210,6 +224,26 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
             print(f"{entry['method']:<10} failed: {entry['code']}: {entry['message']}")
         joined = f" ({roadmap.bridge_nodes} bridge nodes join components)" if roadmap.bridge_nodes else ""
         print(f"roadmap: {roadmap.node_count} nodes{joined}, {roadmap.edge_count} edges; total {total:.2f} s")
+    return 0
+
+
+def _report_pareto(args, planner, query, start_covariance, say) -> int:
+    """``--pareto``: the trade-off plans as a table or JSON (``pareto``: one plan summary each), and the figure."""
+    from brm_ros.planning.search.pareto import pareto_plans
+
+    plans = pareto_plans(query, start_covariance, label_budget=planner.search.label_budget)
+    if args.plot:
+        from brm_ros.planning.plotting import plot_pareto
+
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+        plot_pareto(args.plot, plans, title=f"{Path(args.map).stem}: length against goal σ")
+        say(f"figure written to {args.plot}")
+    if args.json:
+        print(json.dumps({"pareto": [plan_summary(p) for p in plans]}))
+        return 0
+    print(f"{'plan':<16} {'length [m]':>10} {'goal σ [m]':>10} {'complete':>8}")
+    for p in plans:
+        print(f"{p.method:<16} {p.length_m:>10.2f} {p.goal_sigma:>10.4f} {str(p.complete):>8}")
     return 0
 
 

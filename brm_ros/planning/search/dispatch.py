@@ -15,6 +15,9 @@
   dominated in the PSD order, revisits allowed: optimal on the roadmap for the
   monotone measures (:mod:`brm_ros.planning.search.exact_search`), with an optional
   length weight, uncertainty bound, hop limit and label budget.
+* ``bounded``  — the shortest path whose position σ = √tr Σxy stays ≤
+  ``max_position_sigma`` after every EKF step of the driven trajectory: exact
+  and complete (:mod:`brm_ros.planning.search.bounded_search`).
 
 Collision-probability bound (``max_collision_probability`` δ < 1, every
 method): an edge exists for a search only when it is admissible from the
@@ -41,6 +44,7 @@ import numpy as np
 from brm_ros.core.validation import covariance_array
 from brm_ros.planning.search import compiled_search
 from brm_ros.planning.search.baselines import admissible_shortest, shortest_path
+from brm_ros.planning.search.bounded_search import bounded_search
 from brm_ros.planning.search.collision_risk import QueryRisk
 from brm_ros.planning.errors import PlanningError, no_path
 from brm_ros.planning.search.exact_search import exact_search
@@ -50,14 +54,15 @@ from brm_ros.planning.search.plan import Plan, follow_path
 from brm_ros.planning.search.propagation import drive_by_ekf, drive_by_transfer, make_propagate
 from brm_ros.planning.roadmap.query import Query
 
-METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact")
+METHODS = ("brm", "brm-ekf", "minmax", "shortest", "exact", "bounded")
 
 def plan_query(query: Query, start_covariance, method: str = "brm", measure: str = "trace",
                block: str = "full", max_planning_time: Optional[float] = None, *,
                max_collision_probability: float = 1.0, length_weight: float = 0.0,
                max_uncertainty: Optional[float] = None, dominance_tolerance: float = 1e-5,
                label_budget: int = 20_000, max_edges: Optional[int] = None,
-               compiled: Optional[bool] = None, collision_bound: str = "block") -> Plan:
+               max_position_sigma: Optional[float] = None, compiled: Optional[bool] = None,
+               collision_bound: str = "block") -> Plan:
     """Run one search method on an attached query.
 
     Parameters
@@ -82,17 +87,23 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     dominance_tolerance : float
         ``exact``: ε of the dominance test Σa ⪯ Σb + εI.
     label_budget : int
-        ``exact``: stop after this many labels (incomplete plan).
+        ``exact``: stop after this many labels (incomplete plan); ``bounded``:
+        labels stored before it gives up with TIMEOUT (it never returns an
+        unproven plan).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
-    collision_bound : {"block", "isotropic"}
-        Which conservative collision bound :class:`QueryRisk` uses when
-        ``max_collision_probability`` < 1 (``isotropic``: the older bound, for comparisons).
+    max_position_sigma : float, optional
+        ``bounded`` (required there): S [m], the largest position σ = √tr Σxy
+        allowed after any EKF step; ``dominance_tolerance`` is not used by
+        ``bounded`` (its pruning is exact).
     compiled : bool, optional
         ``brm`` / ``minmax`` (and ``exact``'s incumbent): None (default) runs
         the compiled loop (:mod:`brm_ros.planning.search.compiled_search`) where it
         applies, False always the Python reference, True requires the
         compiled loop (INVALID_PARAMETER where it does not apply).
+    collision_bound : {"block", "isotropic"}
+        Which conservative collision bound :class:`QueryRisk` uses when
+        ``max_collision_probability`` < 1 (``isotropic``: the older bound, for comparisons).
 
     Returns
     -------
@@ -118,15 +129,18 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     metric = make_measure(measure, block)
     if compiled is not False and method != "brm-ekf":
         compiled_search.warm_up()               # compile (once per install) before the clock starts
-    if method == "brm-ekf" and hasattr(query.roadmap.steps, "materialise"):
-        query.roadmap.steps.materialise()       # the baseline reads every EKF step: computed once, before the clock
+    if method in ("brm-ekf", "bounded") and hasattr(query.roadmap.steps, "materialise"):
+        query.roadmap.steps.materialise()       # these read every EKF step: computed once, before the clock
     clock = time.perf_counter()
     deadline = None if not max_planning_time else clock + float(max_planning_time)
     drive = drive_by_ekf if method == "brm-ekf" else drive_by_transfer
     edges = None                                # the path's edges, when the search knows them
     search_propagate = make_propagate(drive, risk)
     extra: dict = {"max_collision_probability": float(max_collision_probability)}
-    if method == "shortest":
+    if method == "bounded":
+        nodes, expansions, edges, extra = _bounded(query, start_covariance, max_position_sigma, risk, deadline,
+                                                   extra, label_budget)
+    elif method == "shortest":
         nodes, expansions = shortest_path(query)
         if risk.active:
             nodes, expansions, extra = admissible_shortest(query, nodes, start_covariance, metric, risk,
@@ -187,6 +201,20 @@ def _best_label_search(query, start_covariance, metric, measure_block, risk, min
     if result is None:
         raise PlanningError("NO_VALID_PATH", "the goal is not reachable on the roadmap")
     return result
+
+
+def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra, label_budget):
+    if max_position_sigma is None:
+        raise PlanningError("INVALID_PARAMETER", "bounded: max_position_sigma [m] is required "
+                                                 "(search.max_position_sigma, --max-position-sigma)")
+    if risk.active:
+        raise PlanningError("INVALID_PARAMETER", "bounded: not combined with max_collision_probability < 1")
+    result = bounded_search(query, start_covariance, max_position_sigma, deadline=deadline,
+                            label_budget=int(label_budget))
+    extra.update(complete=True, stop_reason="", labels_created=result.labels_created,
+                 labels_pruned=result.labels_pruned, max_position_sigma=float(max_position_sigma),
+                 peak_sigma=result.peak_sigma)
+    return result.nodes, result.expansions, np.asarray(result.edges, np.int64), extra
 
 
 def _exact(query, start_covariance, metric, measure_block, risk, deadline, extra, compiled, length_weight,

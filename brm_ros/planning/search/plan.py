@@ -48,10 +48,15 @@ class Plan:
     stop_reason : str
         Why an incomplete search stopped (``LABEL_BUDGET`` or ``TIMEOUT``), else "".
     labels_created, labels_pruned : int
-        ``exact``: labels stored / dropped (dominated, over a bound, or cut by
-        the lower bound).
+        ``exact`` and ``bounded``: labels stored / dropped (dominated, over a
+        bound, or cut by the lower bound); :attr:`labels` is the first.
     max_collision_probability : float
         The bound δ the plan was searched under (1.0: none).
+    max_position_sigma : float or None
+        ``bounded``: the bound S [m] on σ after every EKF step (None: none).
+    peak_sigma : float or None
+        ``bounded``: the largest σ = √tr Σxy after any EKF step of the plan
+        [m], start included, as the search checked it.
     """
 
     method: str
@@ -68,11 +73,18 @@ class Plan:
     labels_created: int = 0
     labels_pruned: int = 0
     max_collision_probability: float = 1.0
+    max_position_sigma: Optional[float] = None
+    peak_sigma: Optional[float] = None
 
     @property
     def goal_covariance(self) -> np.ndarray:
         """Σ on arrival at the goal [m², m², rad²]. Shape (3, 3)."""
         return self.covariances[-1]
+
+    @property
+    def labels(self) -> int:
+        """Labels the search stored (``exact``, ``bounded``; 0 for the one-label searches)."""
+        return int(self.labels_created)
 
     @property
     def goal_uncertainty(self) -> float:

@@ -21,7 +21,7 @@ class SearchParams:
     Attributes
     ----------
     method : str
-        ``brm``, ``brm-ekf``, ``minmax``, ``shortest`` or ``exact``.
+        ``brm``, ``brm-ekf``, ``minmax``, ``shortest``, ``exact`` or ``bounded``.
     measure, measure_block : str
         See :func:`brm_ros.planning.search.measures.make_measure`.
     max_planning_time : float
@@ -35,9 +35,13 @@ class SearchParams:
     dominance_tolerance : float
         ``exact``: ε of the PSD dominance test.
     label_budget : int
-        ``exact``: labels before the best plan so far is returned.
+        ``exact``: labels before the best plan so far is returned;
+        ``bounded``: labels before it gives up (TIMEOUT).
     max_edges : int
         ``exact``: only walks of at most this many edges (0 = no limit).
+    max_position_sigma : float
+        ``bounded``: the largest position σ = √tr Σxy [m] after any EKF step
+        (0 = unset; ``bounded`` requires it).
     """
 
     method: str = "brm"
@@ -50,6 +54,7 @@ class SearchParams:
     dominance_tolerance: float = 1e-5
     label_budget: int = 20_000
     max_edges: int = 0
+    max_position_sigma: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -60,7 +65,7 @@ class SearchParams:
         if not 0.0 < float(self.max_collision_probability) <= 1.0:
             raise ValueError("search.max_collision_probability: must be in (0, 1], got "
                              f"{self.max_collision_probability!r}")
-        for name in ("length_weight", "max_uncertainty", "dominance_tolerance"):
+        for name in ("length_weight", "max_uncertainty", "dominance_tolerance", "max_position_sigma"):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"search.{name}: must be a finite number >= 0, got {getattr(self, name)!r}")
@@ -86,7 +91,8 @@ class SearchParams:
                 "max_uncertainty": float(self.max_uncertainty) or None,
                 "dominance_tolerance": float(self.dominance_tolerance),
                 "label_budget": int(self.label_budget),
-                "max_edges": int(self.max_edges) or None}
+                "max_edges": int(self.max_edges) or None,
+                "max_position_sigma": float(self.max_position_sigma) or None}
 
 
 __all__ = ["SearchParams"]
