@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 35900000001
+    nanoseconds: 46900000001
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 1493
+  message_count: 1986
   topics_with_message_count:
   - topic_metadata:
       name: /map
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_26432f9803e43727d3c8f668d1fdb3c630f548af631e2f4e31382371bfea3b6e
-    message_count: 562
+    message_count: 753
   - topic_metadata:
       name: /brm_planner/plan
       type: nav_msgs/msg/Path
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-    message_count: 360
+    message_count: 470
   - topic_metadata:
       name: /ground_truth
       type: nav_msgs/msg/Odometry
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-    message_count: 360
+    message_count: 470
   - topic_metadata:
       name: /uwb/range
       type: sensor_msgs/msg/Range
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b42b62562e93cbfe9d42b82fe5994dfa3d63d7d5c90a317981703f7388adff3a
-    message_count: 203
+    message_count: 285
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -236,7 +236,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 35900000001
-    message_count: 1493
+      nanoseconds: 46900000001
+    message_count: 1986
   custom_data: null
   ros_distro: ''
