@@ -20,7 +20,9 @@ from brm_ros.core.range_model import RangeModel
 from brm_ros.experiments.execute import execute_plan, trial_seed
 from brm_ros.experiments.runner import read_csv
 
-WORKERS = "2"
+#: In process: the quick runs are small, and worker pools (tested below against in-process numbers) would only add
+#: process start-up to every sub-command.
+WORKERS = "1"
 
 
 #: (sub-command, *extra) -> the matplotlib figures its quick run saved: (figure, path, dpi).

@@ -66,13 +66,28 @@ def test_the_wall_counter_is_pairwise():
     assert grid_wall_count(grid, grid.obstacle_mask())(robots, beacons).tolist() == [c[2] for c in WALL_COUNT_CASES]
 
 
+def _asked_once(geometry):
+    """``geometry`` (line of sight, wall count) answered once per distinct question: every sweep here asks about
+    the same robot and beacon, and what is tested is the sampling, not the grid traversal."""
+    answers = {}
+
+    def cached(*arrays):
+        key = tuple(np.asarray(a).tobytes() for a in arrays)
+        if key not in answers:
+            answers[key] = geometry(*arrays)
+        return np.array(answers[key], copy=True)
+    return cached
+
+
 def nlos_sweeps(faults, walls_case, sweeps=20000, seed=3, model=RangeModel()):
     grid = two_wall_grid()
     blocked = grid.obstacle_mask()
     robot, beacon = np.array(walls_case[0]), np.array([walls_case[1]])
     range_rng, fault_rng = np.random.default_rng(seed), np.random.default_rng(seed + 1)
+    line_of_sight = _asked_once(grid_line_of_sight(grid, blocked))
+    wall_count = _asked_once(grid_wall_count(grid, blocked))
     readings = [sample_faulty_ranges(robot, beacon, [True], model, faults, range_rng, fault_rng,
-                                     grid_line_of_sight(grid, blocked), grid_wall_count(grid, blocked))
+                                     line_of_sight, wall_count)
                 for _ in range(sweeps)]
     return np.array([r.ranges[0] for r in readings if len(r)]), float(np.hypot(*(robot - beacon[0]))), len(readings)
 
