@@ -149,7 +149,7 @@ def test_a_plans_covariances_are_the_labels_its_search_compared():
 ])
 def test_the_sweep_update_is_the_ekf_update(information):
     """Σ⁺ = Σ − Σ Hᵀ (H Σ Hᵀ + Q)⁻¹ H Σ with M = Hᵀ Q⁻¹ H, written here from the formula."""
-    from brm_ros.planning.search import _search_kernel
+    from brm_ros.planning.search._kernels import label_loop
     rng = np.random.default_rng(3)
     root = rng.normal(size=(3, 3))
     sigma = root @ root.T * 0.1 + 0.01 * np.eye(3)
@@ -160,7 +160,7 @@ def test_the_sweep_update_is_the_ekf_update(information):
     kinds = compiled_search.information_kinds(information[None])
     assert kinds[0] == (0 if not information.any() else 1 if not information[2].any() else 2)
     updated = sigma.copy()
-    _search_kernel.sweep_update(updated, information, int(kinds[0]), np.empty((2, 3, 3)))
+    label_loop.sweep_update(updated, information, int(kinds[0]), np.empty((2, 3, 3)))
     np.testing.assert_allclose(updated, expected, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(updated, updated.T)
 
@@ -254,7 +254,7 @@ def test_the_warm_up_compiles_the_one_signature_real_calls_use():
     """A call with other argument types (a non-contiguous array, int32 ids) would compile again, seconds inside
     a query's clock: searches, follow-ups and attaches of every kind reuse the warm-up's machine code."""
     from brm_ros.planning.roadmap import _transfer_kernel
-    from brm_ros.planning.search import _search_kernel
+    from brm_ros.planning.search._kernels import label_loop
     compiled_search.warm_up()
     for method in ("brm", "minmax", "exact"):
         for query in _queries(2):
@@ -262,7 +262,7 @@ def test_the_warm_up_compiles_the_one_signature_real_calls_use():
                 plan_query(query, START_COV, method, "determinant", "position")
             except PlanningError:
                 pass
-    assert len(_search_kernel.label_search.signatures) == 1
+    assert len(label_loop.label_search.signatures) == 1
     assert len(_transfer_kernel.compose.signatures) == 1
 
 

@@ -14,7 +14,7 @@ edge), because the arrival edge fixes the heading the robot turns from.
 Labels are taken in order of g + h(node), with h the exact shortest roadmap
 distance to the goal (Dijkstra on the reversed graph: A* with a consistent,
 tight estimate). Expanding a label turns onto each out-edge and drives it by
-its sequential EKF steps (:mod:`brm_ros.planning.search._bounded_kernel`), dropping a
+its sequential EKF steps (:mod:`brm_ros.planning.search._kernels.bounded_loop`), dropping a
 move as soon as one step has tr Σxy > S². Walks may revisit nodes (a loop
 past a beacon can be the only way to stay localised).
 
@@ -168,9 +168,9 @@ def distance_to_goal(count: int, sources: np.ndarray, targets: np.ndarray, lengt
 
 
 def kernel():
-    """The label loop (:mod:`brm_ros.planning.search._bounded_kernel`), compiled on first use when numba is available."""
-    from brm_ros.planning.search import _bounded_kernel
-    return _bounded_kernel
+    """The label loop (:mod:`brm_ros.planning.search._kernels.bounded_loop`), compiled on first use when numba is available."""
+    from brm_ros.planning.search._kernels import bounded_loop
+    return bounded_loop
 
 
 def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: int, bound: float,

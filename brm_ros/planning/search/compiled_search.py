@@ -18,11 +18,11 @@ candidates instead of waiting on one serial chain:
 
 1. gather the out-edges whose target is not on the label's path, with their
    turns, sorted by turn steps (the candidates still turning are a prefix);
-2. turn them all, step by step (:func:`_search_kernel.turn_batch`; a UWB sweep is a rank-2
+2. turn them all, step by step (:func:`_kernels.label_loop.turn_batch`; a UWB sweep is a rank-2
    update: ranges do not observe heading, so (I + Σ M)⁻¹ Σ needs a 2 × 2
    inverse; a node with no beacon in range takes none);
 3. drive each edge only as far as the measure needs (the x-y block for a
-   position measure; :func:`_search_kernel.drive`, all in registers);
+   position measure; :func:`_kernels.label_loop.drive`, all in registers);
 4. compare in out-edge order, as the reference; a winner's full Σ is computed
    again by the same expressions.
 
@@ -67,7 +67,7 @@ from brm_ros.planning.roadmap import query_transfers
 from brm_ros.planning import jit
 from brm_ros.planning.roadmap.query import Query
 
-#: Measure codes of the kernel (its ``kind`` argument; :func:`_search_kernel.measure6`).
+#: Measure codes of the kernel (its ``kind`` argument; :func:`_kernels.label_loop.measure6`).
 TRACE, DETERMINANT, MAX_EIGENVALUE = 0, 1, 2
 _MEASURES = {"trace": TRACE, "determinant": DETERMINANT, "max_eigenvalue": MAX_EIGENVALUE}
 
@@ -79,8 +79,8 @@ def available() -> bool:
 
 def _kernels():
     """The kernel module, imported on first use (it imports numba; :func:`available` first)."""
-    from brm_ros.planning.search import _search_kernel
-    return _search_kernel
+    from brm_ros.planning.search._kernels import label_loop
+    return label_loop
 
 
 def supports(measure: str, block: str) -> bool:
@@ -91,7 +91,7 @@ def supports(measure: str, block: str) -> bool:
 
 
 def information_kinds(information: np.ndarray) -> np.ndarray:
-    """How the kernels update by each M (:func:`_search_kernel.sweep_update`): 0 zero, 1 x-y only, 2 general. Shape (N,).
+    """How the kernels update by each M (:func:`_kernels.label_loop.sweep_update`): 0 zero, 1 x-y only, 2 general. Shape (N,).
 
     Parameters
     ----------
