@@ -375,10 +375,13 @@ def test_autostart_false_waits_for_a_lifecycle_manager_and_basic_navigator_sees_
         again, _, status = get_path(system, navigator, GOAL)
         assert status == GoalStatus.STATUS_SUCCEEDED
         np.testing.assert_array_equal(path_to_poses(again), path_to_poses(path))
-        # cleanup frees the roadmap; configure + activate serve again
+        # cleanup frees the roadmap (the action servers stay and refuse goals); configure + activate serve again
         assert lifecycle(system, Transition.TRANSITION_DEACTIVATE)
         assert lifecycle(system, Transition.TRANSITION_CLEANUP) and state(system) == "unconfigured"
-        assert planner.state is None and planner.nav2_actions is None
+        assert planner.state is None
+        _, result, status = get_path(system, navigator, GOAL)
+        assert status == GoalStatus.STATUS_ABORTED and result.error_code == ComputePathToPose.Result.UNKNOWN
+        assert "unconfigured" in result.error_msg
         assert lifecycle(system, Transition.TRANSITION_CONFIGURE) and lifecycle(system, Transition.TRANSITION_ACTIVATE)
         system.spin_until(lambda: planner.state.graph is not None, CALL_TIMEOUT, "roadmap after cleanup")
         path, _, status = get_path(system, navigator, GOAL)

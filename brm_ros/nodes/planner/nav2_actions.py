@@ -29,7 +29,7 @@ from rclpy.node import Node
 
 from brm_ros.nodes.qos import KEEP_ALL_QOS
 from brm_ros.nodes.planner.nav2_protocol import method_for_planner_id, nav2_error_name
-from brm_ros.nodes.planner.outcomes import INVALID_PLANNER, PlanOutcome, PlanRequest
+from brm_ros.nodes.planner.outcomes import INACTIVE, INVALID_PLANNER, PlanOutcome, PlanRequest
 from msg_adapters import pose_to_xytheta
 
 try:
@@ -68,6 +68,9 @@ def resolved_name(node: Node, name: str) -> str:
         return name
     return f"{node.get_namespace().rstrip('/')}/{name}"
 
+
+#: What a goal gets between a lifecycle cleanup and the next configure (Nav2: UNKNOWN, as when inactive).
+_UNCONFIGURED = PlanOutcome("action", INACTIVE, "unconfigured: configure and activate the node first")
 
 class Nav2PlannerActions:
     """The ``ComputePathToPose`` and ``ComputePathThroughPoses`` servers of one planner node.
@@ -120,8 +123,22 @@ class Nav2PlannerActions:
         self.through_poses_name = resolved_name(node, through_poses_name)
         self.canceled = 0
 
+    def attach(self, state: Any) -> None:
+        """Serve goals from ``state`` (a new configure: the servers outlive a lifecycle cleanup)."""
+        self._state = state
+
+    def detach(self) -> None:
+        """Refuse goals (INACTIVE, "unconfigured") until :meth:`attach`; the servers stay.
+
+        A lifecycle cleanup detaches instead of destroying: rclpy's executor may be
+        adding an action server to its wait set in another thread at that moment,
+        and a destroyed one makes it raise (``action server pointer is invalid``).
+        """
+        self._state = None
+
     def destroy(self) -> None:
-        """Destroy both servers and stop the planning threads (running plans finish, unread)."""
+        """Destroy both servers and stop the planning threads (running plans finish, unread); with the node."""
+        self._state = None
         for server in (self.to_pose, self.through_poses):
             server.destroy()
         self._pool.shutdown(wait=False, cancel_futures=True)
@@ -161,14 +178,19 @@ class Nav2PlannerActions:
         request = self._to_pose_request(goal_handle.request)
         if isinstance(request, PlanOutcome):
             return self._finish(goal_handle, ComputePathToPose, request)
-        return self._finish(goal_handle, ComputePathToPose, self._run(goal_handle, self._state.plan, request))
+        state = self._state
+        if state is None:
+            return self._finish(goal_handle, ComputePathToPose, _UNCONFIGURED)
+        return self._finish(goal_handle, ComputePathToPose, self._run(goal_handle, state.plan, request))
 
     def _execute_through_poses(self, goal_handle):
         legs = self._through_poses_requests(goal_handle.request)
         if isinstance(legs, PlanOutcome):
             return self._finish(goal_handle, ComputePathThroughPoses, legs)
-        return self._finish(goal_handle, ComputePathThroughPoses, self._run(goal_handle, self._state.plan_through,
-                                                                            legs))
+        state = self._state
+        if state is None:
+            return self._finish(goal_handle, ComputePathThroughPoses, _UNCONFIGURED)
+        return self._finish(goal_handle, ComputePathThroughPoses, self._run(goal_handle, state.plan_through, legs))
 
     def _run(self, goal_handle, plan: Callable, request) -> Optional[PlanOutcome]:
         """``plan(request)`` in a planning thread; None when the goal is canceled first."""

@@ -214,7 +214,7 @@ class PlannerNode(LifecycleNode):
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Free the roadmap and destroy what configure created."""
+        """Free the roadmap and destroy what configure created (the Nav2 action servers only refuse goals)."""
         self._teardown()
         return TransitionCallbackReturn.SUCCESS
 
@@ -230,14 +230,18 @@ class PlannerNode(LifecycleNode):
         self._entities.append((destroy, entity))
         return entity
 
-    def _teardown(self) -> None:
-        """Stop the roadmap thread and the action servers; destroy the configured entities."""
+    def _teardown(self, final: bool = False) -> None:
+        """Stop the roadmap thread; destroy the configured entities. The Nav2 action servers are detached
+        (they refuse goals) and destroyed only with the node (``final``): see Nav2PlannerActions.detach."""
         state, self.state = self.state, None
         if state is not None:
             state.close()
-        actions, self.nav2_actions = self.nav2_actions, None
-        if actions is not None:
-            actions.destroy()
+        if self.nav2_actions is not None:
+            if final:
+                actions, self.nav2_actions = self.nav2_actions, None
+                actions.destroy()
+            else:
+                self.nav2_actions.detach()
         while self._entities:
             destroy, entity = self._entities.pop()
             try:
@@ -293,9 +297,12 @@ class PlannerNode(LifecycleNode):
         self._heartbeat = keep(self.destroy_timer, self.create_timer(
             BUILD_HEARTBEAT_S, self._guarded("heartbeat", self._log_long_build), callback_group=group))
         if NAV2_AVAILABLE:
-            self.nav2_actions = Nav2PlannerActions(self, self.state, self._report, self.publish_queued,
-                                                   str(params["compute_path_to_pose_action"]),
-                                                   str(params["compute_path_through_poses_action"]))
+            if self.nav2_actions is not None:
+                self.nav2_actions.attach(self.state)       # a configure after a cleanup: the same servers
+            else:
+                self.nav2_actions = Nav2PlannerActions(self, self.state, self._report, self.publish_queued,
+                                                       str(params["compute_path_to_pose_action"]),
+                                                       str(params["compute_path_through_poses_action"]))
             actions = (f"actions {self.nav2_actions.to_pose_name} and {self.nav2_actions.through_poses_name}")
         else:
             actions = "no Nav2 actions"
@@ -311,7 +318,7 @@ class PlannerNode(LifecycleNode):
     def destroy_node(self) -> None:
         """Stop the roadmap thread and the action servers, then destroy the node."""
         self._closing = True
-        self._teardown()
+        self._teardown(final=True)
         super().destroy_node()
 
     # ------------------------------------------------------------- inputs
