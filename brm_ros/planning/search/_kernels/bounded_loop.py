@@ -107,6 +107,20 @@ def turn_ekf_step(cov, heading, delta, k, reads, info, noise, predicted, system)
 
 
 @_compile
+def grown_entries(entry_cost, entry_cov, entry_next, entry_label, entries, capacity):
+    """The dominance table's arrays copied into arrays of ``capacity`` rows (the first ``entries`` kept)."""
+    grown_cost = np.empty(capacity)
+    grown_cov = np.empty((capacity, 9))
+    grown_next = np.empty(capacity, np.int64)
+    grown_label = np.empty(capacity, np.int64)
+    for e in range(entries):
+        grown_cost[e], grown_next[e], grown_label[e] = entry_cost[e], entry_next[e], entry_label[e]
+        for i in range(9):
+            grown_cov[e, i] = entry_cov[e, i]
+    return grown_cost, grown_cov, grown_next, grown_label
+
+
+@_compile
 def least_eigenvalue(d00, d01, d02, d11, d12, d22):
     """Smallest eigenvalue of a symmetric 3 × 3 (closed form, Smith 1961)."""
     off = d01 * d01 + d02 * d02 + d12 * d12
@@ -359,15 +373,8 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
                 continue
             if entries + 2 > entry_capacity:
                 entry_capacity *= 2
-                grown_cost = np.empty(entry_capacity)
-                grown_cov = np.empty((entry_capacity, 9))
-                grown_next = np.empty(entry_capacity, np.int64)
-                grown_label = np.empty(entry_capacity, np.int64)
-                for e in range(entries):
-                    grown_cost[e], grown_next[e], grown_label[e] = entry_cost[e], entry_next[e], entry_label[e]
-                    for i in range(9):
-                        grown_cov[e, i] = entry_cov[e, i]
-                entry_cost, entry_cov, entry_next, entry_label = grown_cost, grown_cov, grown_next, grown_label
+                entry_cost, entry_cov, entry_next, entry_label = grown_entries(
+                    entry_cost, entry_cov, entry_next, entry_label, entries, entry_capacity)
             entry_cost[entries] = cost
             for i in range(3):
                 for j in range(3):
@@ -429,15 +436,8 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
                 heap_key, heap_tie = grown_key, grown_tie
             if entries + 1 > entry_capacity:
                 entry_capacity *= 2
-                grown_cost = np.empty(entry_capacity)
-                grown_cov = np.empty((entry_capacity, 9))
-                grown_next = np.empty(entry_capacity, np.int64)
-                grown_label = np.empty(entry_capacity, np.int64)
-                for e in range(entries):
-                    grown_cost[e], grown_next[e], grown_label[e] = entry_cost[e], entry_next[e], entry_label[e]
-                    for i in range(9):
-                        grown_cov[e, i] = entry_cov[e, i]
-                entry_cost, entry_cov, entry_next, entry_label = grown_cost, grown_cov, grown_next, grown_label
+                entry_cost, entry_cov, entry_next, entry_label = grown_entries(
+                    entry_cost, entry_cov, entry_next, entry_label, entries, entry_capacity)
             label_node[labels], label_edge[labels], label_parent[labels] = target, edge, label
             label_length[labels], label_peak[labels], label_heading[labels] = new_length, new_peak, out_heading[slot]
             label_dead[labels] = False
