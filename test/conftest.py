@@ -1,6 +1,7 @@
-"""Test-wide setup: keep DDS discovery on loopback before anything imports rclpy."""
+"""Test-wide setup: keep DDS discovery on loopback before anything imports rclpy; schedule slow files first."""
 import os
 import sys
+from pathlib import Path
 
 # DDS discovery must never leave this machine: loopback only, and a private
 # domain so parallel runs do not see each other (1..101 are valid here).
@@ -32,3 +33,49 @@ def ros_context():
     rclpy.init(context=context)
     yield context
     rclpy.shutdown(context=context)
+
+
+# ----------------------------------------------------------------------------- scheduling under pytest-xdist
+#: The files that take longest (wall seconds of one worker, measured on 2 cores with
+#: ``-p cpuplugin`` per test, December 2026), longest first. ``--dist loadfile`` hands
+#: files to the workers in collection order (pyproject sets ``--no-loadscope-reorder``:
+#: xdist's default reorder puts files with many tests first, which left these few-test
+#: files to the end, one worker finishing alone). Longest first, every worker ends at
+#: about the same time. Most of these mostly wait (child processes, DDS discovery, a
+#: bag played in real time, a process pool), so a third worker on two cores
+#: (:func:`pytest_xdist_auto_num_workers`) computes while another waits. A file not
+#: listed runs after these, in its usual order; a stale number only costs balance.
+SLOW_FILES = {
+    "test_experiments.py": 50,
+    "test_bag_replay_realtime.py": 47,
+    "test_launch.py": 45,
+    "test_office_experiment.py": 20,
+    "test_install.py": 20,
+    "test_bag_replay.py": 15,
+    "test_fault_experiment.py": 14,
+    "test_connectivity.py": 13,
+    "test_planner_node_nav2.py": 13,
+    "test_collision_risk.py": 13,
+    "test_localizer_consistency.py": 12,
+    "test_exact_search.py": 12,
+    "test_compiled_search.py": 12,
+    "test_localizer_faults.py": 10,
+    "test_sim_faults.py": 9,
+    "test_search.py": 9,
+    "test_demo.py": 8,
+}
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Slow files first, longest first (a stable sort: within a file and among the rest the order stays)."""
+    items.sort(key=lambda item: -SLOW_FILES.get(Path(str(item.fspath)).name, 0))
+
+
+@pytest.hookimpl(optionalhook=True)         # a hook of pytest-xdist: unknown without it
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker more than cores (``--maxprocesses`` caps it): see :data:`SLOW_FILES`."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:          # not Linux
+        cores = os.cpu_count() or 1
+    return cores + 1

@@ -95,6 +95,28 @@ def install_like_colcon(project: Path, build: Path, prefix: Path) -> Path:
     return found[0].parent.parent
 
 
+def copy_compiled_kernels(site_packages: Path) -> int:
+    """Copy the checkout's numba cache (``__pycache__/*.nbi``, ``*.nbc``) into an install of it; how many files.
+
+    numba keeps a kernel's machine code next to its module, keyed by the
+    module file's modification time and size and the function's code, not by
+    the path; an install made from :func:`copy_project` keeps both (the copy and
+    setuptools preserve times), so the installed modules load these instead of
+    compiling (~15 CPU-seconds on the office planner's first roadmap). An entry
+    that does not match (another numba, an edited file) is compiled as before;
+    none at all (a fresh clone) neither. test_install.py keeps its install cold:
+    there the first run after an install compiles.
+    """
+    copied = 0
+    for cached in sorted((REPO / "brm_ros").rglob("__pycache__/*.nb[ic]")):
+        target = site_packages / cached.relative_to(REPO)
+        if target.parent.parent.is_dir():          # the module's package is installed
+            target.parent.mkdir(exist_ok=True)
+            shutil.copy2(cached, target)
+            copied += 1
+    return copied
+
+
 def environment_without_project(**extra: str) -> dict[str, str]:
     """This environment minus the variables that would point Python or ament at the checkout."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "AMENT_PREFIX_PATH")}

@@ -414,10 +414,8 @@ def test_localizer_fed_the_bag_directly_twice_gives_the_same_beliefs_bit_for_bit
         np.testing.assert_array_equal(a[2], b[2])
 
 
-def test_replay_reproduces_the_recorded_plans_and_beliefs(recorded):
-    replayed, info = replay(rate=1.0)
-    check_planning(replayed, recorded, info)
-    check_beliefs(replayed, recorded, info)
+# The replay at the recorded rate (1x) is test_bag_replay_realtime.py: it waits out the
+# bag's ~40 s of simulated time, and in a file of its own another worker computes meanwhile.
 
 
 def test_replay_at_four_times_the_rate_gives_the_same_plans_and_beliefs(recorded):

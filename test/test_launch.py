@@ -31,7 +31,7 @@ from typing import Iterator, Optional
 import numpy as np
 import pytest
 
-from packaging_fixtures import copy_project, install_like_colcon, require_build_tools
+from packaging_fixtures import copy_compiled_kernels, copy_project, install_like_colcon, require_build_tools
 
 ROS2_MODULES = ("ros2cli", "ros2launch", "ros2service", "ros2topic", "launch_ros")
 #: Discovery on a loaded machine can take seconds; a planner that builds its roadmap, a few more.
@@ -85,6 +85,9 @@ def install(tmp_path_factory) -> ColconInstall:
     site_packages = install_like_colcon(copy_project(root / "src" / "brm_ros"), root / "build" / "brm_ros", prefix)
     for executable in ("brm_planner", "brm_sim", "brm_localizer"):
         assert (prefix / "lib" / "brm_ros" / executable).is_file(), executable
+    # The launched planners load the checkout's compiled kernels when it has them, rather than
+    # compile them first (test_install.py checks the first run of a fresh install).
+    copy_compiled_kernels(site_packages)
     env = dict(os.environ)
     env["AMENT_PREFIX_PATH"] = os.pathsep.join(filter(None, [str(prefix), os.environ.get("AMENT_PREFIX_PATH")]))
     env["PYTHONPATH"] = str(site_packages)
