@@ -5,11 +5,13 @@ NEES at a step, times N, is χ²(3N) for a consistent filter; the 95 % interval
 of that law is the bound. The NLOS expectation is checked against the
 formulas written out here on a grid whose wall the test places.
 """
+import functools
+
 import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.nodes.schemas import load_node_parameters
+from brm_ros.nodes.schemas import load_node_parameters as load_shipped_parameters
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.range_model import RangeModel
 from brm_ros.core.walls import grid_wall_count
@@ -21,6 +23,18 @@ from brm_ros.localization.settings import localizer_settings_from
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world
+
+
+@functools.cache
+def _shipped(node: str) -> dict:
+    return load_shipped_parameters(node)
+
+
+def load_node_parameters(node: str) -> dict:
+    """The shipped parameters of ``node``, a fresh dict each call, read once (~20 ms each: the
+    Monte Carlo builds its settings per run, and the files do not change during the tests)."""
+    return dict(_shipped(node))
+
 
 ROUTE = np.array([[3.0, 12.0], [3.0, 22.4], [12.0, 22.4], [12.0, 21.9]])
 RUNS = 20

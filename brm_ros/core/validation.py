@@ -43,7 +43,9 @@ def finite_array(name: str, value, *, trailing_shape: tuple[int, ...] | None = N
         if array.ndim < k or array.shape[array.ndim - k:] != tuple(trailing_shape):
             raise ValueError(
                 f"{name}: expected shape (..., {', '.join(map(str, trailing_shape))}), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    # The method, not np.all: this runs on every motion step and range reading (tens per simulated
+    # step), on arrays of 2-9 numbers, where np.all's dispatch took longer than the test itself.
+    if not np.isfinite(array).all():
         raise ValueError(f"{name}: contains NaN or infinite values")
     return array
 
