@@ -275,14 +275,26 @@ def test_200_concurrent_goals_during_a_map_swap_are_all_answered(start_system):
     system.probe.map_pub.publish(map_to_occupancy_grid(OccupancyMap(blocked, 0.1, (0.0, 0.0, 0.0), "map"),
                                                        Header(frame_id="map")))
     sent += [client.send_goal_async(goal) for _ in range(100)]
-    system.spin_until(lambda: all(f.done() for f in sent), CALL_TIMEOUT, "200 goals accepted")
-    results = [f.result().get_result_async() for f in sent]
+    # Each result is asked for as soon as its goal is accepted, as a Nav2 client does: the server keeps
+    # a finished goal's result for rclpy's result_timeout (10 s) only, and on a loaded machine
+    # accepting all 200 took longer (the early goals' results had expired: status UNKNOWN).
+    requested: dict = {}
+
+    def request_accepted_results() -> bool:
+        for k, future in enumerate(sent):
+            if k not in requested and future.done():
+                requested[k] = future.result().get_result_async()
+        return len(requested) == len(sent)
+
+    system.spin_until(request_accepted_results, CALL_TIMEOUT, "200 goals accepted")
+    results = [requested[k] for k in range(len(sent))]
     system.spin_until(lambda: all(f.done() for f in results), 4 * CALL_TIMEOUT, "200 results")
     state = system.planner.state
     system.spin_until(lambda: state.keeper.status().idle and np.array_equal(state.graph.inputs.occupancy_map.data,
                                                                            blocked), CALL_TIMEOUT, "swap")
     after = path_to_poses(system.call(GOAL))
-    assert all(f.result().status == GoalStatus.STATUS_SUCCEEDED for f in results)
+    statuses = [f.result().status for f in results]
+    assert statuses == [GoalStatus.STATUS_SUCCEEDED] * len(results), sorted(set(statuses))
     paths = [path_to_poses(f.result().result.path) for f in results]
     # every answer is the plan of one of the two roadmaps, whole
     assert all(np.array_equal(p, before) or np.array_equal(p, after) for p in paths)
