@@ -1,7 +1,6 @@
 """Test-wide setup: keep DDS discovery on loopback before anything imports rclpy; schedule slow files first."""
 import os
 import sys
-from pathlib import Path
 
 # DDS discovery must never leave this machine: loopback only, and a private
 # domain so parallel runs do not see each other (1..101 are valid here).
@@ -36,39 +35,44 @@ def ros_context():
 
 
 # ----------------------------------------------------------------------------- scheduling under pytest-xdist
-#: The files that take longest (wall seconds of one worker, measured on 2 cores with
-#: ``-p cpuplugin`` per test, December 2026), longest first. ``--dist loadfile`` hands
-#: files to the workers in collection order (pyproject sets ``--no-loadscope-reorder``:
-#: xdist's default reorder puts files with many tests first, which left these few-test
-#: files to the end, one worker finishing alone). Longest first, every worker ends at
-#: about the same time. Most of these mostly wait (child processes, DDS discovery, a
+#: The files that take longest: wall seconds on one worker, measured in a full run (3 workers on
+#: 2 cores, load ~4 from other work, ``-p cpuplugin`` per test, December 2026), longest first.
+#: ``--dist loadfile`` hands files to the workers in collection order (pyproject sets
+#: ``--no-loadscope-reorder``: xdist's default reorder puts files with many tests first, which
+#: left these few-test files to the end, one worker finishing alone). Longest first, the workers
+#: end at about the same time. Several of these mostly wait (child processes, DDS discovery, a
 #: bag played in real time, a process pool), so a third worker on two cores
-#: (:func:`pytest_xdist_auto_num_workers`) computes while another waits. A file not
-#: listed runs after these, in its usual order; a stale number only costs balance.
+#: (:func:`pytest_xdist_auto_num_workers`) computes meanwhile. A file not listed runs after
+#: these, in its usual order; a stale number only costs balance, never a result.
 SLOW_FILES = {
-    "test_experiments.py": 50,
-    "test_bag_replay_realtime.py": 47,
-    "test_launch.py": 45,
-    "test_office_experiment.py": 20,
-    "test_install.py": 20,
-    "test_bag_replay.py": 15,
-    "test_fault_experiment.py": 14,
-    "test_connectivity.py": 13,
-    "test_planner_node_nav2.py": 13,
-    "test_collision_risk.py": 13,
-    "test_localizer_consistency.py": 12,
-    "test_exact_search.py": 12,
-    "test_compiled_search.py": 12,
-    "test_localizer_faults.py": 10,
-    "test_sim_faults.py": 9,
-    "test_search.py": 9,
-    "test_demo.py": 8,
+    "test_experiments.py": 76,
+    "test_install.py": 74,
+    "test_launch.py": 58,
+    "test_office_experiment.py": 54,
+    "test_bag_replay_realtime.py": 50,
+    "test_fault_experiment.py": 48,
+    "test_exact_search.py": 44,
+    "test_localizer_consistency.py": 33,
+    "test_compiled_search.py": 33,
+    "test_localizer_faults.py": 32,
+    "test_collision_risk.py": 28,
+    "test_planner_node_nav2.py": 27,
+    "test_connectivity.py": 26,
+    "test_bag_replay.py": 17,
+    "test_demo.py": 16,
+    "test_sim_faults.py": 15,
+    "test_search.py": 15,
+    "test_bounded_search.py": 13,
+    "test_docs.py": 13,
+    "test_planner_node.py": 11,
+    "test_collision.py": 10,
+    "test_incremental.py": 10,
 }
 
 
 def pytest_collection_modifyitems(session, config, items):
     """Slow files first, longest first (a stable sort: within a file and among the rest the order stays)."""
-    items.sort(key=lambda item: -SLOW_FILES.get(Path(str(item.fspath)).name, 0))
+    items.sort(key=lambda item: -SLOW_FILES.get(item.path.name, 0))
 
 
 @pytest.hookimpl(optionalhook=True)         # a hook of pytest-xdist: unknown without it
