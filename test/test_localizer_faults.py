@@ -38,6 +38,12 @@ def load_node_parameters(node: str) -> dict:
 
 ROUTE = np.array([[3.0, 12.0], [3.0, 22.4], [12.0, 22.4], [12.0, 21.9]])
 RUNS = 20
+#: The plain EKF's runs: it only has to be shown inconsistent, by a mean NEES over its runs above 3x the
+#: upper 95 % bound of that many runs. Its NEES is huge, not marginal: over seeds 500-559, every one of the
+#: 51 windows of 10 consecutive seeds has a mean NEES of 18.8 or more at each check step, against
+#: 3 x 4.70 = 14.1 for 10 runs; seeds 500-509 give 65-159. (The gated filter keeps RUNS: there the test
+#: is that it stays inside the bounds, and fewer runs would widen them.) Half the plain runs: -2.5 CPU-s.
+PLAIN_RUNS = 10
 CHECK_STEPS = (100, 200, 300)
 #: As in test_localizer_consistency: at 5 Hz the fault-free filter is consistent (2.5 Hz: mildly over-confident).
 RANGE_RATE = 5.0
@@ -80,15 +86,17 @@ def nees_bounds(runs, dof=3, confidence=0.95):
 def test_under_ten_percent_outliers_the_gated_filter_stays_consistent_and_a_plain_ekf_does_not(office_world):
     steps = max(CHECK_STEPS)
     gated = [closed_loop(seed, office_world, steps, 9.0, OUTLIERS) for seed in range(500, 500 + RUNS)]
-    plain = [closed_loop(seed, office_world, steps, NO_GATE, OUTLIERS) for seed in range(500, 500 + RUNS)]
+    plain = [closed_loop(seed, office_world, steps, NO_GATE, OUTLIERS) for seed in range(500, 500 + PLAIN_RUNS)]
     low, high = nees_bounds(RUNS)
+    plain_high = nees_bounds(PLAIN_RUNS)[1]
     gated_nees = np.mean([v for v, _ in gated], axis=0)
     plain_nees = np.mean([v for v, _ in plain], axis=0)
     report = {k: (round(float(gated_nees[k - 1]), 2), round(float(plain_nees[k - 1]), 2)) for k in CHECK_STEPS}
-    print(f"average NEES (gated, plain) over {RUNS} runs: {report}; 95 % bounds [{low:.2f}, {high:.2f}]")
+    print(f"average NEES (gated over {RUNS} runs, plain over {PLAIN_RUNS}): {report}; 95 % bounds "
+          f"[{low:.2f}, {high:.2f}], plain's upper {plain_high:.2f}")
     for k in CHECK_STEPS:
         assert low <= gated_nees[k - 1] <= high, (k, report)
-        assert plain_nees[k - 1] > 3 * high, (k, report)
+        assert plain_nees[k - 1] > 3 * plain_high, (k, report)
     # The gate rejected about the outliers: 10 % of the readings, minus the small ones it cannot tell apart.
     rejected = sum(c.ranges_rejected for _, c in gated) / sum(c.ranges_applied + c.ranges_rejected for _, c in gated)
     assert 0.05 < rejected < 0.11
