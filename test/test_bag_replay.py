@@ -392,9 +392,15 @@ def _beliefs_fed_directly() -> list:
     return beliefs
 
 
-def test_localizer_fed_the_bag_directly_reproduces_every_recorded_belief(recorded):
+@pytest.fixture(scope="module")
+def fed_directly() -> list:
+    """One run of :func:`_beliefs_fed_directly`, shared by the two tests below (the second makes another)."""
+    return _beliefs_fed_directly()
+
+
+def test_localizer_fed_the_bag_directly_reproduces_every_recorded_belief(recorded, fed_directly):
     """Without transport (the node's callbacks called in bag order) every recorded belief comes out."""
-    beliefs = _beliefs_fed_directly()
+    beliefs = fed_directly
     assert len(beliefs) == len(recorded.beliefs)
     # The recording was made on another machine: its floating point may differ by an ulp (another CPU's
     # BLAS kernels). Equal to 1e-12 of each array's scale, and the stamps exactly.
@@ -404,9 +410,9 @@ def test_localizer_fed_the_bag_directly_reproduces_every_recorded_belief(recorde
         assert _relative_error(got[2], want[2]) <= RECORDED_RTOL, (k, got[2], want[2])
 
 
-def test_localizer_fed_the_bag_directly_twice_gives_the_same_beliefs_bit_for_bit():
+def test_localizer_fed_the_bag_directly_twice_gives_the_same_beliefs_bit_for_bit(fed_directly):
     """Determinism within one machine: two runs of this process agree to the last bit."""
-    first, second = _beliefs_fed_directly(), _beliefs_fed_directly()
+    first, second = fed_directly, _beliefs_fed_directly()
     assert len(first) == len(second) > 100
     for a, b in zip(first, second):
         assert a[0] == b[0]
