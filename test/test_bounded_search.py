@@ -236,6 +236,63 @@ def test_the_label_budget_ends_a_search_with_timeout_not_a_hang(cases):
     with pytest.raises(PlanningError) as error:
         plan_query(query, START_COV, "bounded", max_position_sigma=2 * shortest_peak, label_budget=1)
     assert error.value.code == "TIMEOUT" and "label budget 1" in str(error.value)
+    assert "no path that keeps it is shorter than" in str(error.value)
+
+
+def test_a_spent_label_budget_returns_a_walk_that_keeps_the_bound_and_a_proven_lower_bound(cases):
+    """The exact run cut at part of the labels it needs: the beam run's walk keeps the bound (this test's EKF)
+    and no walk shorter than the reported lower bound does (brute force)."""
+    returned = timeouts = 0
+    for seed, query, shortest_peak, shortest_length in cases:
+        floor = _sigma(START_COV)
+        for fraction in (1.01, 0.9, 0.75):
+            bound = floor + fraction * (shortest_peak - floor)
+            try:
+                full = bounded_search(query, START_COV, bound)
+            except PlanningError:
+                continue                               # no walk keeps it (tested above)
+            if full.labels_created < 4:
+                continue
+            try:
+                cut = bounded_search(query, START_COV, bound, label_budget=full.labels_created // 2)
+            except PlanningError as error:
+                assert error.code == "TIMEOUT" and "shorter than" in str(error), (seed, bound, error)
+                timeouts += 1
+                continue
+            assert not cut.complete, (seed, bound)
+            assert cut.length_lower_bound <= full.length + 1e-9 <= cut.length + 2e-9, (seed, bound)
+            assert brute_force_shorter(query, START_COV, bound, cut.length_lower_bound) == [], (seed, bound)
+            assert cut.nodes[0] == query.start and cut.nodes[-1] == query.goal
+            driven = drive_walk(query, list(cut.nodes), START_COV, bound)
+            assert driven is not None, (seed, bound)  # every step of the returned walk keeps the bound
+            assert driven[1] == pytest.approx(cut.length, rel=1e-12)
+            returned += 1
+    assert returned >= 5, (returned, timeouts)
+
+
+def test_near_the_least_bound_on_the_office_a_plan_keeps_it_and_says_how_far_from_proven_it_is():
+    """S just under the shortest path's own largest σ on the bundled office: the exact run does not finish
+    within the default budget; the plan returned keeps S along its trace (this test's EKF) and is no shorter
+    than the lower bound it reports, which is no shorter than the shortest path."""
+    from brm_ros.planning.planner import BeliefPlanner
+    from brm_ros.planning.search.plan import step_covariances
+    from brm_ros.resources import config_file
+
+    planner = BeliefPlanner.from_files(config_file("maps/office.yaml"), config_file("maps/office_beacons.yaml"),
+                                       notice=None)
+    query = planner.attach((3.0, 12.0, 0.0), (37.0, 12.0))
+    shortest = planner.plan_attached(query, search="shortest")
+    _, covariances = step_covariances(query, shortest)
+    bound = 0.98 * float(np.sqrt(covariances[:, 0, 0] + covariances[:, 1, 1]).max())
+    plan = plan_query(query, planner.start_covariance, "bounded", max_position_sigma=bound)
+    assert not plan.complete and plan.stop_reason == "LABEL_BUDGET"
+    assert shortest.length_m - 1e-9 <= plan.length_lower_bound_m <= plan.length_m
+    covariance = planner.start_covariance
+    for step in plan_steps(query, plan):             # the trace's steps, re-run with this test's EKF
+        G, R, M = (np.array(step[name]) for name in ("G", "R", "M"))
+        covariance = np.linalg.inv(np.linalg.inv(G @ covariance @ G.T + R) + M)
+        assert _sigma(covariance) <= bound + SLACK, (step["leg"], step["kind"])
+    assert "not proven" not in plan.summary() and "no path keeping the bound is shorter than" in plan.summary()
 
 
 def test_acceptance_on_the_bundled_office_with_the_bound_of_brms_own_plan():

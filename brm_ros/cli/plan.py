@@ -116,6 +116,7 @@ def plan_summary(plan: Plan) -> dict:
         "max_collision_probability": plan.max_collision_probability,
         "max_position_sigma": plan.max_position_sigma,
         "peak_sigma": plan.peak_sigma,
+        "length_lower_bound_m": plan.length_lower_bound_m,
     }
 
 
@@ -217,7 +218,11 @@ def run(argv: Optional[Sequence[str]] = None) -> int:
             sx, sy = np.sqrt(np.diag(p.goal_covariance)[:2])
             print(f"{p.method:<10} {p.goal_uncertainty:>17.5g} {sx:>11.4f} {sy:>11.4f} {p.length_m:>10.2f} "
                   f"{len(p.waypoints):>9d} {p.search_s * 1e3:>11.2f}")
-            if not p.complete:
+            if not p.complete and p.length_lower_bound_m is not None:
+                print(f"  {p.method}: label budget reached: a plan that keeps the bound, not proven the "
+                      f"shortest (no such path is shorter than {p.length_lower_bound_m:.2f} m), "
+                      f"{p.labels_created} labels")
+            elif not p.complete:
                 print(f"  {p.method}: search stopped early ({p.stop_reason}): best plan found so far, "
                       f"{p.labels_created} labels")
         for entry in failed:

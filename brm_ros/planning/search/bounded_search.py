@@ -43,8 +43,17 @@ answer is then no longer than the shortest walk of n edges that keeps
 σ ≤ S / (1 + ρ)^n; the returned plan itself always keeps S (its own steps are
 the ones checked). Measured on the office roadmap, ρ up to 2 % (and a length
 tolerance of 1 mm in the kernel) does not stop the label explosion of a bound
-near the least achievable one; see doc/methods.md. ``label_budget`` ends such
-a search with TIMEOUT, never with an unproven plan.
+near the least achievable one; see doc/methods.md.
+
+When ``label_budget`` ends the exact run, what it proved is kept: no walk
+that keeps the bound is shorter than the length + distance to go of the last
+label it took (A* with a consistent estimate and exact pruning). Beam runs
+follow (the same loop keeping at most :data:`BEAM_WIDTHS` labels per state,
+the least uncertain ones; width 1, then 4): the first walk found keeps the
+bound at every step and is returned with ``complete = False`` and that lower
+bound, so the gap to the shortest feasible walk is known. When the beam runs
+find none either, the search ends with TIMEOUT, never with a walk that breaks
+the bound.
 
 The covariances a plan reports are those of the roadmap's transfers, as for
 every method; the bound is checked on the sequential steps, the same numbers
@@ -68,6 +77,12 @@ ROUND_OFF = 1e-12
 #: Labels stored before a search gives up (OUT_OF_LABELS: TIMEOUT, not a proof either way); about 0.1-0.6 s
 #: on the bundled office (2 cores), as ``search.label_budget``'s default.
 DEFAULT_LABEL_BUDGET = 20_000
+#: Labels kept per state by the beam runs that follow an exact run out of labels, tried in this order (a
+#: heuristic; measured on the bundled office and the 100 m field: width 1 finds a walk within 0.2 s in most
+#: cases, 4 finds one a little shorter or where 1 does not, at ~4x the labels).
+BEAM_WIDTHS = (1, 4)
+#: Each beam run's label budget, as a multiple of the exact run's.
+BEAM_BUDGET_FACTOR = 2
 
 
 @dataclass(frozen=True)
@@ -83,7 +98,16 @@ class BoundedResult:
     peak_sigma : float
         Largest σ = √tr Σxy after any step of the walk [m] (the start's included).
     labels_created, labels_pruned, expansions : int
-        Labels stored, moves dropped (over the bound or dominated), labels expanded.
+        Labels stored, moves dropped (over the bound or dominated), labels expanded
+        (all runs, when beam runs followed).
+    complete : bool
+        True: ``length`` is the least of all walks that keep the bound. False:
+        the exact run reached its label budget and the walk comes from the
+        beam run (it keeps the bound; a shorter one may exist).
+    length_lower_bound : float
+        No walk that keeps the bound is shorter [m] (proven by the exact run:
+        the length + distance to go of the last label it took); equals
+        ``length`` when complete.
     """
 
     nodes: tuple
@@ -93,6 +117,8 @@ class BoundedResult:
     labels_created: int
     labels_pruned: int
     expansions: int
+    complete: bool = True
+    length_lower_bound: float = 0.0
 
 
 class SearchGraph:
@@ -173,10 +199,35 @@ def kernel():
     return bounded_loop
 
 
+def warm_up() -> None:
+    """Compile the label loop (or load it from numba's cache) now, on a two-node graph.
+
+    :func:`brm_ros.planning.search.dispatch.plan_query` calls this before a
+    ``bounded`` search starts its clock, so that ``max_planning_time``
+    measures searching, not a first run's compilation (~8 s on 2 cores).
+    """
+    module = kernel()
+    global _warm
+    if _warm:
+        return
+    steps = np.tile(np.eye(3), (1, 1, 1))
+    slots = np.zeros(1, np.int64)
+    module.floor_peaks(slots, np.ones(1, np.int64), slots, steps, steps, steps, steps, steps, steps)
+    module.bounded_labels(module.BY_LENGTH, 1.0, 0, 1, np.eye(3) * 0.01, 0.0, np.array([0, 1, 1], np.int64),
+                          slots, np.ones(1, np.int64), np.ones(1), np.zeros(1), slots, slots, np.ones(1, np.int64),
+                          steps, steps, steps, steps, steps, steps, np.zeros((2, 3, 3)), np.zeros(4), 0.4,
+                          np.array([1.0, 0.0]), 1, 0.0, ROUND_OFF, 0.0, 10, 0)
+    _warm = True
+
+
+_warm = False
+
+
 def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: int, bound: float,
          dominance_ratio: float, label_budget: int, usable: Optional[np.ndarray] = None,
-         cost_tolerance: float = 0.0):
-    """One kernel run; ``usable`` (per out-slot, bool): the slots the walk may take (default all)."""
+         cost_tolerance: float = 0.0, beam: int = 0):
+    """One kernel run; ``usable`` (per out-slot, bool): the slots the walk may take (default all);
+    ``beam``: live labels kept per arrival state (0: all, the exact search)."""
     module = kernel()
     out_start = graph.out_start
     if usable is not None and not usable.all():
@@ -192,7 +243,7 @@ def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: i
         graph.out_length[slots], graph.out_heading[slots], graph.out_store[slots], graph.out_first[slots],
         graph.out_last[slots], *graph.stores, graph.sweep_information, graph.noise, graph.turn_step,
         np.ascontiguousarray(estimate, float), int(graph.edge_count), float(dominance_ratio), ROUND_OFF,
-        float(cost_tolerance), int(label_budget))
+        float(cost_tolerance), int(label_budget), int(beam))
 
 
 def _restrict(graph: SearchGraph, usable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -295,17 +346,34 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     outcome, goal_label, labels, expansions, pruned = (int(v) for v in result[:5])
     if deadline is not None and time.perf_counter() > deadline:
         raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
-    if outcome == module.OUT_OF_LABELS:
-        raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
-                                       f"max_position_sigma {sigma:g} m: too many mutually non-dominated walks "
-                                       "(a bound close to the least achievable one); raise search.label_budget "
-                                       "or loosen the bound")
     if outcome == module.EXHAUSTED:
         raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step; "
                                              + _least_hint(query, start_covariance, label_budget, graph))
-    nodes, edges = _walk(result)
-    return BoundedResult(nodes, edges, float(result[8][goal_label]), float(np.sqrt(result[9][goal_label])), labels,
-                         pruned, expansions)
+    if outcome == module.FOUND:
+        nodes, edges = _walk(result)
+        length = float(result[8][goal_label])
+        return BoundedResult(nodes, edges, length, float(np.sqrt(result[9][goal_label])), labels, pruned,
+                             expansions, True, length)
+    # The exact run's budget is spent: what it proved is a lower bound on the length; beam runs (at most
+    # BEAM_WIDTHS labels per state) then look for a walk that keeps the bound, returned as incomplete.
+    lower = float(result[12]) if dominance_ratio == 0 else 0.0
+    for width in BEAM_WIDTHS:
+        beam = _run(graph, query, start_covariance, module.BY_LENGTH, bound, 0.0,
+                    BEAM_BUDGET_FACTOR * label_budget, usable, beam=width)
+        labels, pruned, expansions = labels + int(beam[2]), pruned + int(beam[4]), expansions + int(beam[3])
+        if deadline is not None and time.perf_counter() > deadline:
+            raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
+        if int(beam[0]) == module.FOUND:
+            nodes, edges = _walk(beam)
+            goal_label = int(beam[1])
+            return BoundedResult(nodes, edges, float(beam[8][goal_label]), float(np.sqrt(beam[9][goal_label])),
+                                 labels, pruned, expansions, False, lower)
+    raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
+                                   f"max_position_sigma {sigma:g} m (no path that keeps it is shorter than "
+                                   f"{lower:.2f} m), and the beam searches ({', '.join(map(str, BEAM_WIDTHS))} "
+                                   "labels per state) found none: too many mutually non-dominated walks (a bound "
+                                   "close to the least achievable one, or below it); raise search.label_budget or "
+                                   "loosen the bound")
 
 
 def _least_hint(query, start_covariance, label_budget, graph) -> str:
@@ -318,5 +386,5 @@ def _least_hint(query, start_covariance, label_budget, graph) -> str:
     return f"the least achievable bound is {least:.4f} m"
 
 
-__all__ = ["BoundedResult", "DEFAULT_LABEL_BUDGET", "ROUND_OFF", "SearchGraph", "bounded_search",
+__all__ = ["BEAM_WIDTHS", "BoundedResult", "DEFAULT_LABEL_BUDGET", "ROUND_OFF", "SearchGraph", "bounded_search",
            "distance_to_goal", "kernel", "least_achievable_sigma"]

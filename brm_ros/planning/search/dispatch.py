@@ -45,6 +45,7 @@ from brm_ros.core.validation import covariance_array
 from brm_ros.planning.search import compiled_search
 from brm_ros.planning.search.baselines import admissible_shortest, shortest_path
 from brm_ros.planning.search.bounded_search import bounded_search
+from brm_ros.planning.search.bounded_search import warm_up as bounded_warm_up
 from brm_ros.planning.search.collision_risk import QueryRisk
 from brm_ros.planning.errors import PlanningError, no_path
 from brm_ros.planning.search.exact_search import exact_search
@@ -88,7 +89,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         ``exact``: ε of the dominance test Σa ⪯ Σb + εI.
     label_budget : int
         ``exact``: stop after this many labels (incomplete plan); ``bounded``:
-        labels stored before it gives up with TIMEOUT (it never returns an
+        labels of the exact run (then a beam run returns an incomplete plan that
+        keeps the bound, or TIMEOUT; it never returns an
         unproven plan).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
@@ -129,6 +131,8 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     metric = make_measure(measure, block)
     if compiled is not False and method != "brm-ekf":
         compiled_search.warm_up()               # compile (once per install) before the clock starts
+    if method == "bounded":
+        bounded_warm_up()                       # the same for the bounded label loop
     if method in ("brm-ekf", "bounded") and hasattr(query.roadmap.steps, "materialise"):
         query.roadmap.steps.materialise()       # these read every EKF step: computed once, before the clock
     clock = time.perf_counter()
@@ -211,9 +215,10 @@ def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra,
         raise PlanningError("INVALID_PARAMETER", "bounded: not combined with max_collision_probability < 1")
     result = bounded_search(query, start_covariance, max_position_sigma, deadline=deadline,
                             label_budget=int(label_budget))
-    extra.update(complete=True, stop_reason="", labels_created=result.labels_created,
-                 labels_pruned=result.labels_pruned, max_position_sigma=float(max_position_sigma),
-                 peak_sigma=result.peak_sigma)
+    extra.update(complete=result.complete, stop_reason="" if result.complete else "LABEL_BUDGET",
+                 labels_created=result.labels_created, labels_pruned=result.labels_pruned,
+                 max_position_sigma=float(max_position_sigma), peak_sigma=result.peak_sigma,
+                 length_lower_bound_m=result.length_lower_bound)
     return result.nodes, result.expansions, np.asarray(result.edges, np.int64), extra
 
 

@@ -43,8 +43,9 @@ class Plan:
     search_s : float
         Search time, seconds.
     complete : bool
-        False when a bounded search (``exact``) stopped at its label budget or
-        time limit and returns the best plan found so far (not proven optimal).
+        False when ``exact`` stopped at its label budget or time limit and
+        returns the best plan found so far, or ``bounded`` returns its beam
+        run's plan after the label budget (not proven the shortest).
     stop_reason : str
         Why an incomplete search stopped (``LABEL_BUDGET`` or ``TIMEOUT``), else "".
     labels_created, labels_pruned : int
@@ -57,6 +58,10 @@ class Plan:
     peak_sigma : float or None
         ``bounded``: the largest σ = √tr Σxy after any EKF step of the plan
         [m], start included, as the search checked it.
+    length_lower_bound_m : float or None
+        ``bounded``: no path that keeps the bound is shorter [m] (proven; equal
+        to :attr:`length_m` when ``complete``, less when the beam run's plan is
+        returned after the label budget).
     """
 
     method: str
@@ -75,6 +80,7 @@ class Plan:
     max_collision_probability: float = 1.0
     max_position_sigma: Optional[float] = None
     peak_sigma: Optional[float] = None
+    length_lower_bound_m: Optional[float] = None
 
     @property
     def goal_covariance(self) -> np.ndarray:
@@ -104,6 +110,9 @@ class Plan:
     def summary(self) -> str:
         """One line a person reads: method, length, waypoints, goal σ, search time."""
         state = "" if self.complete else f", incomplete ({self.stop_reason})"
+        if not self.complete and self.length_lower_bound_m is not None:
+            state = f", incomplete ({self.stop_reason}; no path keeping the bound is shorter than " \
+                    f"{self.length_lower_bound_m:.2f} m)"
         return (f"{self.method}: {self.length_m:.2f} m, {len(self.waypoints)} waypoints, goal σ "
                 f"{self.goal_sigma:.3f} m, search {self.search_s * 1e3:.1f} ms{state}")
 

@@ -204,7 +204,7 @@ def _dominated(head, entry_cost, entry_cov, entry_next, entry_label, label_dead,
     """Whether a kept entry of ``state`` has cost ≤ ``cost`` and Σ ⪯ (1 + ratio) ``cov``; unlinks the entries the
     new one beats exactly (cost ≤ and Σ ⪯).
 
-    Returns (dominated, the number of entries unlinked).
+    Returns (dominated, the number of live labels unlinked).
     """
     removed = 0
     previous = -1
@@ -218,9 +218,9 @@ def _dominated(head, entry_cost, entry_cov, entry_next, entry_label, label_dead,
                 entry_next[previous] = following
             else:
                 head[state] = following
-            if entry_label[entry] >= 0:
+            if entry_label[entry] >= 0 and not label_dead[entry_label[entry]]:
                 label_dead[entry_label[entry]] = True
-            removed += 1
+                removed += 1                        # (a live label: the beam's count)
             entry = following
             continue
         previous = entry
@@ -239,7 +239,7 @@ def _grow_int(values, size):
 @_compile
 def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start, out_edge, out_target, out_length,
                    out_heading, out_store, out_first, out_last, G0, R0, M0, G1, R1, M1, sweep_info, noise,
-                   turn_step, estimate, edge_count, ratio, rtol, cost_tolerance, label_budget):
+                   turn_step, estimate, edge_count, ratio, rtol, cost_tolerance, label_budget, beam):
     """Label search over (node, arrival edge) with dominance after the turn and after the drive.
 
     Parameters
@@ -274,11 +274,20 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
         A move is dropped when a kept one at the same state has cost ≤ and
         Σ_kept ⪯ (1 + ratio) Σ (up to rtol × the entries' scale: round-off).
     label_budget : int
+    beam : int
+        0: exact. k > 0: at most k labels per arrival state; a new label that
+        no kept one dominates then takes the place of the kept one with the
+        largest tr Σxy if its own is smaller (that one is dropped; its entry
+        still prunes what it dominates), else it is dropped itself (a heuristic: every walk
+        it returns keeps the bound, but a shorter one may have been dropped).
 
     Returns
     -------
     outcome, goal_label, labels, expansions, pruned, label_node, label_edge, label_parent, label_length,
-    label_peak, label_cov (labels, 9), label_dead
+    label_peak, label_cov (labels, 9), label_dead, frontier, evicted
+        ``frontier``: the key of the last label taken (BY_LENGTH, beam 0: no
+        walk to the goal that keeps the bound is shorter; inf when none was
+        taken); ``evicted``: labels the beam dropped or replaced.
     """
     capacity = 1024
     label_node = np.empty(capacity, np.int64)
@@ -297,6 +306,9 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     entries = 0
     depart_head = np.full(edge_count, -1, np.int64)
     arrive_head = np.full(edge_count, -1, np.int64)
+    arrive_live = np.zeros(edge_count, np.int64)       # live labels per arrival state (the beam's count)
+    evicted = 0
+    frontier = np.inf
     heap_key = np.empty(capacity)
     heap_tie = np.empty(capacity)
     heap_item = np.empty(capacity, np.int64)
@@ -323,10 +335,12 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     goal_label = -1
     while heap_size > 0:
         label = heap_item[0]
+        key = heap_key[0]
         _heap_pop(heap_key, heap_tie, heap_item, heap_size)
         heap_size -= 1
         if label_dead[label]:
             continue
+        frontier = key
         node = label_node[label]
         if node == goal:
             outcome = FOUND
@@ -365,24 +379,25 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
                 continue
             # 2. Dominance on the departing state (the edge, after the turn): labels that arrived by different
             #    edges meet here.
-            cost = length if mode == BY_LENGTH else new_peak
-            dominated, _ = _dominated(depart_head, entry_cost, entry_cov, entry_next, entry_label, label_dead, edge,
-                                      cost, turned, ratio, rtol, cost_tolerance)
-            if dominated:
-                pruned += 1
-                continue
-            if entries + 2 > entry_capacity:
-                entry_capacity *= 2
-                entry_cost, entry_cov, entry_next, entry_label = grown_entries(
-                    entry_cost, entry_cov, entry_next, entry_label, entries, entry_capacity)
-            entry_cost[entries] = cost
-            for i in range(3):
-                for j in range(3):
-                    entry_cov[entries, 3 * i + j] = turned[i, j]
-            entry_next[entries] = depart_head[edge]
-            entry_label[entries] = -1
-            depart_head[edge] = entries
-            entries += 1
+            if beam == 0:                           # (the beam bounds the labels itself: its lists stay short)
+                cost = length if mode == BY_LENGTH else new_peak
+                dominated, _ = _dominated(depart_head, entry_cost, entry_cov, entry_next, entry_label, label_dead, edge,
+                                          cost, turned, ratio, rtol, cost_tolerance)
+                if dominated:
+                    pruned += 1
+                    continue
+                if entries + 2 > entry_capacity:
+                    entry_capacity *= 2
+                    entry_cost, entry_cov, entry_next, entry_label = grown_entries(
+                        entry_cost, entry_cov, entry_next, entry_label, entries, entry_capacity)
+                entry_cost[entries] = cost
+                for i in range(3):
+                    for j in range(3):
+                        entry_cov[entries, 3 * i + j] = turned[i, j]
+                entry_next[entries] = depart_head[edge]
+                entry_label[entries] = -1
+                depart_head[edge] = entries
+                entries += 1
             # 3. The drive, step by step.
             for i in range(3):
                 for j in range(3):
@@ -403,11 +418,28 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
             # 4. Dominance on the arrival state (the edge, at its end), then a label.
             new_length = length + out_length[slot]
             cost = new_length if mode == BY_LENGTH else new_peak
-            dominated, _ = _dominated(arrive_head, entry_cost, entry_cov, entry_next, entry_label, label_dead, edge,
-                                      cost, cov, ratio, rtol, cost_tolerance)
+            dominated, removed = _dominated(arrive_head, entry_cost, entry_cov, entry_next, entry_label, label_dead,
+                                            edge, cost, cov, ratio, rtol, cost_tolerance)
+            arrive_live[edge] -= removed
             if dominated:
                 pruned += 1
                 continue
+            if beam > 0 and arrive_live[edge] >= beam:
+                # the beam is full: replace its most uncertain label (largest tr Σxy) if this one is less so
+                worst_entry, worst_trace = -1, cov[0, 0] + cov[1, 1]
+                entry = arrive_head[edge]
+                while entry >= 0:
+                    if not label_dead[entry_label[entry]]:
+                        trace = entry_cov[entry, 0] + entry_cov[entry, 4]
+                        if trace > worst_trace:
+                            worst_entry, worst_trace = entry, trace
+                    entry = entry_next[entry]
+                evicted += 1
+                if worst_entry < 0:
+                    continue
+                # dropped, but its entry stays: what it dominates is not worth a place either
+                label_dead[entry_label[worst_entry]] = True
+                arrive_live[edge] -= 1
             if labels >= label_budget:
                 outcome = OUT_OF_LABELS
                 break
@@ -450,6 +482,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
             entry_next[entries] = arrive_head[edge]
             entry_label[entries] = labels
             arrive_head[edge] = entries
+            arrive_live[edge] += 1
             entries += 1
             if mode == BY_LENGTH:
                 _heap_push(heap_key, heap_tie, heap_item, heap_size, new_length + estimate[target], new_length, labels)
@@ -460,7 +493,8 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
         if outcome == OUT_OF_LABELS:
             break
     return (outcome, goal_label, labels, expansions, pruned, label_node[:labels], label_edge[:labels],
-            label_parent[:labels], label_length[:labels], label_peak[:labels], label_cov[:labels], label_dead[:labels])
+            label_parent[:labels], label_length[:labels], label_peak[:labels], label_cov[:labels], label_dead[:labels],
+            frontier, evicted)
 
 
 @_compile
