@@ -105,7 +105,6 @@ REFERENCE_WORKER = inspect.getsource(make_world) + textwrap.dedent('''
     from brm_ros.planning.roadmap.query import attach_query
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     from brm_ros.planning.search.dispatch import plan_query
-from brm_ros.planning.search.plan import step_covariances
 
     spec = json.loads(sys.argv[1])
     world, params = make_world(spec)
@@ -136,7 +135,6 @@ JIT_WORKER = textwrap.dedent('''
     from brm_ros.planning.roadmap.query import attach_query
     from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
     from brm_ros.planning.search.dispatch import plan_query
-from brm_ros.planning.search.plan import step_covariances
     from brm_ros.planning.world.occupancy_map import OccupancyMap
     from brm_ros.planning.world.planning_world import PlanningWorld
     imported = time.perf_counter() - clock
@@ -331,7 +329,7 @@ def bounded_table(args) -> None:
     print(f"\n== bounded (#22): time [ms] and length [m]; S_loose = max(peak σ of brm, of shortest), S_tight = "
           f"{args.tight:g} x peak σ of shortest; label budget {args.bounded_budget} ==")
     print(f"{'map':<10}{'nodes':>6} | {'brm ms':>7}{'brm m':>7} | {'S_loose':>7}{'ms':>8}{'m':>7} | {'S_tight':>7}"
-          f"{'ms':>8}{'m / outcome':>16}{'labels':>8} | {'short ms':>8}{'short m':>8}")
+          f"{'ms':>8}{'m / outcome':>24}{'labels':>8} | {'short ms':>8}{'short m':>8}")
     for map_name in args.maps:
         world, params = make_world({"map": map_name, "seed": args.seed})
         pairs = free_pairs(world, args.pairs, args.seed)
@@ -353,12 +351,14 @@ def bounded_table(args) -> None:
                         plan = plan_query(query, COVARIANCE, "bounded", max_position_sigma=bound,
                                           label_budget=args.bounded_budget)
                         outcome, labels = f"{plan.length_m:.2f}", plan.labels
+                        if not plan.complete:           # the beam run's plan; the exact run's lower bound
+                            outcome = f"{plan.length_m:.2f} (>= {plan.length_lower_bound_m:.2f})"
                     except PlanningError as error:
                         outcome, labels = error.code, 0
                     cells.append((bound, (time.perf_counter() - clock) * 1e3, outcome, labels))
                 (s1, t1, o1, _), (s2, t2, o2, l2) = cells
                 print(f"{map_name:<10}{roadmap.node_count:>6} | {brm.search_s * 1e3:>7.2f}{brm.length_m:>7.2f} | "
-                      f"{s1:>7.3f}{t1:>8.1f}{o1:>7} | {s2:>7.3f}{t2:>8.1f}{o2:>16}{l2:>8} | "
+                      f"{s1:>7.3f}{t1:>8.1f}{o1:>7} | {s2:>7.3f}{t2:>8.1f}{o2:>24}{l2:>8} | "
                       f"{short.search_s * 1e3:>8.2f}{short.length_m:>8.2f}")
 
 

@@ -259,8 +259,9 @@ def test_a_spent_label_budget_returns_a_walk_that_keeps_the_bound_and_a_proven_l
                 assert error.code == "TIMEOUT" and "shorter than" in str(error), (seed, bound, error)
                 timeouts += 1
                 continue
-            assert not cut.complete, (seed, bound)
             assert cut.length_lower_bound <= full.length + 1e-9 <= cut.length + 2e-9, (seed, bound)
+            if cut.complete:                           # the beam's walk reached the proven bound: the shortest
+                assert cut.length == pytest.approx(full.length, rel=1e-12), (seed, bound)
             assert brute_force_shorter(query, START_COV, bound, cut.length_lower_bound) == [], (seed, bound)
             assert cut.nodes[0] == query.start and cut.nodes[-1] == query.goal
             driven = drive_walk(query, list(cut.nodes), START_COV, bound)

@@ -51,7 +51,8 @@ label it took (A* with a consistent estimate and exact pruning). Beam runs
 follow (the same loop keeping at most :data:`BEAM_WIDTHS` labels per state,
 the least uncertain ones; width 1, then 4): the first walk found keeps the
 bound at every step and is returned with ``complete = False`` and that lower
-bound, so the gap to the shortest feasible walk is known. When the beam runs
+bound, so the gap to the shortest feasible walk is known (no gap: it is the
+shortest, ``complete = True``). When the beam runs
 find none either, the search ends with TIMEOUT, never with a walk that breaks
 the bound.
 
@@ -77,6 +78,9 @@ ROUND_OFF = 1e-12
 #: Labels stored before a search gives up (OUT_OF_LABELS: TIMEOUT, not a proof either way); about 0.1-0.6 s
 #: on the bundled office (2 cores), as ``search.label_budget``'s default.
 DEFAULT_LABEL_BUDGET = 20_000
+#: A beam walk no longer than the exact run's lower bound × (1 + this) is the shortest (sums of edge lengths
+#: in another order differ by round-off).
+LENGTH_ROUND_OFF = 1e-12
 #: Labels kept per state by the beam runs that follow an exact run out of labels, tried in this order (a
 #: heuristic; measured on the bundled office and the 100 m field: width 1 finds a walk within 0.2 s in most
 #: cases, 4 finds one a little shorter or where 1 does not, at ~4x the labels).
@@ -101,9 +105,10 @@ class BoundedResult:
         Labels stored, moves dropped (over the bound or dominated), labels expanded
         (all runs, when beam runs followed).
     complete : bool
-        True: ``length`` is the least of all walks that keep the bound. False:
-        the exact run reached its label budget and the walk comes from the
-        beam run (it keeps the bound; a shorter one may exist).
+        True: ``length`` is the least of all walks that keep the bound (found
+        by the exact run, or by a beam run and as long as the exact run's
+        lower bound). False: the exact run reached its label budget and the
+        walk comes from a beam run (it keeps the bound; a shorter one may exist).
     length_lower_bound : float
         No walk that keeps the bound is shorter [m] (proven by the exact run:
         the length + distance to go of the last label it took); equals
@@ -366,8 +371,11 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
         if int(beam[0]) == module.FOUND:
             nodes, edges = _walk(beam)
             goal_label = int(beam[1])
-            return BoundedResult(nodes, edges, float(beam[8][goal_label]), float(np.sqrt(beam[9][goal_label])),
-                                 labels, pruned, expansions, False, lower)
+            length = float(beam[8][goal_label])
+            # as long as the proven bound (to round-off in the sum of lengths): the shortest after all
+            proven = length <= lower + LENGTH_ROUND_OFF * max(1.0, lower)
+            return BoundedResult(nodes, edges, length, float(np.sqrt(beam[9][goal_label])), labels, pruned,
+                                 expansions, proven, min(lower, length))
     raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
                                    f"max_position_sigma {sigma:g} m (no path that keeps it is shorter than "
                                    f"{lower:.2f} m), and the beam searches ({', '.join(map(str, BEAM_WIDTHS))} "
