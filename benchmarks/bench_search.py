@@ -342,7 +342,8 @@ def bounded_table(args) -> None:
                 except PlanningError:
                     continue
                 brm = plan_query(query, COVARIANCE, "brm", compiled=True)
-                loose = max(peak_sigma(query, brm), peak_sigma(query, short))
+                # (1 + 1e-9): the kernel's own steps may put shortest's peak a few ulp above the transfers'
+                loose = max(peak_sigma(query, brm), peak_sigma(query, short)) * (1 + 1e-9)
                 tight = args.tight * peak_sigma(query, short)
                 cells = []
                 for bound in (loose, tight):

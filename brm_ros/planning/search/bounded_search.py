@@ -85,7 +85,8 @@ LENGTH_ROUND_OFF = 1e-12
 #: heuristic; measured on the bundled office and the 100 m field: width 1 finds a walk within 0.2 s in most
 #: cases, 4 finds one a little shorter or where 1 does not, at ~4x the labels).
 BEAM_WIDTHS = (1, 4)
-#: Each beam run's label budget, as a multiple of the exact run's.
+#: Each beam run's label budget: this multiple of the exact run's, or the roadmap's number of edges (states)
+#: if that is more (a width-1 beam on the 20,000-node 100 m field needs ~0.7 labels per state).
 BEAM_BUDGET_FACTOR = 2
 
 
@@ -364,7 +365,7 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     lower = float(result[12]) if dominance_ratio == 0 else 0.0
     for width in BEAM_WIDTHS:
         beam = _run(graph, query, start_covariance, module.BY_LENGTH, bound, 0.0,
-                    BEAM_BUDGET_FACTOR * label_budget, usable, beam=width)
+                    max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), usable, beam=width)
         labels, pruned, expansions = labels + int(beam[2]), pruned + int(beam[4]), expansions + int(beam[3])
         if deadline is not None and time.perf_counter() > deadline:
             raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
