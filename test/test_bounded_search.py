@@ -232,9 +232,11 @@ def test_bad_bounds_are_refused(cases):
 
 
 def test_the_label_budget_ends_a_search_with_timeout_not_a_hang(cases):
-    _, query, shortest_peak, _ = cases[0]
+    """Budget spent and no walk keeps the bound (just below the least achievable one): TIMEOUT, not a plan."""
+    least, query = next((value, q) for value, q in ((least_achievable_sigma(q, START_COV), q) for _, q, _, _ in cases)
+                        if value > 1.01 * _sigma(START_COV))
     with pytest.raises(PlanningError) as error:
-        plan_query(query, START_COV, "bounded", max_position_sigma=2 * shortest_peak, label_budget=1)
+        plan_query(query, START_COV, "bounded", max_position_sigma=least * (1 - 1e-3), label_budget=1)
     assert error.value.code == "TIMEOUT" and "label budget 1" in str(error.value)
     assert "no path that keeps it is shorter than" in str(error.value)
 
