@@ -63,3 +63,29 @@ def test_non_dominated_filter_against_pairwise_brute_force():
         front = non_dominated(points)
         expected = {(p.length_m, p.goal_sigma) for p in points if not any(_dominates(q, p) for q in points)}
         assert {(p.length_m, p.goal_sigma) for p in front} == expected
+
+
+def test_the_planners_pareto_call_gives_the_curve_from_start_and_goal():
+    """``BeliefPlanner.pareto``: the same curve properties from a start pose and a goal, as a user calls it."""
+    from brm_ros.planning.planner import BeliefPlanner
+
+    checked = 0
+    for seed in range(6):
+        world = random_world(seed, beacons=5)
+        planner = BeliefPlanner.build(world, RoadmapParams(sampler="uniform", samples=14, k=5, seed=seed),
+                                      start_covariance=START_COV, notice=None)
+        nodes = planner.roadmap.nodes
+        rng = np.random.default_rng(seed)
+        a, b = rng.choice(planner.roadmap.node_count, 2, replace=False)
+        start, goal = [*nodes[a] + 0.01, 0.3], nodes[b] - 0.01
+        try:
+            shortest = planner.plan(start, goal, search="shortest")
+        except PlanningError:
+            continue
+        front = planner.pareto(start, goal)
+        for p in front:
+            assert not any(_dominates(q, p) for q in front if q is not p), seed
+        assert front[0].length_m == shortest.length_m
+        assert front[-1].goal_sigma <= planner.plan(start, goal, search="brm").goal_sigma
+        checked += 1
+    assert checked >= 3

@@ -220,6 +220,30 @@ class BeliefPlanner:
         return plan_query(query, covariance, search.method, search.measure, search.measure_block,
                           max_planning_time=search.max_planning_time or None, **search.plan_options())
 
+    def pareto(self, start, goal, start_covariance=None) -> list:
+        """The plans on the (length, goal σ) trade-off curve from start to goal, shortest first.
+
+        What ``brm-plan --pareto`` prints and draws: the plans no other
+        candidate beats in both length [m] and goal σ = √tr Σxy [m]
+        (:func:`brm_ros.planning.search.pareto.pareto_plans`; candidates
+        ``shortest``, ``brm``, ``minmax`` and ``exact`` with length weights,
+        each within :attr:`search`'s ``label_budget`` and ``max_planning_time``).
+
+        Parameters
+        ----------
+        start, goal, start_covariance
+            As in :meth:`plan`.
+
+        Returns
+        -------
+        list of Plan
+            The first is the shortest path, the last the least uncertain at the goal.
+        """
+        from brm_ros.planning.search.pareto import pareto_plans
+        covariance = self.start_covariance if start_covariance is None else _as_covariance(start_covariance)
+        return pareto_plans(self.attach(start, goal), covariance, label_budget=self.search.label_budget,
+                            max_planning_time=self.search.max_planning_time or None)
+
     def _search_settings(self, search: Union[SearchParams, str, None]) -> SearchParams:
         """``search`` as SearchParams: None → :attr:`search`; a method name → :attr:`search` with that method."""
         if search is None:
