@@ -10,6 +10,8 @@ bound is per step, so no continuation of it can be feasible). No such walk
 may exist, and bounded's own walk, re-driven here, must keep the bound and
 have the length it reports.
 """
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -271,6 +273,30 @@ def test_a_spent_label_budget_returns_a_walk_that_keeps_the_bound_and_a_proven_l
             assert driven[1] == pytest.approx(cut.length, rel=1e-12)
             returned += 1
     assert returned >= 5, (returned, timeouts)
+
+
+def test_a_spent_label_budget_returns_no_longer_a_walk_than_minmax_when_minmax_keeps_the_bound():
+    """On the office at 2,000 nodes, S halfway between minmax's largest σ and shortest's: the exact run spends
+    its budget and a beam finds nothing (measured), but minmax's own path keeps S (this test's EKF), so the
+    plan returned — the exact search on the sub-roadmap of the other searches' paths — is no longer."""
+    from brm_ros.planning.planner import BeliefPlanner
+    from brm_ros.resources import config_file
+
+    planner = BeliefPlanner.from_files(config_file("maps/office.yaml"), config_file("maps/office_beacons.yaml"),
+                                       notice=None, samples=2000)
+    query = planner.attach((3.0, 12.0, 0.0), (37.0, 12.0))
+    start_cov = planner.start_covariance
+    minmax = planner.plan_attached(query, search=dataclasses.replace(planner.search, method="minmax",
+                                                                     measure_block="position"))
+    shortest = planner.plan_attached(query, search="shortest")
+    minmax_peak, minmax_length = drive_walk(query, list(minmax.nodes), start_cov)
+    shortest_peak, _ = drive_walk(query, list(shortest.nodes), start_cov)
+    assert minmax_peak < shortest_peak
+    bound = 0.5 * (minmax_peak + shortest_peak)
+    plan = plan_query(query, start_cov, "bounded", max_position_sigma=bound)
+    assert plan.length_m <= minmax_length + 1e-9
+    assert shortest.length_m - 1e-9 <= plan.length_lower_bound_m <= plan.length_m
+    assert drive_walk(query, list(plan.nodes), start_cov, bound) is not None
 
 
 def test_near_the_least_bound_on_the_office_a_plan_keeps_it_and_says_how_far_from_proven_it_is():

@@ -47,12 +47,16 @@ near the least achievable one; see doc/methods.md.
 
 When ``label_budget`` ends the exact run, what it proved is kept: no walk
 that keeps the bound is shorter than the length + distance to go of the last
-label it took (A* with a consistent estimate and exact pruning). Beam runs
-follow (the same loop keeping at most :data:`BEAM_WIDTHS` labels per state,
-the least uncertain ones; width 1, then 4): the first walk found keeps the
-bound at every step and is returned with ``complete = False`` and that lower
-bound, so the gap to the shortest feasible walk is known (no gap: it is the
-shortest, ``complete = True``). When the beam runs
+label it took (A* with a consistent estimate and exact pruning). Walks that
+keep the bound are then looked for two ways: the same exact search on the
+sub-roadmap of other searches' paths (``candidate_walks``: plan_query passes
+``minmax``'s and ``brm``'s, which often keep a tight bound where a beam loses
+them), and beam runs (the same loop keeping at most :data:`BEAM_WIDTHS`
+labels per state, the least uncertain ones; width 1, then 4 if nothing was
+found). The shortest walk found keeps the bound at every step and is returned
+with ``complete = False`` and that lower bound, so the gap to the shortest
+feasible walk is known (no gap: it is the shortest, ``complete = True``).
+When neither finds one
 find none either, the search ends with TIMEOUT, never with a walk that breaks
 the bound.
 
@@ -64,7 +68,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -297,7 +301,8 @@ def least_achievable_sigma(query: Query, start_covariance, *, label_budget: int 
 
 def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
                    deadline: Optional[float] = None, label_budget: int = DEFAULT_LABEL_BUDGET,
-                   dominance_ratio: float = 0.0) -> BoundedResult:
+                   dominance_ratio: float = 0.0,
+                   candidate_walks: Optional[Callable[[], Sequence[Sequence[int]]]] = None) -> BoundedResult:
     """The shortest walk on which σ = √tr Σxy stays ≤ ``max_position_sigma`` after every EKF step.
 
     Parameters
@@ -315,6 +320,11 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
         Labels stored before the search gives up (TIMEOUT).
     dominance_ratio : float
         ρ of the dominance test Σ' ⪯ (1 + ρ) Σ (0: exact; see the module docstring).
+    candidate_walks : callable, optional
+        Called only when the exact run reaches ``label_budget``: walks (query
+        node ids, start to goal) of other searches, e.g. ``minmax``'s; the
+        exact search on the sub-roadmap of their edges then competes with the
+        beam runs for the returned walk.
 
     Returns
     -------
@@ -360,29 +370,46 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
         length = float(result[8][goal_label])
         return BoundedResult(nodes, edges, length, float(np.sqrt(result[9][goal_label])), labels, pruned,
                              expansions, True, length)
-    # The exact run's budget is spent: what it proved is a lower bound on the length; beam runs (at most
-    # BEAM_WIDTHS labels per state) then look for a walk that keeps the bound, returned as incomplete.
+    # The exact run's budget is spent: what it proved is a lower bound on the length. Then walks that keep the
+    # bound are looked for, returned as incomplete: the exact search on the sub-roadmap of the other searches'
+    # paths (``candidate_walks``), and beam runs (at most BEAM_WIDTHS labels per state) on the whole roadmap.
     lower = float(result[12]) if dominance_ratio == 0 else 0.0
-    for width in BEAM_WIDTHS:
-        beam = _run(graph, query, start_covariance, module.BY_LENGTH, bound, 0.0,
-                    max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), usable, beam=width)
-        labels, pruned, expansions = labels + int(beam[2]), pruned + int(beam[4]), expansions + int(beam[3])
+    found = []
+    runs = []
+    if candidate_walks is not None:
+        on_walks = usable & _slots_between(graph, candidate_walks())
+        if on_walks.any():
+            runs.append((0, label_budget, on_walks))
+    runs += [(width, max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), usable) for width in BEAM_WIDTHS]
+    for width, budget, slots in runs:
+        if found and width > BEAM_WIDTHS[0]:
+            break                                   # the wider beam only where nothing was found yet
+        run = _run(graph, query, start_covariance, module.BY_LENGTH, bound, 0.0, budget, slots, beam=width)
+        labels, pruned, expansions = labels + int(run[2]), pruned + int(run[4]), expansions + int(run[3])
         if deadline is not None and time.perf_counter() > deadline:
             raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
-        if int(beam[0]) == module.FOUND:
-            nodes, edges = _walk(beam)
-            goal_label = int(beam[1])
-            length = float(beam[8][goal_label])
-            # as long as the proven bound (to round-off in the sum of lengths): the shortest after all
-            proven = length <= lower + LENGTH_ROUND_OFF * max(1.0, lower)
-            return BoundedResult(nodes, edges, length, float(np.sqrt(beam[9][goal_label])), labels, pruned,
-                                 expansions, proven, min(lower, length))
+        if int(run[0]) == module.FOUND:
+            goal_label = int(run[1])
+            found.append((float(run[8][goal_label]), float(np.sqrt(run[9][goal_label])), _walk(run)))
+    if found:
+        length, peak, (nodes, edges) = min(found, key=lambda item: item[0])
+        # as long as the proven bound (to round-off in the sum of lengths): the shortest after all
+        proven = length <= lower + LENGTH_ROUND_OFF * max(1.0, lower)
+        return BoundedResult(nodes, edges, length, peak, labels, pruned, expansions, proven, min(lower, length))
     raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
                                    f"max_position_sigma {sigma:g} m (no path that keeps it is shorter than "
-                                   f"{lower:.2f} m), and the beam searches ({', '.join(map(str, BEAM_WIDTHS))} "
-                                   "labels per state) found none: too many mutually non-dominated walks (a bound "
-                                   "close to the least achievable one, or below it); raise search.label_budget or "
-                                   "loosen the bound")
+                                   f"{lower:.2f} m), and neither the other searches' paths nor the beam searches "
+                                   f"({', '.join(map(str, BEAM_WIDTHS))} labels per state) keep it: too many "
+                                   "mutually non-dominated walks (a bound close to the least achievable one, or "
+                                   "below it); raise search.label_budget or loosen the bound")
+
+
+def _slots_between(graph: SearchGraph, walks) -> np.ndarray:
+    """Per out-slot, bool: the slot joins two nodes that follow each other on one of ``walks`` (node ids)."""
+    count = len(graph.out_start) - 1
+    pairs = {int(a) * count + int(b) for walk in walks for a, b in zip(walk[:-1], walk[1:])}
+    sources = np.repeat(np.arange(count, dtype=np.int64), np.diff(graph.out_start))
+    return np.isin(sources * count + graph.out_target, np.fromiter(pairs, np.int64, len(pairs)))
 
 
 def _least_hint(query, start_covariance, label_budget, graph) -> str:

@@ -143,7 +143,7 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
     extra: dict = {"max_collision_probability": float(max_collision_probability)}
     if method == "bounded":
         nodes, expansions, edges, extra = _bounded(query, start_covariance, max_position_sigma, risk, deadline,
-                                                   extra, label_budget)
+                                                   extra, label_budget, compiled)
     elif method == "shortest":
         nodes, expansions = shortest_path(query)
         if risk.active:
@@ -207,14 +207,28 @@ def _best_label_search(query, start_covariance, metric, measure_block, risk, min
     return result
 
 
-def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra, label_budget):
+def _bounded(query, start_covariance, max_position_sigma, risk, deadline, extra, label_budget, compiled):
     if max_position_sigma is None:
         raise PlanningError("INVALID_PARAMETER", "bounded: max_position_sigma [m] is required "
                                                  "(search.max_position_sigma, --max-position-sigma)")
     if risk.active:
         raise PlanningError("INVALID_PARAMETER", "bounded: not combined with max_collision_probability < 1")
+
+    def candidate_walks():
+        """minmax's paths (the worst node σ least: full Σ and x-y block) and brm's, for bounded's fallback."""
+        walks = []
+        for minmax, measure_block in ((True, ("trace", "position")), (True, ("trace", "full")),
+                                      (False, ("trace", "full"))):
+            try:
+                nodes, _, _ = _best_label_search(query, start_covariance, make_measure(*measure_block),
+                                                 measure_block, risk, minmax, deadline, compiled)
+            except PlanningError:
+                continue
+            walks.append(nodes)
+        return walks
+
     result = bounded_search(query, start_covariance, max_position_sigma, deadline=deadline,
-                            label_budget=int(label_budget))
+                            label_budget=int(label_budget), candidate_walks=candidate_walks)
     extra.update(complete=result.complete, stop_reason="" if result.complete else "LABEL_BUDGET",
                  labels_created=result.labels_created, labels_pruned=result.labels_pruned,
                  max_position_sigma=float(max_position_sigma), peak_sigma=result.peak_sigma,
