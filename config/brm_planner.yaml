@@ -42,7 +42,8 @@ brm_planner:
       max_uncertainty: 0.0        # exact: bound on the uncertainty at every node (0 = none)
       dominance_tolerance: 1.0e-5 # exact: ε of the PSD dominance test [m², rad²]
       label_budget: 20000         # exact: labels before the best plan so far is returned; bounded: labels
-                                  # before it gives up (TIMEOUT)
+                                  # of the exact search, then a plan that keeps the bound (incomplete) or
+                                  # TIMEOUT
       max_edges: 0                # exact: only walks of at most this many edges (0 = no limit)
       max_position_sigma: 0.0     # bounded: the shortest path whose σ = √tr Σxy stays ≤ this at every EKF
                                   # step [m] (0 = unset; bounded requires it)

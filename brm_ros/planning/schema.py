@@ -71,7 +71,8 @@ _SEARCH = {
     "max_uncertainty": ("", {"low": 0.0}, "exact: bound on the uncertainty at every node (0 = none)"),
     "dominance_tolerance": ("m², rad²", {"low": 0.0}, "exact: ε of the PSD dominance test"),
     "label_budget": ("", {"low": 1}, "exact: labels before the best plan so far is returned; bounded: labels "
-                                     "before it gives up (TIMEOUT)"),
+                                     "of the exact search, then a plan that keeps the bound (incomplete) or "
+                                     "TIMEOUT"),
     "max_edges": ("", {"low": 0}, "exact: only walks of at most this many edges (0 = no limit)"),
     "max_position_sigma": ("m", {"low": 0.0}, "bounded: the shortest path whose position σ = √tr Σxy stays ≤ this "
                                               "after every EKF step (0 = unset; bounded requires it)"),

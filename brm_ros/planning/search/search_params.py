@@ -36,7 +36,8 @@ class SearchParams:
         ``exact``: ε of the PSD dominance test.
     label_budget : int
         ``exact``: labels before the best plan so far is returned;
-        ``bounded``: labels before it gives up (TIMEOUT).
+        ``bounded``: labels of the exact search, then a plan that keeps the
+        bound (incomplete) or TIMEOUT.
     max_edges : int
         ``exact``: only walks of at most this many edges (0 = no limit).
     max_position_sigma : float
