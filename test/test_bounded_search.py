@@ -241,6 +241,9 @@ def test_the_label_budget_ends_a_search_with_timeout_not_a_hang(cases):
         plan_query(query, START_COV, "bounded", max_position_sigma=least * (1 - 1e-3), label_budget=1)
     assert error.value.code == "TIMEOUT" and "label budget 1" in str(error.value)
     assert "no path that keeps it is shorter than" in str(error.value)
+    # the hint names a bound that some path keeps: never below the least achievable one
+    hinted = float(str(error.value).split("a path that keeps σ <= ")[1].split(" m")[0])
+    assert hinted >= least * (1 - 1e-4)
 
 
 def test_a_spent_label_budget_returns_a_walk_that_keeps_the_bound_and_a_proven_lower_bound(cases):

@@ -376,8 +376,9 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     lower = float(result[12]) if dominance_ratio == 0 else 0.0
     found = []
     runs = []
-    if candidate_walks is not None:
-        on_walks = usable & _slots_between(graph, candidate_walks())
+    walks = candidate_walks() if candidate_walks is not None else []
+    if walks:
+        on_walks = usable & _slots_between(graph, walks)
         if on_walks.any():
             runs.append((0, label_budget, on_walks))
     runs += [(width, max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), usable) for width in BEAM_WIDTHS]
@@ -401,7 +402,21 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
                                    f"{lower:.2f} m), and neither the other searches' paths nor the beam searches "
                                    f"({', '.join(map(str, BEAM_WIDTHS))} labels per state) keep it: too many "
                                    "mutually non-dominated walks (a bound close to the least achievable one, or "
-                                   "below it); raise search.label_budget or loosen the bound")
+                                   "below it); raise search.label_budget or loosen the bound"
+                                   + _walks_hint(graph, query, start_covariance, walks, label_budget))
+
+
+def _walks_hint(graph: SearchGraph, query: Query, start_covariance, walks, label_budget: int) -> str:
+    """The least bound a path on the sub-roadmap of ``walks`` keeps (the bottleneck search there), as a hint."""
+    if not walks:
+        return ""
+    module = kernel()
+    result = _run(graph, query, np.asarray(start_covariance, float), module.BY_PEAK, np.inf, 0.0,
+                  max(label_budget, graph.edge_count), _slots_between(graph, walks))
+    if int(result[0]) != module.FOUND:
+        return ""
+    return (f" (a path that keeps σ <= {np.sqrt(result[9][int(result[1])]):.4f} m exists, on the sub-roadmap of "
+            "minmax's and brm's paths)")
 
 
 def _slots_between(graph: SearchGraph, walks) -> np.ndarray:
