@@ -356,7 +356,7 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     if not np.isfinite(graph.distance_to_goal(usable)[query.start]):
         raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step (even "
                                              "from a perfectly known pose at each edge's start); "
-                                             + _least_hint(query, start_covariance, label_budget, graph))
+                                             + _least_hint(query, start_covariance, label_budget, graph, candidate_walks))
     result = _run(graph, query, start_covariance, module.BY_LENGTH, bound, dominance_ratio, label_budget,
                   usable)
     outcome, goal_label, labels, expansions, pruned = (int(v) for v in result[:5])
@@ -364,7 +364,7 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
         raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
     if outcome == module.EXHAUSTED:
         raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step; "
-                                             + _least_hint(query, start_covariance, label_budget, graph))
+                                             + _least_hint(query, start_covariance, label_budget, graph, candidate_walks))
     if outcome == module.FOUND:
         nodes, edges = _walk(result)
         length = float(result[8][goal_label])
@@ -427,11 +427,13 @@ def _slots_between(graph: SearchGraph, walks) -> np.ndarray:
     return np.isin(sources * count + graph.out_target, np.fromiter(pairs, np.int64, len(pairs)))
 
 
-def _least_hint(query, start_covariance, label_budget, graph) -> str:
+def _least_hint(query, start_covariance, label_budget, graph, candidate_walks=None) -> str:
     try:
         least = least_achievable_sigma(query, start_covariance, label_budget=label_budget, graph=graph)
     except PlanningError:
-        return "the least achievable bound was not found within the label budget"
+        walks = candidate_walks() if candidate_walks is not None else []
+        return ("the least achievable bound was not found within the label budget"
+                + _walks_hint(graph, query, start_covariance, walks, label_budget))
     if least is None:
         return "the goal is not reachable on the roadmap"
     return f"the least achievable bound is {least:.4f} m"
