@@ -43,8 +43,22 @@ answer is then no longer than the shortest walk of n edges that keeps
 σ ≤ S / (1 + ρ)^n; the returned plan itself always keeps S (its own steps are
 the ones checked). Measured on the office roadmap, ρ up to 2 % (and a length
 tolerance of 1 mm in the kernel) does not stop the label explosion of a bound
-near the least achievable one; see doc/methods.md. ``label_budget`` ends such
-a search with TIMEOUT, never with an unproven plan.
+near the least achievable one; see doc/methods.md.
+
+When ``label_budget`` ends the exact run, what it proved is kept: no walk
+that keeps the bound is shorter than the length + distance to go of the last
+label it took (A* with a consistent estimate and exact pruning). Walks that
+keep the bound are then looked for two ways: the same exact search on the
+sub-roadmap of other searches' paths (``candidate_walks``: plan_query passes
+``minmax``'s and ``brm``'s, which often keep a tight bound where a beam loses
+them), and beam runs (the same loop keeping at most :data:`BEAM_WIDTHS`
+labels per state, the least uncertain ones; width 1, then 4 if nothing was
+found). The shortest walk found keeps the bound at every step and is returned
+with ``complete = False`` and that lower bound, so the gap to the shortest
+feasible walk is known (no gap: it is the shortest, ``complete = True``).
+When neither finds one
+find none either, the search ends with TIMEOUT, never with a walk that breaks
+the bound.
 
 The covariances a plan reports are those of the roadmap's transfers, as for
 every method; the bound is checked on the sequential steps, the same numbers
@@ -54,7 +68,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -68,6 +82,16 @@ ROUND_OFF = 1e-12
 #: Labels stored before a search gives up (OUT_OF_LABELS: TIMEOUT, not a proof either way); about 0.1-0.6 s
 #: on the bundled office (2 cores), as ``search.label_budget``'s default.
 DEFAULT_LABEL_BUDGET = 20_000
+#: A beam walk no longer than the exact run's lower bound × (1 + this) is the shortest (sums of edge lengths
+#: in another order differ by round-off).
+LENGTH_ROUND_OFF = 1e-12
+#: Labels kept per state by the beam runs that follow an exact run out of labels, tried in this order (a
+#: heuristic; measured on the bundled office and the 100 m field: width 1 finds a walk within 0.2 s in most
+#: cases, 4 finds one a little shorter or where 1 does not, at ~4x the labels).
+BEAM_WIDTHS = (1, 4)
+#: Each beam run's label budget: this multiple of the exact run's, or the roadmap's number of edges (states)
+#: if that is more (a width-1 beam on the 20,000-node 100 m field needs ~0.7 labels per state).
+BEAM_BUDGET_FACTOR = 2
 
 
 @dataclass(frozen=True)
@@ -83,7 +107,17 @@ class BoundedResult:
     peak_sigma : float
         Largest σ = √tr Σxy after any step of the walk [m] (the start's included).
     labels_created, labels_pruned, expansions : int
-        Labels stored, moves dropped (over the bound or dominated), labels expanded.
+        Labels stored, moves dropped (over the bound or dominated), labels expanded
+        (all runs, when beam runs followed).
+    complete : bool
+        True: ``length`` is the least of all walks that keep the bound (found
+        by the exact run, or by a beam run and as long as the exact run's
+        lower bound). False: the exact run reached its label budget and the
+        walk comes from a beam run (it keeps the bound; a shorter one may exist).
+    length_lower_bound : float
+        No walk that keeps the bound is shorter [m] (proven by the exact run:
+        the length + distance to go of the last label it took); equals
+        ``length`` when complete.
     """
 
     nodes: tuple
@@ -93,6 +127,8 @@ class BoundedResult:
     labels_created: int
     labels_pruned: int
     expansions: int
+    complete: bool = True
+    length_lower_bound: float = 0.0
 
 
 class SearchGraph:
@@ -173,10 +209,35 @@ def kernel():
     return bounded_loop
 
 
+def warm_up() -> None:
+    """Compile the label loop (or load it from numba's cache) now, on a two-node graph.
+
+    :func:`brm_ros.planning.search.dispatch.plan_query` calls this before a
+    ``bounded`` search starts its clock, so that ``max_planning_time``
+    measures searching, not a first run's compilation (~8 s on 2 cores).
+    """
+    module = kernel()
+    global _warm
+    if _warm:
+        return
+    steps = np.tile(np.eye(3), (1, 1, 1))
+    slots = np.zeros(1, np.int64)
+    module.floor_peaks(slots, np.ones(1, np.int64), slots, steps, steps, steps, steps, steps, steps)
+    module.bounded_labels(module.BY_LENGTH, 1.0, 0, 1, np.eye(3) * 0.01, 0.0, np.array([0, 1, 1], np.int64),
+                          slots, np.ones(1, np.int64), np.ones(1), np.zeros(1), slots, slots, np.ones(1, np.int64),
+                          steps, steps, steps, steps, steps, steps, np.zeros((2, 3, 3)), np.zeros(4), 0.4,
+                          np.array([1.0, 0.0]), 1, 0.0, ROUND_OFF, 0.0, 10, 0)
+    _warm = True
+
+
+_warm = False
+
+
 def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: int, bound: float,
          dominance_ratio: float, label_budget: int, usable: Optional[np.ndarray] = None,
-         cost_tolerance: float = 0.0):
-    """One kernel run; ``usable`` (per out-slot, bool): the slots the walk may take (default all)."""
+         cost_tolerance: float = 0.0, beam: int = 0):
+    """One kernel run; ``usable`` (per out-slot, bool): the slots the walk may take (default all);
+    ``beam``: live labels kept per arrival state (0: all, the exact search)."""
     module = kernel()
     out_start = graph.out_start
     if usable is not None and not usable.all():
@@ -192,7 +253,7 @@ def _run(graph: SearchGraph, query: Query, start_covariance: np.ndarray, mode: i
         graph.out_length[slots], graph.out_heading[slots], graph.out_store[slots], graph.out_first[slots],
         graph.out_last[slots], *graph.stores, graph.sweep_information, graph.noise, graph.turn_step,
         np.ascontiguousarray(estimate, float), int(graph.edge_count), float(dominance_ratio), ROUND_OFF,
-        float(cost_tolerance), int(label_budget))
+        float(cost_tolerance), int(label_budget), int(beam))
 
 
 def _restrict(graph: SearchGraph, usable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -240,7 +301,8 @@ def least_achievable_sigma(query: Query, start_covariance, *, label_budget: int 
 
 def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
                    deadline: Optional[float] = None, label_budget: int = DEFAULT_LABEL_BUDGET,
-                   dominance_ratio: float = 0.0) -> BoundedResult:
+                   dominance_ratio: float = 0.0,
+                   candidate_walks: Optional[Callable[[], Sequence[Sequence[int]]]] = None) -> BoundedResult:
     """The shortest walk on which σ = √tr Σxy stays ≤ ``max_position_sigma`` after every EKF step.
 
     Parameters
@@ -258,6 +320,11 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
         Labels stored before the search gives up (TIMEOUT).
     dominance_ratio : float
         ρ of the dominance test Σ' ⪯ (1 + ρ) Σ (0: exact; see the module docstring).
+    candidate_walks : callable, optional
+        Called only when the exact run reaches ``label_budget``: walks (query
+        node ids, start to goal) of other searches, e.g. ``minmax``'s; the
+        exact search on the sub-roadmap of their edges then competes with the
+        beam runs for the returned walk.
 
     Returns
     -------
@@ -289,34 +356,88 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     if not np.isfinite(graph.distance_to_goal(usable)[query.start]):
         raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step (even "
                                              "from a perfectly known pose at each edge's start); "
-                                             + _least_hint(query, start_covariance, label_budget, graph))
+                                             + _least_hint(query, start_covariance, label_budget, graph, candidate_walks))
     result = _run(graph, query, start_covariance, module.BY_LENGTH, bound, dominance_ratio, label_budget,
                   usable)
     outcome, goal_label, labels, expansions, pruned = (int(v) for v in result[:5])
     if deadline is not None and time.perf_counter() > deadline:
         raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
-    if outcome == module.OUT_OF_LABELS:
-        raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
-                                       f"max_position_sigma {sigma:g} m: too many mutually non-dominated walks "
-                                       "(a bound close to the least achievable one); raise search.label_budget "
-                                       "or loosen the bound")
     if outcome == module.EXHAUSTED:
         raise PlanningError("NO_VALID_PATH", f"no path keeps the position σ <= {sigma:g} m at every step; "
-                                             + _least_hint(query, start_covariance, label_budget, graph))
-    nodes, edges = _walk(result)
-    return BoundedResult(nodes, edges, float(result[8][goal_label]), float(np.sqrt(result[9][goal_label])), labels,
-                         pruned, expansions)
+                                             + _least_hint(query, start_covariance, label_budget, graph, candidate_walks))
+    if outcome == module.FOUND:
+        nodes, edges = _walk(result)
+        length = float(result[8][goal_label])
+        return BoundedResult(nodes, edges, length, float(np.sqrt(result[9][goal_label])), labels, pruned,
+                             expansions, True, length)
+    # The exact run's budget is spent: what it proved is a lower bound on the length. Then walks that keep the
+    # bound are looked for, returned as incomplete: the exact search on the sub-roadmap of the other searches'
+    # paths (``candidate_walks``), and beam runs (at most BEAM_WIDTHS labels per state) on the whole roadmap.
+    lower = float(result[12]) if dominance_ratio == 0 else 0.0
+    found = []
+    runs = []
+    walks = candidate_walks() if candidate_walks is not None else []
+    if walks:
+        on_walks = usable & _slots_between(graph, walks)
+        if on_walks.any():
+            runs.append((0, label_budget, on_walks))
+    runs += [(width, max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), usable) for width in BEAM_WIDTHS]
+    for width, budget, slots in runs:
+        if found and width > BEAM_WIDTHS[0]:
+            break                                   # the wider beam only where nothing was found yet
+        run = _run(graph, query, start_covariance, module.BY_LENGTH, bound, 0.0, budget, slots, beam=width)
+        labels, pruned, expansions = labels + int(run[2]), pruned + int(run[4]), expansions + int(run[3])
+        if deadline is not None and time.perf_counter() > deadline:
+            raise PlanningError("TIMEOUT", "planning took longer than max_planning_time")
+        if int(run[0]) == module.FOUND:
+            goal_label = int(run[1])
+            found.append((float(run[8][goal_label]), float(np.sqrt(run[9][goal_label])), _walk(run)))
+    if found:
+        length, peak, (nodes, edges) = min(found, key=lambda item: item[0])
+        # as long as the proven bound (to round-off in the sum of lengths): the shortest after all
+        proven = length <= lower + LENGTH_ROUND_OFF * max(1.0, lower)
+        return BoundedResult(nodes, edges, length, peak, labels, pruned, expansions, proven, min(lower, length))
+    raise PlanningError("TIMEOUT", f"bounded: label budget {label_budget} reached before the goal under "
+                                   f"max_position_sigma {sigma:g} m (no path that keeps it is shorter than "
+                                   f"{lower:.2f} m), and neither the other searches' paths nor the beam searches "
+                                   f"({', '.join(map(str, BEAM_WIDTHS))} labels per state) keep it: too many "
+                                   "mutually non-dominated walks (a bound close to the least achievable one, or "
+                                   "below it); raise search.label_budget or loosen the bound"
+                                   + _walks_hint(graph, query, start_covariance, walks, label_budget))
 
 
-def _least_hint(query, start_covariance, label_budget, graph) -> str:
+def _walks_hint(graph: SearchGraph, query: Query, start_covariance, walks, label_budget: int) -> str:
+    """The least bound a path on the sub-roadmap of ``walks`` keeps (the bottleneck search there), as a hint."""
+    if not walks:
+        return ""
+    module = kernel()
+    result = _run(graph, query, np.asarray(start_covariance, float), module.BY_PEAK, np.inf, 0.0,
+                  max(label_budget, graph.edge_count), _slots_between(graph, walks))
+    if int(result[0]) != module.FOUND:
+        return ""
+    return (f" (a path that keeps σ <= {np.sqrt(result[9][int(result[1])]):.4f} m exists, on the sub-roadmap of "
+            "minmax's and brm's paths)")
+
+
+def _slots_between(graph: SearchGraph, walks) -> np.ndarray:
+    """Per out-slot, bool: the slot joins two nodes that follow each other on one of ``walks`` (node ids)."""
+    count = len(graph.out_start) - 1
+    pairs = {int(a) * count + int(b) for walk in walks for a, b in zip(walk[:-1], walk[1:])}
+    sources = np.repeat(np.arange(count, dtype=np.int64), np.diff(graph.out_start))
+    return np.isin(sources * count + graph.out_target, np.fromiter(pairs, np.int64, len(pairs)))
+
+
+def _least_hint(query, start_covariance, label_budget, graph, candidate_walks=None) -> str:
     try:
         least = least_achievable_sigma(query, start_covariance, label_budget=label_budget, graph=graph)
     except PlanningError:
-        return "the least achievable bound was not found within the label budget"
+        walks = candidate_walks() if candidate_walks is not None else []
+        return ("the least achievable bound was not found within the label budget"
+                + _walks_hint(graph, query, start_covariance, walks, label_budget))
     if least is None:
         return "the goal is not reachable on the roadmap"
     return f"the least achievable bound is {least:.4f} m"
 
 
-__all__ = ["BoundedResult", "DEFAULT_LABEL_BUDGET", "ROUND_OFF", "SearchGraph", "bounded_search",
+__all__ = ["BEAM_WIDTHS", "BoundedResult", "DEFAULT_LABEL_BUDGET", "ROUND_OFF", "SearchGraph", "bounded_search",
            "distance_to_goal", "kernel", "least_achievable_sigma"]
