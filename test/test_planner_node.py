@@ -382,10 +382,15 @@ def test_replan_on_belief(start_system):
     system.probe.belief_pub.publish(belief_message(START, DEFAULT_COVARIANCE))
     system.probe.goal_pub.publish(goal_message(GOAL))
     system.spin_until(lambda: system.planner.outcomes["OK"] >= 1, what="first plan")
+    system.status_with("OK")                     # its status is in (it may be a replan on the first belief)
+    system.latest("plan")
+    received, since = len(system.probe.received["plan"]), len(system.probe.statuses)
     system.probe.belief_pub.publish(belief_message([3.0, 2.0, 0.5], DEFAULT_COVARIANCE))
-    system.spin_until(lambda: np.allclose(path_to_poses(system.latest("plan"))[0], [3.0, 2.0, 0.5]),
-                      what="plan from the new belief")
-    assert system.planner.last_outcome.trigger == "belief"
+    # The replan this belief triggers, found by its status (on a loaded machine a roadmap or beacon update can
+    # replan after it, so the last outcome need not be this one), and the Path with that status's stamp.
+    status = system.status_with("OK", since, trigger="belief")
+    stamp = system.probe.status_stamps[next(i for i, s in enumerate(system.probe.statuses) if s is status)]
+    assert np.allclose(path_to_poses(system.latest("plan", stamp, since=received))[0], [3.0, 2.0, 0.5])
 
 
 # ----------------------------------------------------------------------------- failures
