@@ -364,11 +364,17 @@ def test_a_map_update_blocking_the_corridor_reroutes_the_active_goal_and_the_nex
     blocked = corridor_grid(block_north=north, block_south=not north)
     map_msg = system.publish_world(blocked)
     # the active goal is replanned on the new roadmap without being asked
-    status = system.status_with("OK", since, trigger="roadmap")
-    # The plan of that status (its Path has the status's stamp): not any plan that arrived since.
-    stamp = system.probe.status_stamps[next(i for i, s in enumerate(system.probe.statuses) if s is status)]
-    rerouted = path_to_poses(system.latest("plan", stamp, since=received))
-    assert uses_north(rerouted) != north
+    system.status_with("OK", since, trigger="roadmap")
+
+    def newest_plan():
+        """The newest ~/plan since the map update (the node publishes only the newest of outcomes that
+        follow each other closely, so the Path of that very status may have been superseded)."""
+        plans = system.probe.received["plan"][received:]
+        return path_to_poses(plans[-1]) if plans and plans[-1].poses else None
+
+    system.spin_until(lambda: newest_plan() is not None and uses_north(newest_plan()) != north, DISCOVERY_TIMEOUT,
+                      "a plan around the blocked side")
+    rerouted = newest_plan()
     world = world_from_parameters(occupancy_grid_to_map(map_msg), BEACONS,
                                   {**load_node_parameters("brm_planner"), **SMALL})
     assert np.all(world.segments_free(rerouted[:-1, :2], rerouted[1:, :2]))
@@ -387,10 +393,13 @@ def test_replan_on_belief(start_system):
     received, since = len(system.probe.received["plan"]), len(system.probe.statuses)
     system.probe.belief_pub.publish(belief_message([3.0, 2.0, 0.5], DEFAULT_COVARIANCE))
     # The replan this belief triggers, found by its status (on a loaded machine a roadmap or beacon update can
-    # replan after it, so the last outcome need not be this one), and the Path with that status's stamp.
-    status = system.status_with("OK", since, trigger="belief")
-    stamp = system.probe.status_stamps[next(i for i, s in enumerate(system.probe.statuses) if s is status)]
-    assert np.allclose(path_to_poses(system.latest("plan", stamp, since=received))[0], [3.0, 2.0, 0.5])
+    # replan after it, so the last outcome need not be this one).
+    system.status_with("OK", since, trigger="belief")
+    # Its Path, or a newer one that superseded it (the node publishes only the newest of outcomes that follow
+    # each other closely; a later replan also starts from the newest belief).
+    system.spin_until(lambda: any(np.allclose(path_to_poses(msg)[0], [3.0, 2.0, 0.5])
+                                  for msg in system.probe.received["plan"][received:] if msg.poses),
+                      DISCOVERY_TIMEOUT, "a plan from the new belief")
 
 
 # ----------------------------------------------------------------------------- failures
