@@ -25,6 +25,7 @@ from brm_ros.planning.search import compiled_search
 from brm_ros.planning.errors import PlanningError
 from brm_ros.planning.roadmap.belief_roadmap import BeliefRoadmap, Progress, RoadmapParams, build_roadmap
 from brm_ros.planning.search.plan import Plan, plan_steps, step_covariances
+from brm_ros.planning.search.bounded_search import warm_up as bounded_warm_up
 from brm_ros.planning.search.dispatch import METHODS, plan_query
 from brm_ros.planning.search.search_params import SearchParams
 from brm_ros.planning.world.planning_world import WORLD_PARAMETERS, PlanningWorld
@@ -105,6 +106,8 @@ class BeliefPlanner:
         roadmap = build_roadmap(world, roadmap_params, progress)
         planner = cls(roadmap, search, time.perf_counter() - clock)
         compiled_search.warm_up(notice)  # the first query must not pay for compiling the search
+        if search.method == "bounded":          # nor for bounded's own loop (~8 s on a first run)
+            bounded_warm_up()
         if start_covariance is not None:        # checked by every plan (INVALID_START_COVARIANCE)
             planner.start_covariance = np.asarray(start_covariance, float)
         return planner
