@@ -51,7 +51,7 @@ label it took (A* with a consistent estimate and exact pruning). Walks that
 keep the bound are then looked for two ways: the same exact search on the
 sub-roadmap of other searches' paths (``candidate_walks``: plan_query passes
 ``minmax``'s and ``brm``'s, which often keep a tight bound where a beam loses
-them), and beam runs (the same loop keeping at most :data:`BEAM_WIDTHS`
+them; a beam there when that search runs out of labels as well), and beam runs (the same loop keeping at most :data:`BEAM_WIDTHS`
 labels per state, the least uncertain ones; width 1, then 4 if nothing was
 found). The shortest walk found keeps the bound at every step and is returned
 with ``complete = False`` and that lower bound, so the gap to the shortest
@@ -372,19 +372,21 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
                              expansions, True, length)
     # The exact run's budget is spent: what it proved is a lower bound on the length. Then walks that keep the
     # bound are looked for, returned as incomplete: the exact search on the sub-roadmap of the other searches'
-    # paths (``candidate_walks``), and beam runs (at most BEAM_WIDTHS labels per state) on the whole roadmap.
+    # paths (``candidate_walks``; a beam there if it runs out of labels too), and beam runs (at most
+    # BEAM_WIDTHS labels per state) on the whole roadmap; the shortest walk found is returned.
     lower = float(result[12]) if dominance_ratio == 0 else 0.0
     found = []
     runs = []
     walks = candidate_walks() if candidate_walks is not None else []
     if walks:
         on_walks = usable & _slots_between(graph, walks)
-        if on_walks.any():
-            runs.append((0, label_budget, on_walks))
+        if on_walks.any():                          # exact there (it can run out of labels too), then a beam
+            runs += [(0, label_budget, on_walks),
+                     (max(BEAM_WIDTHS), max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), on_walks)]
     runs += [(width, max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), usable) for width in BEAM_WIDTHS]
     for width, budget, slots in runs:
         if found and width > BEAM_WIDTHS[0]:
-            break                                   # the wider beam only where nothing was found yet
+            continue                                # the wider beams only where nothing was found yet
         run = _run(graph, query, start_covariance, module.BY_LENGTH, bound, 0.0, budget, slots, beam=width)
         labels, pruned, expansions = labels + int(run[2]), pruned + int(run[4]), expansions + int(run[3])
         if deadline is not None and time.perf_counter() > deadline:
@@ -407,12 +409,13 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
 
 
 def _walks_hint(graph: SearchGraph, query: Query, start_covariance, walks, label_budget: int) -> str:
-    """The least bound a path on the sub-roadmap of ``walks`` keeps (the bottleneck search there), as a hint."""
+    """A bound some path on the sub-roadmap of ``walks`` keeps, as a hint: the bottleneck search there with a
+    beam (:data:`BEAM_WIDTHS`' widest; the exact one can explode like the length search, measured 40 s)."""
     if not walks:
         return ""
     module = kernel()
     result = _run(graph, query, np.asarray(start_covariance, float), module.BY_PEAK, np.inf, 0.0,
-                  max(label_budget, graph.edge_count), _slots_between(graph, walks))
+                  max(label_budget, graph.edge_count), _slots_between(graph, walks), beam=max(BEAM_WIDTHS))
     if int(result[0]) != module.FOUND:
         return ""
     return (f" (a path that keeps σ <= {np.sqrt(result[9][int(result[1])]):.4f} m exists, on the sub-roadmap of "
