@@ -161,7 +161,7 @@ class Process:
 
 @pytest.fixture
 def ros():
-    rclpy = pytest.importorskip("rclpy")
+    rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed (pip install -e '.[ros]')")
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 

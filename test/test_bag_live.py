@@ -7,7 +7,7 @@ from typing import Callable
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed (pip install -e '.[ros]')")
 import rclpy.subscription  # noqa: E402
 
 from rclpy.context import Context  # noqa: E402

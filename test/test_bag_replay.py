@@ -47,7 +47,7 @@ import numpy as np
 import pytest
 import yaml
 
-pytest.importorskip("rclpy")
+pytest.importorskip("rclpy", reason="rclpy is not installed (pip install -e '.[ros]')")
 
 BAG = Path(__file__).resolve().parent / "data" / "replay_bag"
 WORLD_AND_GOAL = ["/map", "/beacons", "/goal_pose"]

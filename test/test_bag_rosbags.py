@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-rosbags = pytest.importorskip("rosbags")
+rosbags = pytest.importorskip("rosbags", reason="rosbags (the [test] extra) is not installed")
 
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime  # noqa: E402
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402

@@ -705,7 +705,7 @@ def test_add_seconds_rejects():
 
 def test_every_message_survives_cdr_serialisation():
     """Serialise/deserialise through the rmw layer (no node, no DDS traffic)."""
-    serialization = pytest.importorskip("rclpy.serialization")
+    serialization = pytest.importorskip("rclpy.serialization", reason="rclpy is not installed (pip install -e '.[ros]')")
     h = header()
     poses = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.5], [2.0, 1.0, 1.0]])
     covs = np.stack([np.diag([0.1, 0.2, 0.3])] * 3)
