@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
+from brm_ros.planning.roadmap.query import attach_query
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.planning.world.planning_world import PlanningWorld
 from brm_ros.core.range_model import RangeModel
@@ -43,6 +45,16 @@ def random_world(seed: int, beacons: int = 6, obstacles: int = 6) -> PlanningWor
     cells = free[rng.choice(len(free), beacons, replace=False)]
     xy = (cells[:, ::-1] + 0.5) * resolution
     return PlanningWorld(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), xy, range_model=RangeModel(max_range=8.0))
+
+
+def random_query(seed: int, samples: int, k: int, beacons: int):
+    """A uniform roadmap of ``samples`` nodes on :func:`random_world` and a query between two of its nodes
+    (chosen by ``seed``; just off them, the start heading 0.3 rad)."""
+    world = random_world(seed, beacons=beacons)
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
+    rng = np.random.default_rng(seed)
+    start, goal = rng.choice(roadmap.node_count, 2, replace=False)
+    return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
 
 
 def reference_turn(query, node, heading_in, heading_out, covariance):

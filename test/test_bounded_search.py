@@ -16,12 +16,10 @@ import numpy as np
 import pytest
 
 from brm_ros.planning.errors import PlanningError
-from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.roadmap.query import attach_query
 from brm_ros.planning.search.bounded_search import bounded_search, least_achievable_sigma
 from brm_ros.planning.search.dispatch import plan_query
 from brm_ros.planning.search.plan import plan_steps
-from planning_fixtures import edge_heading, random_world
+from planning_fixtures import edge_heading, random_query
 
 START_COV = np.diag([0.02, 0.02, 0.005])
 #: σ [m] compared with this slack: the test's inverse-form EKF and the kernel's solve differ by round-off.
@@ -29,11 +27,7 @@ SLACK = 1e-9
 
 
 def _query(seed, samples, k=4, beacons=5):
-    world = random_world(seed, beacons=beacons)
-    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
-    rng = np.random.default_rng(seed)
-    start, goal = rng.choice(roadmap.node_count, 2, replace=False)
-    return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
+    return random_query(seed, samples, k, beacons)
 
 
 def _sigma(covariance):

@@ -6,20 +6,15 @@ from brm_ros.core.star_product import apply_scattering
 from brm_ros.planning.search.collision_risk import QueryRisk
 from brm_ros.planning.search.exact_search import _psd, exact_search
 from brm_ros.planning.search.measures import make_measure
-from brm_ros.planning.roadmap.query import attach_query
-from brm_ros.planning.roadmap.belief_roadmap import PlanningError, RoadmapParams, build_roadmap
+from brm_ros.planning.roadmap.belief_roadmap import PlanningError
 from brm_ros.planning.search.dispatch import METHODS, plan_query
-from planning_fixtures import edge_heading, random_world, reference_turn
+from planning_fixtures import edge_heading, random_query, reference_turn
 
 START_COV = np.diag([0.02, 0.02, 0.005])
 
 
 def _query(seed, samples, k=3, beacons=6):
-    world = random_world(seed, beacons=beacons)
-    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
-    rng = np.random.default_rng(seed)
-    start, goal = rng.choice(roadmap.node_count, 2, replace=False)
-    return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
+    return random_query(seed, samples, k, beacons)
 
 
 def _reachable_query(seed, samples, k=6, beacons=8):

@@ -9,13 +9,11 @@ two-sided 95 % interval of χ²(3N) (Bar-Shalom, Li & Kirubarajan, §5.4).
 Each run draws its true start from the initial belief N(μ0, Σ0), its motion
 noise from W(u) and its ranges from the range model, from its own seed.
 """
-import functools
 
 import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.nodes.schemas import load_node_parameters as load_shipped_parameters
 import reference_models as ref
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.localization.ekf_localizer import EkfLocalizer
@@ -23,17 +21,7 @@ from brm_ros.localization.fusion import StreamFusion
 from brm_ros.localization.settings import localizer_settings_from
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world
-
-
-@functools.cache
-def _shipped(node: str) -> dict:
-    return load_shipped_parameters(node)
-
-
-def load_node_parameters(node: str) -> dict:
-    """The shipped parameters of ``node``, a fresh dict each call, read once (~20 ms each: the
-    Monte Carlo builds its settings per run, and the files do not change during the tests)."""
-    return dict(_shipped(node))
+from parameter_fixtures import shipped_parameters
 
 
 ROUTE = np.array([[3.0, 12.0], [3.0, 22.4], [12.0, 22.4], [12.0, 21.9]])
@@ -42,9 +30,9 @@ CHECK_STEPS = (50, 100, 200, 300, 400)
 
 
 def settings_pair(seed, **sim_overrides):
-    sim = sim_settings_from({**load_node_parameters("brm_sim"),
+    sim = sim_settings_from({**shipped_parameters("brm_sim"),
                              "seed": seed, **sim_overrides})
-    localizer = localizer_settings_from(load_node_parameters("brm_localizer"))
+    localizer = localizer_settings_from(shipped_parameters("brm_localizer"))
     return sim, localizer
 
 

@@ -5,13 +5,11 @@ NEES at a step, times N, is χ²(3N) for a consistent filter; the 95 % interval
 of that law is the bound. The NLOS expectation is checked against the
 formulas written out here on a grid whose wall the test places.
 """
-import functools
 
 import numpy as np
 import pytest
 from scipy import stats
 
-from brm_ros.nodes.schemas import load_node_parameters as load_shipped_parameters
 from brm_ros.core.motion_model import wrap_angle
 from brm_ros.core.range_model import RangeModel
 from brm_ros.core.walls import grid_wall_count
@@ -23,17 +21,7 @@ from brm_ros.localization.settings import localizer_settings_from
 from brm_ros.planning.world.occupancy_map import OccupancyMap
 from brm_ros.sim.settings import sim_settings_from
 from brm_ros.sim.world import build_simulation, load_world
-
-
-@functools.cache
-def _shipped(node: str) -> dict:
-    return load_shipped_parameters(node)
-
-
-def load_node_parameters(node: str) -> dict:
-    """The shipped parameters of ``node``, a fresh dict each call, read once (~20 ms each: the
-    Monte Carlo builds its settings per run, and the files do not change during the tests)."""
-    return dict(_shipped(node))
+from parameter_fixtures import shipped_parameters
 
 
 ROUTE = np.array([[3.0, 12.0], [3.0, 22.4], [12.0, 22.4], [12.0, 21.9]])
@@ -55,12 +43,12 @@ NO_GATE = 1e12
 
 @pytest.fixture(scope="module")
 def office_world():
-    return load_world(sim_settings_from(load_node_parameters("brm_sim")))
+    return load_world(sim_settings_from(shipped_parameters("brm_sim")))
 
 
 def closed_loop(seed, world, steps, gate, sim_overrides):
-    sim_settings = sim_settings_from({**load_node_parameters("brm_sim"), "seed": seed, **sim_overrides})
-    loc_settings = localizer_settings_from(load_node_parameters("brm_localizer"))
+    sim_settings = sim_settings_from({**shipped_parameters("brm_sim"), "seed": seed, **sim_overrides})
+    loc_settings = localizer_settings_from(shipped_parameters("brm_localizer"))
     simulation = build_simulation(sim_settings, world)
     simulation.set_path(ROUTE)
     localizer = EkfLocalizer(sim_settings.initial_pose, loc_settings.initial_covariance,

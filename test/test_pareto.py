@@ -2,21 +2,16 @@
 import numpy as np
 
 from brm_ros.planning.errors import PlanningError
-from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams, build_roadmap
-from brm_ros.planning.roadmap.query import attach_query
+from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams
 from brm_ros.planning.search.dispatch import plan_query
 from brm_ros.planning.search.pareto import non_dominated, pareto_plans
-from planning_fixtures import random_world
+from planning_fixtures import random_query, random_world
 
 START_COV = np.diag([0.02, 0.02, 0.005])
 
 
 def _query(seed, samples=14, k=5):
-    world = random_world(seed, beacons=5)
-    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=samples, k=k, seed=seed))
-    rng = np.random.default_rng(seed)
-    start, goal = rng.choice(roadmap.node_count, 2, replace=False)
-    return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
+    return random_query(seed, samples, k, beacons=5)
 
 
 def _dominates(a, b):
