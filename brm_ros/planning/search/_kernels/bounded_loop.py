@@ -107,6 +107,13 @@ def turn_ekf_step(cov, heading, delta, k, reads, info, noise, predicted, system)
 
 
 @_compile
+def peak_within(cov, peak, bound):
+    """(the larger of ``peak`` and tr Σxy of ``cov``, whether that tr Σxy keeps ``bound``) after one step."""
+    trace = cov[0, 0] + cov[1, 1]
+    return max(peak, trace), not trace > bound
+
+
+@_compile
 def grown_entries(entry_cost, entry_cov, entry_next, entry_label, entries, capacity):
     """The dominance table's arrays copied into arrays of ``capacity`` rows (the first ``entries`` kept)."""
     grown_cost = np.empty(capacity)
@@ -369,10 +376,8 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
             feasible = True
             for k in range(steps):
                 turn_ekf_step(turned, heading, delta, k, sweeps >= 1, sweep_info[node], noise, predicted, system)
-                trace = turned[0, 0] + turned[1, 1]
-                new_peak = max(new_peak, trace)
-                if trace > bound:
-                    feasible = False
+                new_peak, feasible = peak_within(turned, new_peak, bound)
+                if not feasible:
                     break
             if not feasible:
                 pruned += 1
@@ -407,10 +412,8 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
                     ekf_step(cov, G0[t], R0[t], M0[t], predicted, system)
                 else:
                     ekf_step(cov, G1[t], R1[t], M1[t], predicted, system)
-                trace = cov[0, 0] + cov[1, 1]
-                new_peak = max(new_peak, trace)
-                if trace > bound:
-                    feasible = False
+                new_peak, feasible = peak_within(cov, new_peak, bound)
+                if not feasible:
                     break
             if not feasible:
                 pruned += 1
