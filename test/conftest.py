@@ -20,6 +20,8 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 import matplotlib  # noqa: E402
 import pytest  # noqa: E402
 
+import kernel_warmup  # noqa: E402
+
 matplotlib.use("Agg")
 
 
@@ -83,3 +85,30 @@ def pytest_xdist_auto_num_workers(config):
     except AttributeError:          # not Linux
         cores = os.cpu_count() or 1
     return cores + 1
+
+
+# ----------------------------------------------------------------------------- numba kernels compiled once
+def pytest_configure(config):
+    """The xdist controller starts the kernel warm-up (a cold cache only): :mod:`kernel_warmup`."""
+    if not hasattr(config, "workerinput") and config.getoption("dist", "no") != "no":
+        config.stash[_WARM_UP] = kernel_warmup.start(config.getoption("numprocesses", 0))
+
+
+def pytest_unconfigure(config):
+    warm_up = config.stash.get(_WARM_UP, None)
+    if warm_up is not None:
+        for failure in warm_up.finish():    # the workers compiled for themselves: slower, same results
+            print(f"\nnote: {failure}", file=sys.stderr)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    """A worker's first test waits for the warm-up (a no-op without one)."""
+    global _kernels_ready
+    if not _kernels_ready:
+        kernel_warmup.wait()
+        _kernels_ready = True
+
+
+_WARM_UP = pytest.StashKey()
+_kernels_ready = False
