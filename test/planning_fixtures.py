@@ -57,10 +57,14 @@ def random_query(seed: int, samples: int, k: int, beacons: int):
     return attach_query(roadmap, [*roadmap.nodes[start] + 0.01, 0.3], roadmap.nodes[goal] - 0.01)
 
 
-def reference_turn(query, node, heading_in, heading_out, covariance):
+def reference_turn(query, node, heading_in, heading_out, covariance, information=None):
     """The turn in place at ``node``, written from the model: n = max(round(|T| / turn_step), 1) steps of
     T / n with G = I and R = V W Vᵀ, each followed by one sweep (information of the node's beacons) when
-    round(|T| / turn_step) >= 1; no step at all for T = 0."""
+    round(|T| / turn_step) >= 1; no step at all for T = 0.
+
+    ``information``: a dict node -> the node's sweep information (3, 3), filled on first use (a brute force
+    turns at the same nodes many times; the sweep there is always the same).
+    """
     noise, turn_step = query.roadmap.world.noise, query.roadmap.params.turn_step
     turn = (heading_out - heading_in + np.pi) % (2 * np.pi) - np.pi
     if turn == -np.pi:
@@ -70,7 +74,14 @@ def reference_turn(query, node, heading_in, heading_out, covariance):
     sweeps = int(np.rint(abs(turn) / turn_step))
     n = max(sweeps, 1)
     xy = query.position(node)
-    M = query.roadmap.world.information(np.array([[xy[0], xy[1], 0.0]]))[0] if sweeps else np.zeros((3, 3))
+    if not sweeps:
+        M = np.zeros((3, 3))
+    elif information is not None and node in information:
+        M = information[node]
+    else:
+        M = query.roadmap.world.information(np.array([[xy[0], xy[1], 0.0]]))[0]
+        if information is not None:
+            information[node] = M
     for k in range(n):
         phi = heading_in + k * turn / n + 0.5 * turn / n
         V = np.array([[np.cos(phi), np.cos(phi + np.pi / 2), 0.0], [np.sin(phi), np.sin(phi + np.pi / 2), 0.0],

@@ -29,31 +29,39 @@ def _reachable_query(seed, samples, k=6, beacons=8):
     raise AssertionError("no reachable query")
 
 
-def brute_force(query, start_cov, max_edges, measure, length_weight=0.0, max_uncertainty=np.inf, risk=None):
-    """Best cost over ALL walks start → goal of at most ``max_edges`` edges (revisits allowed), by DFS."""
-    best = [np.inf, None]
+def brute_force_by_hops(query, start_cov, max_edges, measure, length_weight=0.0, max_uncertainty=np.inf, risk=None):
+    """Best cost over ALL walks start → goal of exactly h edges, h = 0 .. ``max_edges`` (revisits allowed;
+    a walk ends where it first reaches the goal), by DFS: ``costs[h]`` (inf where there is none).
 
-    def visit(node, covariance, heading, length, walk):
+    One enumeration serves every hop limit: the best walk of at most h edges is the best of ``costs[:h + 1]``.
+    """
+    costs = np.full(max_edges + 1, np.inf)
+    information = {}                        # node -> its sweep information, the same at every visit
+
+    def visit(node, covariance, heading, length, edges):
         if node == query.goal:
-            cost = float(measure(covariance)) + length_weight * length
-            if cost < best[0]:
-                best[:] = [cost, walk]
+            costs[edges] = min(costs[edges], float(measure(covariance)) + length_weight * length)
             return
-        if len(walk) - 1 == max_edges:
+        if edges == max_edges:
             return
         ids, targets = query.out_edges(node)
         for edge, target in zip(ids.tolist(), targets.tolist()):
             out = edge_heading(query, node, target)
-            turned = reference_turn(query, node, heading, out, covariance)
+            turned = reference_turn(query, node, heading, out, covariance, information)
             if risk is not None and not risk.admissible(np.array([edge]), turned[None])[0]:
                 continue
             after = apply_scattering(query.transfers(np.array([edge])), turned[None], validate=False)[0]
             if float(measure(after)) > max_uncertainty:
                 continue
-            visit(target, after, out, length + query.edge_length(edge), walk + (target,))
+            visit(target, after, out, length + query.edge_length(edge), edges + 1)
 
-    visit(query.start, start_cov, query.start_pose[2], 0.0, (query.start,))
-    return best[0], best[1]
+    visit(query.start, start_cov, query.start_pose[2], 0.0, 0)
+    return costs
+
+
+def brute_force(query, start_cov, max_edges, measure, **options):
+    """Best cost over ALL walks start → goal of at most ``max_edges`` edges (inf if there is none)."""
+    return float(brute_force_by_hops(query, start_cov, max_edges, measure, **options).min())
 
 
 def _cost(plan, length_weight=0.0):
@@ -69,7 +77,8 @@ def _small_cases(limit):
     metric = make_measure()
     for seed, samples in SMALL_GRAPHS:
         query = _query(seed, samples)
-        optima = [brute_force(query, START_COV, h, metric)[0] for h in range(1, limit + 1)]
+        # optima[h - 1]: the best walk of at most h edges, h = 1 .. limit
+        optima = np.minimum.accumulate(brute_force_by_hops(query, START_COV, limit, metric))[1:]
         if np.isfinite(optima[-1]):
             cases.append((seed, query, optima))
     return cases
@@ -120,7 +129,7 @@ def test_exact_with_length_weight_and_uncertainty_bound_equals_brute_force(small
     for seed, query, optima in small_cases[:5]:
         weight = 2e-4
         bound = 1.5 * optima[-1]
-        expected, _ = brute_force(query, START_COV, 5, metric, length_weight=weight, max_uncertainty=bound)
+        expected = brute_force(query, START_COV, 5, metric, length_weight=weight, max_uncertainty=bound)
         if not np.isfinite(expected):
             continue
         plan = plan_query(query, START_COV, "exact", max_edges=5, dominance_tolerance=0.0, length_weight=weight,
@@ -136,7 +145,7 @@ def test_exact_under_a_collision_bound_equals_brute_force_on_the_admissible_grap
     compared = 0
     for seed, query, optima in small_cases:
         risk = QueryRisk(query, 0.2)
-        expected, _ = brute_force(query, START_COV, 5, metric, risk=risk)
+        expected = brute_force(query, START_COV, 5, metric, risk=risk)
         if not np.isfinite(expected):
             with pytest.raises(PlanningError, match="NO_VALID_PATH"):
                 plan_query(query, START_COV, "exact", max_edges=5, dominance_tolerance=0.0,

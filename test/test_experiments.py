@@ -18,6 +18,7 @@ from brm_ros.cli.experiments import main
 from brm_ros.core.motion_model import ControlNoise
 from brm_ros.core.range_model import RangeModel
 from brm_ros.experiments.execute import execute_plan, trial_seed
+from brm_ros.experiments.noise import config as noise_config
 from brm_ros.experiments.runner import read_csv
 
 #: In process: the quick runs are small, and worker pools (tested below against in-process numbers) would only add
@@ -259,15 +260,21 @@ def test_campus_quick_route_decides_the_goal_belief(quick):
 
 # --- executors ------------------------------------------------------------------------------
 
+#: The quick noise run cut to its first layout (--runs 1 is the quick size already).
 SMALL = ["noise", "--quick", "--layouts", "1", "--runs", "1"]
 
 
 @pytest.fixture(scope="module")
-def small_inline(tmp_path_factory):
-    """trials.csv of a small run in this process (--workers 1)."""
-    out = tmp_path_factory.mktemp("inline")
-    assert main([*SMALL, "--workers", "1", "--out", str(out)]) == 0
-    return rows_of(out, "trials.csv")
+def small_inline(quick):
+    """trials.csv of the SMALL run in this process (--workers 1): the first layout's rows of the quick noise run.
+
+    A layout (beacons, roadmap, execution seeds) is a function of (seed, layout index) only (:mod:`.quality`), so
+    the one-layout run computes exactly those rows; taking them from the run the noise test made anyway saves
+    running it again (and checks that property on the way: a one-layout run elsewhere must equal them).
+    """
+    rows = [r for r in rows_of(quick("noise"), "trials.csv") if r["layout"] == 0]
+    assert rows and {r["level"] for r in rows} == set(noise_config(quick=True).levels)
+    return rows
 
 
 def test_same_numbers_in_process_and_in_worker_processes(tmp_path, small_inline):
