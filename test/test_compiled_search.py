@@ -256,10 +256,13 @@ def test_the_warm_up_compiles_the_one_signature_real_calls_use():
     from brm_ros.planning.roadmap import _transfer_kernel
     from brm_ros.planning.search._kernels import label_loop
     compiled_search.warm_up()
+    # exact's compiled part is its incumbent (a recorded brm search), run before any label of its own: its
+    # label search (numpy) stops at the budget here as it did at the default 20,000 labels (~7 s) on these queries.
+    budget = {"brm": {}, "minmax": {}, "exact": {"label_budget": 300}}
     for method in ("brm", "minmax", "exact"):
         for query in _queries(2):
             try:
-                plan_query(query, START_COV, method, "determinant", "position")
+                plan_query(query, START_COV, method, "determinant", "position", **budget[method])
             except PlanningError:
                 pass
     assert len(label_loop.label_search.signatures) == 1
