@@ -102,13 +102,11 @@ def pytest_unconfigure(config):
 
 
 @pytest.hookimpl(tryfirst=True)
-def pytest_runtest_setup(item):
-    """A worker's first test waits for the warm-up (a no-op without one)."""
-    global _kernels_ready
-    if not _kernels_ready:
+def pytest_runtestloop(session):
+    """A worker, collection done, waits for the warm-up before running anything (a no-op without one). Here,
+    not in a test's setup: the wait is no test's time, and no test's timeout."""
+    if hasattr(session.config, "workerinput"):
         kernel_warmup.wait()
-        _kernels_ready = True
 
 
 _WARM_UP = pytest.StashKey()
-_kernels_ready = False
