@@ -40,9 +40,13 @@ def wheel(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def installed_venv(wheel, tmp_path_factory) -> Path:
-    """A fresh venv with the wheel installed (``pip install --no-deps``), no access to the checkout."""
+    """A fresh venv with the wheel installed (``pip install --no-deps``), no access to the checkout.
+
+    The venv is made without pip of its own (ensurepip takes ~5 CPU-seconds): ``python -m pip`` there runs
+    this environment's pip, borrowed with the other dependencies, and installs into the venv it runs in.
+    """
     venv = tmp_path_factory.mktemp("installed") / "venv"
-    run_checked([sys.executable, "-m", "venv", str(venv)], cwd=venv.parent)
+    run_checked([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=venv.parent)
     python = venv / "bin" / "python"
     site_packages = Path(run_checked([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
                                      cwd=venv.parent).stdout.strip())
