@@ -38,37 +38,38 @@ def ros_context():
 
 # ----------------------------------------------------------------------------- scheduling under pytest-xdist
 #: The files that take longest: wall seconds on one worker, measured in a full run (3 workers on
-#: 2 cores, load ~4 from other work, ``-p cpuplugin`` per test, December 2026), longest first.
+#: 2 cores, load ~4 from other work: another job held one core, ``-p cpuplugin`` per test, December
+#: 2026, after the round-2 cuts), longest first.
 #: ``--dist loadfile`` hands files to the workers in collection order (pyproject sets
 #: ``--no-loadscope-reorder``: xdist's default reorder puts files with many tests first, which
 #: left these few-test files to the end, one worker finishing alone). Longest first, the workers
-#: end at about the same time. Several of these mostly wait (child processes, DDS discovery, a
-#: bag played in real time, a process pool), so a third worker on two cores
-#: (:func:`pytest_xdist_auto_num_workers`) computes meanwhile. A file not listed runs after
+#: end at about the same time (361-365 s each in that run). Several of these mostly wait (child
+#: processes, DDS discovery, a bag played in real time, a process pool), so a third worker on two
+#: cores (:func:`pytest_xdist_auto_num_workers`) computes meanwhile. A file not listed runs after
 #: these, in its usual order; a stale number only costs balance, never a result.
 SLOW_FILES = {
-    "test_experiments.py": 76,
-    "test_install.py": 74,
-    "test_launch.py": 58,
-    "test_office_experiment.py": 54,
-    "test_bag_replay_realtime.py": 50,
-    "test_fault_experiment.py": 48,
-    "test_exact_search.py": 44,
-    "test_localizer_consistency.py": 33,
-    "test_compiled_search.py": 33,
-    "test_localizer_faults.py": 32,
-    "test_collision_risk.py": 28,
-    "test_planner_node_nav2.py": 27,
-    "test_connectivity.py": 26,
-    "test_bag_replay.py": 17,
-    "test_demo.py": 16,
-    "test_sim_faults.py": 15,
-    "test_search.py": 15,
-    "test_bounded_search.py": 13,
-    "test_docs.py": 13,
+    "test_experiments.py": 173,
+    "test_launch.py": 85,
+    "test_install.py": 82,
+    "test_office_experiment.py": 78,
+    "test_connectivity.py": 66,
+    "test_fault_experiment.py": 57,
+    "test_bag_replay_realtime.py": 53,
+    "test_search.py": 43,
+    "test_planner_node_nav2.py": 40,
+    "test_collision_risk.py": 36,
+    "test_sim_faults.py": 33,
+    "test_localizer_consistency.py": 31,
+    "test_bounded_search.py": 30,
+    "test_bag_replay.py": 29,
+    "test_exact_search.py": 27,
+    "test_compiled_search.py": 23,
+    "test_demo.py": 22,
+    "test_localizer_faults.py": 17,
+    "test_docs.py": 15,
+    "test_collision.py": 14,
+    "test_sim_nodes.py": 13,
     "test_planner_node.py": 11,
-    "test_collision.py": 10,
-    "test_incremental.py": 10,
 }
 
 
