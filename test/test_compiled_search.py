@@ -286,3 +286,91 @@ def test_a_long_warm_up_says_it_is_compiling(monkeypatch):
     monkeypatch.setattr(compiled_search, "_warm_up_now", fail)
     with pytest.raises(RuntimeError, match="no compiler today"):
         compiled_search.warm_up(said.append)
+
+
+def test_the_turn_wrap_is_pythons_float_modulo_bit_for_bit():
+    """wrap_turn skips fmod where it can; it must give (t + π) % 2π − π to the last bit, everywhere."""
+    wrap_turn = compiled_search._kernels().wrap_turn
+    rng = np.random.default_rng(3)
+    headings = np.concatenate([rng.uniform(-np.pi, np.pi, 4000), [-np.pi, np.pi, 0.0, np.nextafter(np.pi, 0.0),
+                                                                  np.nextafter(-np.pi, 0.0)]])
+    turns = list(rng.choice(headings, 4000) - rng.choice(headings, 4000))           # two headings: (-2π, 2π]
+    turns += [2 * np.pi, -2 * np.pi, np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0, -0.0, 1e-300, 40.0, -40.0, 1e9,
+              np.nextafter(np.pi, 4.0), np.nextafter(-np.pi, -4.0), np.nextafter(3 * np.pi, 0.0)]
+    turns += list(rng.uniform(-50.0, 50.0, 2000))                                   # a start heading given outside
+    for turn in turns:
+        expected = (float(turn) + np.pi) % (2.0 * np.pi) - np.pi                     # Python's float %
+        assert wrap_turn(float(turn)).hex() == expected.hex(), turn
+
+
+def _records(rng, size):
+    """A random tree of label records (node ids may repeat across branches, never on one path)."""
+    node, parent, depth = [0], [-1], [0]
+    for r in range(1, size):
+        p = int(rng.integers(0, r))
+        on_path, walk = set(), p
+        while walk >= 0:
+            on_path.add(node[walk])
+            walk = parent[walk]
+        free = [n for n in range(12) if n not in on_path]
+        node.append(int(rng.choice(free)) if free else node[p])
+        parent.append(p)
+        depth.append(depth[p] + 1)
+    return np.array(node), np.array(parent), np.array(depth)
+
+
+def test_on_path_is_the_walk_up_the_records():
+    """on_path (jump pointers) against walking each record's parents, on random record trees."""
+    on_path = compiled_search._kernels().on_path
+    rng = np.random.default_rng(5)
+    for trial in range(30):
+        node, parent, depth = _records(rng, 60)
+        size = len(node)
+        jump = np.zeros(size, np.int64)            # any ancestor will do; on_path must be exact whatever they are
+        for r in range(1, size):
+            ancestors, walk = [], parent[r]
+            while walk >= 0:
+                ancestors.append(walk)
+                walk = parent[walk]
+            jump[r] = ancestors[int(rng.integers(0, len(ancestors)))] if trial % 3 else ancestors[-1]
+        latest, previous = np.full(12, -1, np.int64), np.full(size, -1, np.int64)
+        for r in range(size):                      # each node's newest record, and the one before
+            previous[r], latest[node[r]] = latest[node[r]], r
+        for r in range(size):
+            walked, walk = set(), r
+            while walk >= 0:
+                walked.add(int(node[walk]))
+                walk = parent[walk]
+            for target in range(12):
+                if target == node[r]:
+                    continue                       # the kernel never asks about the expanding node itself
+                assert on_path(target, r, latest, previous, depth.astype(np.int64), jump,
+                               parent.astype(np.int64)) == (target in walked), (trial, r, target)
+
+
+def test_deep_paths_take_the_reference_labels():
+    """A long corridor: paths of 100+ edges, where the jump pointers are many levels deep."""
+    resolution = 0.1
+    data = empty_grid(60.0, 3.0, resolution)
+    beacons = np.array([[x, 1.5] for x in np.arange(3.0, 60.0, 12.0)])
+    world = PlanningWorld(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), beacons, range_model=RangeModel(max_range=6.0))
+    roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=220, k=5, seed=2))
+    query = attach_query(roadmap, [0.6, 1.5, 0.3], [59.4, 1.4])
+    reference = plan_query(query, START_COV, "brm", compiled=False)
+    fast = plan_query(query, START_COV, "brm", compiled=True)
+    assert len(fast.nodes) >= 40
+    assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
+    np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)
+
+
+def test_a_start_heading_given_outside_the_circle_turns_like_the_reference():
+    for query in list(_queries(6))[:4]:
+        heading = float(query.start_pose[2]) + 6 * np.pi            # the same heading, 3 turns on
+        shifted = attach_query(query.roadmap, [*query.start_pose[:2], heading], query.goal_xy)
+        try:
+            reference = plan_query(shifted, START_COV, "brm", compiled=False)
+        except PlanningError:
+            continue
+        fast = plan_query(shifted, START_COV, "brm", compiled=True)
+        assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
+        np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)

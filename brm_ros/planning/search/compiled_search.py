@@ -16,15 +16,23 @@ One expansion works on all of the node's candidates at once, in passes
 without data-dependent branches, so that the CPU overlaps independent
 candidates instead of waiting on one serial chain:
 
-1. gather the out-edges whose target is not on the label's path, with their
-   turns, sorted by turn steps (the candidates still turning are a prefix);
+1. gather the out-edges with their turns, sorted by turn steps (the
+   candidates still turning are a prefix);
 2. turn them all, step by step (:func:`_kernels.label_loop.turn_batch`; a UWB sweep is a rank-2
    update: ranges do not observe heading, so (I + Σ M)⁻¹ Σ needs a 2 × 2
    inverse; a node with no beacon in range takes none);
 3. drive each edge only as far as the measure needs (the x-y block for a
    position measure; :func:`_kernels.label_loop.drive`, all in registers);
-4. compare in out-edge order, as the reference; a winner's full Σ is computed
-   again by the same expressions.
+4. compare in out-edge order, as the reference; a winner whose target is on
+   the label's path is skipped (the reference skips those candidates before
+   computing them: the same labels), the others take their Σ and a record.
+
+Where the time goes at 20,000 nodes (paths of ~300 edges, each node
+expanded ~3.6 times): "is this node on the label's path" is asked of winners
+only, by jump pointers over the label records (:func:`_kernels.label_loop.on_path`,
+O(log depth); walking the path to mark it cost ~40 % of the search there),
+and the next node's edge block (its 6 × 6 transfers; 66 MB in all, more than
+the last-level cache) is prefetched while the current one computes.
 
 A plan's covariances (:func:`follow`) come from this kernel run on the path
 alone, so they are bit for bit the labels the search compared.

@@ -9,9 +9,81 @@ docstring of :mod:`compiled_search`.
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from brm_ros.planning import jit
 from brm_ros.planning.roadmap._transfer_kernel import inverse_pivoted
+
+@intrinsic
+def prefetch(typingctx, array, byte_offset):
+    """Ask the CPU to start loading the cache line at ``array``'s data + ``byte_offset`` [bytes].
+
+    ``llvm.prefetch`` (read, keep in all cache levels): a hint, it changes no
+    value. The label loop asks for the edge block of a node it will expand
+    soon, so that the 6 × 6 transfers (66 MB at 20,000 nodes, more than the
+    last-level cache) arrive while it computes.
+    """
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        byte_pointer = ir.IntType(8).as_pointer()
+        address = builder.gep(builder.bitcast(data, byte_pointer), [args[1]])
+        function = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [byte_pointer] + [ir.IntType(32)] * 3), "llvm.prefetch.p0i8")
+        builder.call(function, [address] + [ir.Constant(ir.IntType(32), value) for value in (0, 3, 1)])
+        return context.get_dummy_value()
+    return types.void(array, byte_offset), codegen
+
+
+@jit.njit
+def wrap_turn(turn: float) -> float:
+    """(turn + π) % 2π − π (Python's float %, as motion_model.wrap_angle) with the same bits, mostly without fmod.
+
+    For x = turn + π in [0, 2π) the remainder is x; in [2π, 4π) fmod's exact
+    result is x − 2π (Sterbenz: the subtraction is exact); in (−2π, 0) it is
+    Python's x + 2π. A turn between two headings in [−π, π] is always one of
+    these; anything else (a start heading given outside) takes the % itself.
+    """
+    shifted = turn + np.pi
+    two_pi = 2.0 * np.pi
+    if 0.0 <= shifted < two_pi:
+        pass
+    elif two_pi <= shifted < 2.0 * two_pi:
+        shifted = shifted - two_pi
+    elif -two_pi < shifted < 0.0:
+        shifted = shifted + two_pi
+    else:
+        shifted = shifted % two_pi
+    return shifted - np.pi
+
+
+@jit.njit
+def on_path(target: int, r: int, record: np.ndarray, record_previous: np.ndarray, record_depth: np.ndarray,
+            record_jump: np.ndarray, record_parent: np.ndarray) -> bool:
+    """Whether node ``target`` is on the path of label record ``r``.
+
+    It is when one of its records (newest first, chained by
+    ``record_previous``) is an ancestor of ``r``: the ancestor of ``r`` at that
+    record's depth, found by jump pointers (Myers' skew-binary scheme:
+    O(log depth) steps; ``record_jump`` always points to an ancestor, so the
+    walk is exact whatever the pointers). Records are append-only, so paths
+    are snapshots, as the reference's tuples.
+    """
+    depth_r = record_depth[r]
+    a = record[target]
+    while a >= 0:
+        depth_a = record_depth[a]
+        if a < r and depth_a < depth_r:             # an ancestor was made before r, higher up
+            u = r
+            while record_depth[u] > depth_a:
+                jump = record_jump[u]
+                u = jump if record_depth[jump] >= depth_a else record_parent[u]
+            if u == a:
+                return True
+        a = record_previous[a]
+    return False
+
 
 @jit.njit
 def planar_update(s00: float, s01: float, s02: float, s11: float, s12: float, s22: float, m00: float,
@@ -229,11 +301,11 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                   size: int, minmax: bool):
     """Sequential FIFO Alg. 2 / 3 with heading-exact turns. See the module docstring.
 
-    One expansion in three passes over the node's out-edges: gather the
-    candidates (not on the label's path) with their turns, sorted by turn
-    steps; turn them all (:func:`turn_batch`) and drive each edge far enough
-    for the measure; then, in out-edge order as the reference, compare and
-    give each winner its full Σ and its label.
+    One expansion in passes over the node's out-edges: gather the
+    candidates with their turns, sorted by turn steps; turn them all
+    (:func:`turn_batch`) and drive each edge far enough for the measure;
+    then, in out-edge order as the reference, compare, skip winners on the
+    label's path (:func:`on_path`) and give the others their Σ and a record.
     """
     roadmap_nodes = out_start.shape[0] - 1
     base = targets.shape[0]
@@ -243,11 +315,10 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
     cov = np.empty((count, 3, 3))
     arrival = np.empty(count, np.int64)
     record = np.empty(count, np.int64)                # each node's label record
-    mark = np.empty(count, np.int64)
     queued = np.empty(count, np.bool_)
     for n in range(count):
         value[n], worst[n], distance[n], heading[n] = np.inf, np.inf, np.inf, 0.0
-        arrival[n], record[n], mark[n], queued[n] = -1, -1, 0, False
+        arrival[n], record[n], queued[n] = -1, -1, False
         for i in range(3):
             for j in range(3):
                 cov[n, i, j] = 0.0
@@ -255,6 +326,9 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
     record_node = np.empty(capacity, np.int64)
     record_parent = np.empty(capacity, np.int64)
     record_edge = np.empty(capacity, np.int64)        # the edge the record's node was reached by
+    record_previous = np.empty(capacity, np.int64)    # the same node's record before this one (-1: none)
+    record_depth = np.empty(capacity, np.int64)       # edges from the start
+    record_jump = np.empty(capacity, np.int64)        # an ancestor (skew-binary jump pointer, see on_path)
     records = 0
     queue = np.empty(count, np.int64)                 # ring buffer: a node is queued at most once
     head, size_q = 0, 0
@@ -270,6 +344,8 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
     most_steps = int(np.rint(np.pi / turn_step)) + 1
     c00, c01, c02 = np.empty(widest), np.empty(widest), np.empty(widest)
     c11, c12, c22 = np.empty(widest), np.empty(widest), np.empty(widest)
+    d00, d01, d02 = np.empty(widest), np.empty(widest), np.empty(widest)     # the candidates' Σ after the edge
+    d11, d12, d22 = np.empty(widest), np.empty(widest), np.empty(widest)
     delta_s, value_s = np.empty(widest), np.empty(widest)
     steps_s = np.empty(widest, np.int64)
     reads_s = np.empty(widest, np.bool_)
@@ -291,6 +367,7 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                              cov[start, 1, 2], cov[start, 2, 2], kind, size)
     worst[start] = value[start]
     record_node[0], record_parent[0], record_edge[0] = start, -1, -1
+    record_previous[0], record_depth[0], record_jump[0] = -1, 0, 0
     record[start] = 0
     records = 1
     queue[0] = start
@@ -303,11 +380,12 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
         size_q -= 1
         queued[node] = False
         expansions += 1
-        stamp = expansions
-        r = record[node]
-        while r >= 0:                                 # the nodes on this label's path
-            mark[record_node[r]] = stamp
-            r = record_parent[r]
+        if size_q > 1:                                # the edge block of the node after next, while this one computes
+            upcoming = queue[(head + 1) % count]
+            if upcoming < roadmap_nodes:
+                for byte in range(out_start[upcoming] * 288, out_start[upcoming + 1] * 288, 64):
+                    prefetch(transfers, byte)
+        own_record = record[node]
         own_heading, own_worst, own_distance = heading[node], worst[node], distance[node]
         node_info, node_kind = sweep_info[node], info_kinds[node]
         first = out_start[node] if node < roadmap_nodes else 0
@@ -324,10 +402,7 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                 local = extra_order[extra_start[node] + position - (last - first)]
                 target, edge_heading = extra_targets[local], extra_headings[local]
                 S_edge[candidates], c_edge[candidates] = -1 - local, base + local
-            if mark[target] == stamp:                 # no node twice on a path
-                continue
-            turn = edge_heading - own_heading         # wrap to (-π, π] as motion_model.wrap_angle
-            turn = (turn + np.pi) % (2.0 * np.pi) - np.pi   # Python's float % is np.mod's
+            turn = wrap_turn(edge_heading - own_heading)   # to (-π, π] as motion_model.wrap_angle
             if turn == -np.pi:
                 turn = np.pi
             sweeps = int(np.rint(abs(turn) / turn_step))
@@ -367,6 +442,7 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
             S = transfers[S_edge[e]] if S_edge[e] >= 0 else extra_transfers[-1 - S_edge[e]]
             o00, o01, o02, o11, o12, o22 = drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], size == 3)
             value_s[e] = measure6(o00, o01, o02, o11, o12, o22, kind, size)
+            d00[e], d01[e], d02[e], d11[e], d12[e], d22[e] = o00, o01, o02, o11, o12, o22
         # 4. Compare in out-edge order; winners get their full Σ and a label.
         for e in range(candidates):
             target = c_target[e]
@@ -382,9 +458,16 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                 better = new_value < value[target] or (new_value == value[target] and new_length < distance[target])
             if not better:
                 continue
-            p = slot[e]
-            S = transfers[S_edge[e]] if S_edge[e] >= 0 else extra_transfers[-1 - S_edge[e]]
-            o00, o01, o02, o11, o12, o22 = drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], True)
+            # No node twice on a path: asked of winners only (most candidates lose), which skips
+            # exactly the candidates the reference skips before computing them.
+            if on_path(target, own_record, record, record_previous, record_depth, record_jump, record_parent):
+                continue
+            if size == 3:                             # step 3 drove the whole Σ already
+                o00, o01, o02, o11, o12, o22 = d00[e], d01[e], d02[e], d11[e], d12[e], d22[e]
+            else:
+                p = slot[e]
+                S = transfers[S_edge[e]] if S_edge[e] >= 0 else extra_transfers[-1 - S_edge[e]]
+                o00, o01, o02, o11, o12, o22 = drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], True)
             value[target], worst[target], distance[target] = new_value, new_worst, new_length
             cov[target, 0, 0], cov[target, 0, 1], cov[target, 0, 2] = o00, o01, o02
             cov[target, 1, 0], cov[target, 1, 1], cov[target, 1, 2] = o01, o11, o12
@@ -396,10 +479,21 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                 grown_node = np.empty(capacity, np.int64)
                 grown_parent = np.empty(capacity, np.int64)
                 grown_edge = np.empty(capacity, np.int64)
+                grown_previous = np.empty(capacity, np.int64)
+                grown_depth = np.empty(capacity, np.int64)
+                grown_jump = np.empty(capacity, np.int64)
                 for i in range(records):              # (a loop: a slice assignment costs seconds to compile)
                     grown_node[i], grown_parent[i], grown_edge[i] = record_node[i], record_parent[i], record_edge[i]
+                    grown_previous[i], grown_depth[i], grown_jump[i] = record_previous[i], record_depth[i], record_jump[i]
                 record_node, record_parent, record_edge = grown_node, grown_parent, grown_edge
-            record_node[records], record_parent[records], record_edge[records] = target, record[node], c_edge[e]
+                record_previous, record_depth, record_jump = grown_previous, grown_depth, grown_jump
+            record_node[records], record_parent[records], record_edge[records] = target, own_record, c_edge[e]
+            record_previous[records], record_depth[records] = record[target], record_depth[own_record] + 1
+            jump = record_jump[own_record]             # skew-binary: jump twice as far when the parent's two jumps match
+            if record_depth[own_record] - record_depth[jump] == record_depth[jump] - record_depth[record_jump[jump]]:
+                record_jump[records] = record_jump[jump]
+            else:
+                record_jump[records] = own_record
             record[target] = records
             records += 1
             if target != goal and not queued[target]:
