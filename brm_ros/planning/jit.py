@@ -37,11 +37,23 @@ def unavailable_reason() -> Optional[str]:
     return _unavailable
 
 
-def njit(function: Callable) -> Callable:
-    """``numba.njit(cache=True, nogil=True)(function)``; requires :func:`available`."""
+def njit(function: Optional[Callable] = None, *, ieee_division: bool = False):
+    """``numba.njit(cache=True, nogil=True)``, as ``@njit`` or ``@njit(ieee_division=True)``; requires :func:`available`.
+
+    ``ieee_division``: numba's "numpy" error model, x / 0 is ±inf or nan as in
+    IEEE arithmetic instead of a ZeroDivisionError check before every
+    division. Every other value has the same bits; a loop over independent
+    candidates then has no branch per division, and is vectorised (the label
+    loop's turn steps). For kernels whose divisors cannot be 0 on valid input.
+    """
     if not available():
         raise RuntimeError(f"compiled kernels unavailable: {_unavailable}")
-    return _numba.njit(cache=True, nogil=True)(function)
+    options = {"cache": True, "nogil": True}
+    if ieee_division:
+        options["error_model"] = "numpy"
+    if function is None:
+        return _numba.njit(**options)
+    return _numba.njit(**options)(function)
 
 
 __all__ = ["available", "njit", "unavailable_reason"]

@@ -1,5 +1,10 @@
 """The compiled kernels of :mod:`brm_ros.planning.search.compiled_search` (private).
 
+The turn steps (:func:`turn_batch`, :func:`planar_update`, :func:`sweep_update`)
+are compiled with IEEE division (:func:`brm_ros.planning.jit.njit`), so that
+their loop over candidates is vectorised: their divisors are never 0 on valid
+input (det(I₂ + A m) >= 1 for PSD A and m).
+
 Importing this module compiles nothing yet (numba compiles each kernel on its
 first call, or loads it from the cache) but imports numba:
 :mod:`compiled_search` imports it only when :func:`brm_ros.planning.jit.available`.
@@ -85,7 +90,7 @@ def on_path(target: int, r: int, record: np.ndarray, record_previous: np.ndarray
     return False
 
 
-@jit.njit
+@jit.njit(ieee_division=True)
 def planar_update(s00: float, s01: float, s02: float, s11: float, s12: float, s22: float, m00: float,
                    m01: float, m11: float):
     """(I + Σ M)⁻¹ Σ for M = Pᵀ m P (information on x, y only), by its block-triangular form.
@@ -110,7 +115,7 @@ def planar_update(s00: float, s01: float, s02: float, s11: float, s12: float, s2
     return a00, a01, a02, a11, a12, a22
 
 
-@jit.njit
+@jit.njit(ieee_division=True)
 def sweep_update(cov: np.ndarray, info: np.ndarray, info_kind: int, work: np.ndarray) -> None:
     """In place: Σ ← (I + Σ M)⁻¹ Σ, the EKF update by one UWB sweep of information M.
 
@@ -233,7 +238,7 @@ def measure6(c00: float, c01: float, c02: float, c11: float, c12: float, c22: fl
     return 0.5 * (c00 + c11) + np.sqrt(0.25 * (c00 - c11) * (c00 - c11) + c01 * c01)
 
 
-@jit.njit
+@jit.njit(ieee_division=True)
 def turn_batch(c00, c01, c02, c11, c12, c22, steps, reads, delta, heading: float, info: np.ndarray,
                 info_kind: int, down2: float, cross2: float, turn_floor2: float, per_radian2: float,
                 candidates: int, work: np.ndarray, scratch: np.ndarray) -> None:
