@@ -57,10 +57,12 @@ from brm_ros.planning.search.plan import step_covariances
 COVARIANCE = np.diag([0.01, 0.01, 0.0025])
 GOAL_RATIO = 20.0
 GOAL_MS = 20.0
+SCALE_RATIO = 10.0          # issue 22: brm / Dijkstra search at every roadmap size up to 20,000 nodes
 
 def make_world(spec: dict):
     """A map with beacons and the shipped parameters: the bundled office map, the generated 100 m map with
-    30 beacons, or the indoor / campus experiments' maps (``--maps indoor campus``).
+    30 beacons, a generated 30 m x 50 m warehouse with 20 beacons (``--maps warehouse``), or the indoor /
+    campus experiments' maps (``--maps indoor campus``).
 
     Its source also runs in the subprocesses (``spec`` = {"map": ..., "seed": ...}), so an older
     checkout builds the same world with its own parameters.
@@ -84,6 +86,11 @@ def make_world(spec: dict):
     elif spec["map"] == "indoor":             # the indoor experiment's map (paper Fig. 7)
         from brm_ros.experiments import maps
         occupancy_map, beacons, ids = maps.indoor_map(), maps.INDOOR_BEACONS, None
+    elif spec["map"] == "warehouse":          # issue 22's 30 m x 50 m warehouse: racks, 1-1.5 m aisles
+        from brm_ros.scenarios.narrow_passages import warehouse
+        occupancy_map, beacons = warehouse(spec["seed"], resolution=0.05, size_m=(30.0, 50.0), rotated=False,
+                                           beacons=20)
+        ids = None
     elif spec["map"] == "campus":             # the campus experiment's quick 400 m map and street lights
         from brm_ros.experiments import campus, maps
         occupancy_map = maps.campus_map(size=400.0, resolution=1.0)
@@ -218,7 +225,7 @@ def search_table(args) -> dict:
     print("ekf = brm-ekf (sequential EKF, reference loop)")
     print(header)
     pairs_of: dict = {}
-    verdicts = []
+    verdicts, scaling = [], []
     for map_name in args.maps:
         spec = {"map": map_name, "seed": args.seed}
         world, params = make_world(spec)
@@ -258,12 +265,18 @@ def search_table(args) -> dict:
                   + (f"; {unreachable} of {len(pairs)} pairs not connected)" if unreachable else ")"))
             if samples == 2000:
                 verdicts.append((map_name, ratio, med[0]))
+            scaling.append((map_name, roadmap.node_count, ratio))
     print("(ekf/brm is brm-ekf over the reference brm loop: both the same Python loop, EKF steps vs one "
           "transfer per edge)")
     for map_name, ratio, ms in verdicts:
         print(f"goal at 2,000 nodes on {map_name}: brm / Dijkstra search {ratio:.1f}x "
               f"(<= {GOAL_RATIO:g}x: {'met' if ratio <= GOAL_RATIO else 'NOT met'}), brm search {ms:.2f} ms "
               f"(<= {GOAL_MS:g} ms: {'met' if ms <= GOAL_MS else 'NOT met'})")
+    if scaling:
+        worst = max(scaling, key=lambda row: row[2])
+        print(f"issue 22: brm <= {SCALE_RATIO:g}x Dijkstra at every size: "
+              f"{'met' if worst[2] <= SCALE_RATIO else 'NOT met'} (largest {worst[2]:.1f}x, {worst[0]} at {worst[1]} "
+              f"nodes; over: {', '.join(f'{m} {n} {r:.1f}x' for m, n, r in scaling if r > SCALE_RATIO) or 'none'})")
     return pairs_of
 
 
@@ -366,7 +379,7 @@ def bounded_table(args) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[500, 2000, 8000], help="roadmap samples")
-    parser.add_argument("--maps", nargs="+", default=["office", "synthetic"], choices=["office", "synthetic", "indoor", "campus"])
+    parser.add_argument("--maps", nargs="+", default=["office", "synthetic"], choices=["office", "synthetic", "warehouse", "indoor", "campus"])
     parser.add_argument("--pairs", type=int, default=3, help="start/goal pairs per roadmap")
     parser.add_argument("--repeats", type=int, default=3, help="runs per pair (best kept)")
     parser.add_argument("--seed", type=int, default=0)

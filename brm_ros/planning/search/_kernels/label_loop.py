@@ -391,6 +391,11 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                 for byte in range(out_start[upcoming] * 288, out_start[upcoming + 1] * 288, 64):
                     prefetch(transfers, byte)
         own_record = record[node]
+        # The last two nodes before this one are on its path and usually its neighbours: skipped at once (the
+        # rest of the path is asked of winners only, by on_path).
+        parent_record = record_parent[own_record]
+        parent_node = record_node[parent_record] if parent_record >= 0 else -1
+        grandparent_node = record_node[record_parent[parent_record]] if parent_record > 0 else -1
         own_heading, own_worst, own_distance = heading[node], worst[node], distance[node]
         node_info, node_kind = sweep_info[node], info_kinds[node]
         first = out_start[node] if node < roadmap_nodes else 0
@@ -407,6 +412,8 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
                 local = extra_order[extra_start[node] + position - (last - first)]
                 target, edge_heading = extra_targets[local], extra_headings[local]
                 S_edge[candidates], c_edge[candidates] = -1 - local, base + local
+            if target == parent_node or target == grandparent_node:
+                continue
             turn = wrap_turn(edge_heading - own_heading)   # to (-π, π] as motion_model.wrap_angle
             if turn == -np.pi:
                 turn = np.pi
