@@ -388,7 +388,8 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
         if size_q > 1:                                # the edge block of the node after next, while this one computes
             upcoming = queue[(head + 1) % count]
             if upcoming < roadmap_nodes:
-                for byte in range(out_start[upcoming] * 288, out_start[upcoming + 1] * 288, 64):
+                block = transfers.strides[0]          # bytes per edge (288)
+                for byte in range(out_start[upcoming] * block, out_start[upcoming + 1] * block, 64):
                     prefetch(transfers, byte)
         own_record = record[node]
         # The last two nodes before this one are on its path and usually its neighbours: skipped at once (the
