@@ -56,9 +56,8 @@ labels per state, the least uncertain ones; width 1, then 4 if nothing was
 found). The shortest walk found keeps the bound at every step and is returned
 with ``complete = False`` and that lower bound, so the gap to the shortest
 feasible walk is known (no gap: it is the shortest, ``complete = True``).
-When neither finds one
-find none either, the search ends with TIMEOUT, never with a walk that breaks
-the bound.
+When neither finds one, the search ends with TIMEOUT, never with a walk that
+breaks the bound.
 
 The covariances a plan reports are those of the roadmap's transfers, as for
 every method; the bound is checked on the sequential steps, the same numbers
