@@ -21,7 +21,6 @@ source was last changed), nothing is started: a warm run pays nothing.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import io
 import os
 import shutil
@@ -30,6 +29,11 @@ import sys
 import tempfile
 from pathlib import Path
 from typing import Optional
+
+try:
+    import fcntl
+except ImportError:         # not POSIX: no warm-up, every worker compiles for itself as before
+    fcntl = None
 
 REPO = Path(__file__).resolve().parents[1]
 #: The environment variable naming the lock files a worker waits for (os.pathsep-separated).
@@ -116,14 +120,15 @@ def _with_repo(environment) -> str:
 
 def start(numprocesses) -> Optional[WarmUp]:
     """In the xdist controller: start the warm-up when several workers are to come and the cache is cold."""
-    if not numprocesses or jit_disabled() or os.environ.get(LOCKS_VARIABLE) or cache_looks_warm():
+    if fcntl is None or not numprocesses or jit_disabled() or os.environ.get(LOCKS_VARIABLE) or cache_looks_warm():
         return None
     return WarmUp()
 
 
 def wait() -> None:
     """In a worker: return once the warm-up processes (if any) have exited."""
-    for lock in filter(None, os.environ.get(LOCKS_VARIABLE, "").split(os.pathsep)):
+    locks = os.environ.get(LOCKS_VARIABLE, "") if fcntl is not None else ""
+    for lock in filter(None, locks.split(os.pathsep)):
         try:
             with open(lock) as handle:
                 fcntl.flock(handle, fcntl.LOCK_SH)

@@ -1,12 +1,15 @@
 """The suite's kernel warm-up (test/kernel_warmup.py): when it runs, and that a worker waits for it."""
-import fcntl
 import os
 import subprocess
 import sys
 import threading
 import time
 
+import pytest
+
 import kernel_warmup
+
+fcntl = pytest.importorskip("fcntl", reason="the warm-up's file locks are POSIX (fcntl); without them it never runs")
 
 
 def _tree(root):
