@@ -408,6 +408,24 @@ def test_a_goal_without_a_belief_is_planned_when_the_first_belief_arrives(built_
     core.close()
 
 
+def test_a_swap_notice_after_the_goal_was_planned_on_that_roadmap_replans_nothing(built_core):
+    """The build thread's "ready" can reach the node after a goal that came meanwhile was planned on the new
+    roadmap (seen in the 1x bag replay under load): no second plan then; a newer roadmap is replanned on."""
+    core = PlannerState(SMALL, build=lambda world_inputs, progress: built_core.graph.planner)
+    core.set_map(corridor_map())
+    core.set_beacons(BEACONS)
+    assert core.keeper.wait_until_idle(BUILD_TIMEOUT)
+    core.set_belief(START, np.diag([0.01, 0.01, 0.0025]))
+    outcome = core.plan(core.set_goal(GOAL))
+    assert outcome.ok and outcome.generation is not None
+    assert core.on_graph_ready(outcome.generation) is None             # this goal already used that roadmap
+    assert core.on_graph_ready(outcome.generation + 1).trigger == "roadmap"
+    core.plan(core.set_goal(GOAL + [0.0, 1.0]))
+    core.set_goal(GOAL)                                                  # a new goal, not planned yet
+    assert core.on_graph_ready(outcome.generation).trigger == "roadmap"
+    core.close()
+
+
 def test_a_goal_in_another_frame_is_not_kept(built_core):
     builder = GatedBuilder()
     core = PlannerState(SMALL, build=builder)

@@ -536,7 +536,7 @@ class PlannerNode(LifecycleNode):
             self._trigger(self._graph_event_guard)
 
     def _handle_graph_events(self) -> None:
-        swapped = False
+        swapped = None                                 # the newest roadmap swapped in
         while self._graph_events:
             event = self._graph_events.popleft()
             level = {"ready": "OK", "failed": "ERROR"}.get(event.kind, "OK")
@@ -546,9 +546,10 @@ class PlannerNode(LifecycleNode):
                 values.update({"nodes": roadmap.node_count, "edges": roadmap.edge_count,
                                "bridge_nodes": roadmap.bridge_nodes, "build_s": event.graph.build_s})
             self._publish_status("roadmap", level, event.message, values)
-            swapped = swapped or event.kind == "ready"
-        if swapped:
-            request = self.state.on_graph_ready()
+            if event.kind == "ready":
+                swapped = event.generation if swapped is None else max(swapped, event.generation)
+        if swapped is not None:
+            request = self.state.on_graph_ready(swapped)
             if request is not None:
                 self._report(self.state.plan(request))
 

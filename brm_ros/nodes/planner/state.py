@@ -111,6 +111,7 @@ class PlannerState:
         self._belief: Optional[Belief] = None
         self._goal: Optional[np.ndarray] = None
         self._goal_waits_for_belief = False
+        self._goal_generation: Optional[int] = None  # the roadmap the active goal was last planned on
         self._last_topic_plan = -math.inf
         self._active_plan: Optional[Plan] = None     # last topic-driven plan, for the replan gates
         self.last_deviation: Optional[Deviation] = None
@@ -282,13 +283,23 @@ class PlannerState:
             if self._frame_problem(goal_frame, "goal") is None:
                 self._goal = goal_xy.copy()
                 self._goal_waits_for_belief = False
+                self._goal_generation = None
             self._last_topic_plan = self._clock()
         return PlanRequest("goal", goal_xy, goal_frame=goal_frame)
 
-    def on_graph_ready(self) -> Optional[PlanRequest]:
-        """After a swap: replan the active goal on the new roadmap (None without a goal)."""
+    def on_graph_ready(self, generation: Optional[int] = None) -> Optional[PlanRequest]:
+        """After a swap to roadmap ``generation``: replan the active goal on it.
+
+        None without a goal, and when the goal was planned on that roadmap (or
+        a newer one) already: the swap's notice can reach the node after a
+        goal that arrived meanwhile was planned on the new roadmap, and the
+        same plan twice would be a replan nothing asked for.
+        """
         with self._lock:
             if self._goal is None or not self._serving:
+                return None
+            if (generation is not None and self._goal_generation is not None
+                    and self._goal_generation >= generation):
                 return None
             self._last_topic_plan = self._clock()
             return PlanRequest("roadmap", self._goal.copy())
@@ -399,6 +410,8 @@ class PlannerState:
             if graph is None:
                 code, message = self._no_graph_reason()
                 return PlanOutcome(trigger, code, message)
+            if trigger not in QUERY_TRIGGERS:
+                self._goal_generation = graph.generation
             if request.start_pose is None:
                 if belief is None:
                     if trigger not in QUERY_TRIGGERS:
