@@ -266,6 +266,7 @@ def search_table(args) -> dict:
             if samples == 2000:
                 verdicts.append((map_name, ratio, med[0]))
             scaling.append((map_name, roadmap.node_count, ratio))
+            args.measured.append((map_name, roadmap.node_count, float(med[0]), float(med[1]), float(ratio)))
     print("(ekf/brm is brm-ekf over the reference brm loop: both the same Python loop, EKF steps vs one "
           "transfer per edge)")
     for map_name, ratio, ms in verdicts:
@@ -278,6 +279,36 @@ def search_table(args) -> dict:
               f"{'met' if worst[2] <= SCALE_RATIO else 'NOT met'} (largest {worst[2]:.1f}x, {worst[0]} at {worst[1]} "
               f"nodes; over: {', '.join(f'{m} {n} {r:.1f}x' for m, n, r in scaling if r > SCALE_RATIO) or 'none'})")
     return pairs_of
+
+
+#: Map names in the figure.
+MAP_NAMES = {"synthetic": "100 m map"}
+
+
+def scaling_figure(measured: list, path: str) -> None:
+    """Search time [ms] (brm solid, Dijkstra dashed) and their ratio against roadmap nodes, one colour per map."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    figure, (times, ratios) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for index, name in enumerate(dict.fromkeys(row[0] for row in measured)):
+        rows = sorted(row[1:] for row in measured if row[0] == name)
+        nodes, brm, short, ratio = (np.array(column) for column in zip(*rows))
+        colour, name = f"C{index}", MAP_NAMES.get(name, name)
+        times.loglog(nodes, brm, "o-", color=colour, label=f"{name}: brm")
+        times.loglog(nodes, short, "s--", color=colour, label=f"{name}: Dijkstra")
+        ratios.semilogx(nodes, ratio, "o-", color=colour, label=name)
+        for axes in (times, ratios):
+            axes.set_xticks(nodes, [f"{n:,}" for n in nodes])
+            axes.minorticks_off()
+    ratios.axhline(SCALE_RATIO, color="k", lw=0.8, ls=":", label=f"issue 22's goal ({SCALE_RATIO:g}x)")
+    times.set(xlabel="roadmap nodes", ylabel="search time [ms] (best of repeats, median of pairs)",
+              title="compiled brm search vs Dijkstra, same roadmap")
+    ratios.set(xlabel="roadmap nodes", ylabel="brm / Dijkstra search time", ylim=(0, None), title="ratio")
+    times.legend(fontsize=7)
+    ratios.legend(fontsize=8)
+    figure.savefig(path, dpi=110)
+    print(f"figure: {path}")
 
 
 def jit_costs() -> None:
@@ -388,6 +419,7 @@ def main(argv=None) -> int:
     parser.add_argument("--old-tree", default=None, help="checkout of the commit before heading-exact turns")
     parser.add_argument("--old-sizes", type=int, nargs="+", default=[2000], help="sizes for --old-tree")
     parser.add_argument("--no-bounded", action="store_true", help="skip the bounded section (#22)")
+    parser.add_argument("--figure", default=None, help="save the search times and ratios against size (PNG)")
     parser.add_argument("--bounded-only", action="store_true", help="only the bounded section")
     parser.add_argument("--tight", type=float, default=0.95, help="S_tight as a fraction of shortest's peak σ")
     parser.add_argument("--bounded-budget", type=int, default=20000, help="bounded's label budget")
@@ -404,7 +436,10 @@ def main(argv=None) -> int:
     if args.bounded_only:
         bounded_table(args)
         return 0
+    args.measured = []
     pairs_of = search_table(args)
+    if args.figure:
+        scaling_figure(args.measured, args.figure)
     if not args.no_bounded:
         bounded_table(args)
     if not args.no_jit:
