@@ -37,6 +37,19 @@ def _queries(count):
                            roadmap.nodes[goal] - 0.01)
 
 
+def _same_brm_plan_as_the_reference(query) -> bool:
+    """Assert the compiled brm plan is the reference loop's (nodes, expansions, covariances to round-off);
+    False when the reference finds no plan."""
+    try:
+        reference = plan_query(query, START_COV, "brm", compiled=False)
+    except PlanningError:
+        return False
+    fast = plan_query(query, START_COV, "brm", compiled=True)
+    assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
+    np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)
+    return True
+
+
 @pytest.mark.parametrize("measure,block", CASES)
 @pytest.mark.parametrize("method", ["brm", "minmax"])
 def test_compiled_equals_the_reference_loop(method, measure, block):
@@ -114,14 +127,7 @@ def test_unequal_noise_floors_take_the_rotated_floors_like_the_reference():
         start, goal = rng.choice(roadmap.node_count, 2, replace=False)
         query = attach_query(roadmap, [*roadmap.nodes[start] + 0.01, rng.uniform(-np.pi, np.pi)],
                              roadmap.nodes[goal] - 0.01)
-        try:
-            reference = plan_query(query, START_COV, "brm", compiled=False)
-        except PlanningError:
-            continue
-        fast = plan_query(query, START_COV, "brm", compiled=True)
-        assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
-        np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)
-        compared += 1
+        compared += _same_brm_plan_as_the_reference(query)
     assert compared >= 2
 
 
@@ -359,21 +365,14 @@ def test_deep_paths_take_the_reference_labels():
     world = PlanningWorld(OccupancyMap(data, resolution, (0.0, 0.0, 0.0)), beacons, range_model=RangeModel(max_range=6.0))
     roadmap = build_roadmap(world, RoadmapParams(sampler="uniform", samples=220, k=5, seed=2))
     query = attach_query(roadmap, [0.6, 1.5, 0.3], [59.4, 1.4])
-    reference = plan_query(query, START_COV, "brm", compiled=False)
-    fast = plan_query(query, START_COV, "brm", compiled=True)
-    assert len(fast.nodes) >= 40
-    assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
-    np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)
+    assert len(plan_query(query, START_COV, "brm", compiled=True).nodes) >= 40
+    assert _same_brm_plan_as_the_reference(query)
 
 
 def test_a_start_heading_given_outside_the_circle_turns_like_the_reference():
+    compared = 0
     for query in list(_queries(6))[:4]:
         heading = float(query.start_pose[2]) + 6 * np.pi            # the same heading, 3 turns on
-        shifted = attach_query(query.roadmap, [*query.start_pose[:2], heading], query.goal_xy)
-        try:
-            reference = plan_query(shifted, START_COV, "brm", compiled=False)
-        except PlanningError:
-            continue
-        fast = plan_query(shifted, START_COV, "brm", compiled=True)
-        assert fast.nodes == reference.nodes and fast.expansions == reference.expansions
-        np.testing.assert_allclose(fast.covariances, reference.covariances, rtol=1e-12, atol=1e-18)
+        compared += _same_brm_plan_as_the_reference(
+            attach_query(query.roadmap, [*query.start_pose[:2], heading], query.goal_xy))
+    assert compared >= 2
