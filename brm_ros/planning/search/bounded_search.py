@@ -215,10 +215,10 @@ def warm_up() -> None:
     ``bounded`` search starts its clock, so that ``max_planning_time``
     measures searching, not a first run's compilation (~8 s on 2 cores).
     """
-    module = kernel()
     global _warm
     if _warm:
         return
+    module = kernel()
     steps = np.tile(np.eye(3), (1, 1, 1))
     slots = np.zeros(1, np.int64)
     module.floor_peaks(slots, np.ones(1, np.int64), slots, steps, steps, steps, steps, steps, steps)
@@ -377,8 +377,9 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
     found = []
     runs = []
     walks = candidate_walks() if candidate_walks is not None else []
+    between = _slots_between(graph, walks) if walks else None
     if walks:
-        on_walks = usable & _slots_between(graph, walks)
+        on_walks = usable & between
         if on_walks.any():                          # exact there (it can run out of labels too), then a beam
             runs += [(0, label_budget, on_walks),
                      (max(BEAM_WIDTHS), max(BEAM_BUDGET_FACTOR * label_budget, graph.edge_count), on_walks)]
@@ -404,17 +405,19 @@ def bounded_search(query: Query, start_covariance, max_position_sigma: float, *,
                                    f"({', '.join(map(str, BEAM_WIDTHS))} labels per state) keep it: too many "
                                    "mutually non-dominated walks (a bound close to the least achievable one, or "
                                    "below it); raise search.label_budget or loosen the bound"
-                                   + _walks_hint(graph, query, start_covariance, walks, label_budget))
+                                   + _walks_hint(graph, query, start_covariance, between, label_budget))
 
 
-def _walks_hint(graph: SearchGraph, query: Query, start_covariance, walks, label_budget: int) -> str:
-    """A bound some path on the sub-roadmap of ``walks`` keeps, as a hint: the bottleneck search there with a
-    beam (:data:`BEAM_WIDTHS`' widest; the exact one can explode like the length search, measured 40 s)."""
-    if not walks:
+def _walks_hint(graph: SearchGraph, query: Query, start_covariance, between: Optional[np.ndarray],
+                label_budget: int) -> str:
+    """A bound some path on the sub-roadmap ``between`` (:func:`_slots_between` of other searches' walks; None:
+    no walks) keeps, as a hint: the bottleneck search there with a beam (:data:`BEAM_WIDTHS`' widest; the exact
+    one can explode like the length search, measured 40 s)."""
+    if between is None:
         return ""
     module = kernel()
     result = _run(graph, query, np.asarray(start_covariance, float), module.BY_PEAK, np.inf, 0.0,
-                  max(label_budget, graph.edge_count), _slots_between(graph, walks), beam=max(BEAM_WIDTHS))
+                  max(label_budget, graph.edge_count), between, beam=max(BEAM_WIDTHS))
     if int(result[0]) != module.FOUND:
         return ""
     return (f" (a path that keeps σ <= {np.sqrt(result[9][int(result[1])]):.4f} m exists, on the sub-roadmap of "
@@ -435,7 +438,8 @@ def _least_hint(query, start_covariance, label_budget, graph, candidate_walks=No
     except PlanningError:
         walks = candidate_walks() if candidate_walks is not None else []
         return ("the least achievable bound was not found within the label budget"
-                + _walks_hint(graph, query, start_covariance, walks, label_budget))
+                + _walks_hint(graph, query, start_covariance, _slots_between(graph, walks) if walks else None,
+                              label_budget))
     if least is None:
         return "the goal is not reachable on the roadmap"
     return f"the least achievable bound is {least:.4f} m"

@@ -89,9 +89,9 @@ def plan_query(query: Query, start_covariance, method: str = "brm", measure: str
         ``exact``: ε of the dominance test Σa ⪯ Σb + εI.
     label_budget : int
         ``exact``: stop after this many labels (incomplete plan); ``bounded``:
-        labels of the exact run (then a beam run returns an incomplete plan that
-        keeps the bound, or TIMEOUT; it never returns an
-        unproven plan).
+        labels of the exact run (then a plan that keeps the bound, returned
+        incomplete with a proven lower bound on the length, or TIMEOUT; it
+        never returns a plan that breaks the bound).
     max_edges : int, optional
         ``exact``: only walks of at most this many edges.
     max_position_sigma : float, optional

@@ -291,10 +291,10 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     Returns
     -------
     outcome, goal_label, labels, expansions, pruned, label_node, label_edge, label_parent, label_length,
-    label_peak, label_cov (labels, 9), label_dead, frontier, evicted
+    label_peak, label_cov (labels, 9), label_dead, frontier
         ``frontier``: the key of the last label taken (BY_LENGTH, beam 0: no
         walk to the goal that keeps the bound is shorter; inf when none was
-        taken); ``evicted``: labels the beam dropped or replaced.
+        taken).
     """
     capacity = 1024
     label_node = np.empty(capacity, np.int64)
@@ -314,7 +314,6 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     depart_head = np.full(edge_count, -1, np.int64)
     arrive_head = np.full(edge_count, -1, np.int64)
     arrive_live = np.zeros(edge_count, np.int64)       # live labels per arrival state (the beam's count)
-    evicted = 0
     frontier = np.inf
     heap_key = np.empty(capacity)
     heap_tie = np.empty(capacity)
@@ -437,7 +436,6 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
                         if trace > worst_trace:
                             worst_entry, worst_trace = entry, trace
                     entry = entry_next[entry]
-                evicted += 1
                 if worst_entry < 0:
                     continue
                 # dropped, but its entry stays: what it dominates is not worth a place either
@@ -497,7 +495,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
             break
     return (outcome, goal_label, labels, expansions, pruned, label_node[:labels], label_edge[:labels],
             label_parent[:labels], label_length[:labels], label_peak[:labels], label_cov[:labels], label_dead[:labels],
-            frontier, evicted)
+            frontier)
 
 
 @_compile
