@@ -53,3 +53,16 @@ def test_batches_and_bad_input():
     np.testing.assert_allclose(odometry_increment(starts, motion(starts, controls)), controls, atol=1e-12)
     with pytest.raises(ValueError, match="current_pose"):
         odometry_increment([0, 0, 0], [0, np.inf, 0])
+
+
+def test_one_pair_gives_the_bits_of_the_batched_path():
+    """The localizer's one-message path (Python floats) against the batched arrays, bit for bit."""
+    rng = np.random.default_rng(3)
+    previous = np.column_stack([rng.uniform(-50, 50, (500, 2)), rng.uniform(-np.pi, np.pi, 500)])
+    current = previous + np.column_stack([rng.uniform(-1, 1, (500, 2)), rng.uniform(-4, 4, 500)])
+    current[:, 2] = wrap_angle(current[:, 2])
+    current[::9] = previous[::9]                                    # standing still
+    current[1::9, 2] = wrap_angle(previous[1::9, 2] + np.pi)        # half turns, where the wrap decides
+    batch = odometry_increment(previous, current)
+    for i in range(len(previous)):
+        assert np.array_equal(odometry_increment(previous[i], current[i]), batch[i]), i

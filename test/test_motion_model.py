@@ -104,6 +104,33 @@ def test_motion_jacobians_and_process_noise_equal_the_formulas(seed):
         np.testing.assert_allclose(R_lin, R_ref, rtol=1e-12, atol=1e-14 * scale)
 
 
+def test_one_pose_gives_the_bits_of_the_batched_path():
+    """The simulator's and the localizer's one-step path (Python floats) against the batched arrays, bit for bit."""
+    rng = np.random.default_rng(7)
+    noise = ControlNoise(**dict(zip(ref.NOISE_FIELDS, rng.uniform(0.0, 0.1, 7))))
+    states = np.column_stack([rng.uniform(-50, 50, (400, 2)), rng.uniform(-np.pi, np.pi, 400)])
+    controls = np.column_stack([rng.uniform(-1, 1, 400), rng.uniform(-0.3, 0.3, 400), rng.uniform(-4, 4, 400)])
+    controls[::7] = 0.0                                   # standing still
+    controls[1::7, 2] = np.pi - states[1::7, 2]           # headings landing on ±π, where the wrap decides
+    controls[2::7, 2] = -np.pi - states[2::7, 2]
+    controls[3::7, :2] = 0.0                              # turns in place
+    batch_after, batch_G, _ = linearize_motion(states, controls, noise)
+    batch_V = motion_jacobians(states, controls)[1]
+    batch_W = control_noise_covariance(controls, noise)
+    batch_std = control_noise_std(controls, noise)
+    for i in range(len(states)):
+        after, G, R = linearize_motion(states[i], controls[i], noise)
+        assert after.shape == (3,) and G.shape == R.shape == (3, 3)
+        assert np.array_equal(after, batch_after[i]) and np.array_equal(G, batch_G[i]), i
+        # R as one (3, 3) product (a stack of them may take another BLAS path, rounded otherwise on another CPU)
+        expected_R = batch_V[i] @ batch_W[i] @ batch_V[i].T
+        assert np.array_equal(R, expected_R) and np.array_equal(process_noise(states[i], controls[i], noise),
+                                                               expected_R), i
+        assert np.array_equal(motion(states[i], controls[i]), batch_after[i]), i
+        assert np.array_equal(control_noise_std(controls[i], noise), batch_std[i]), i
+    assert np.any(batch_after[1::7, 2] == np.pi)          # the ±π cases did land there
+
+
 def test_spread_does_not_depend_on_step_length():
     """Random-walk law: 1 m in 1, 5 or 50 straight steps gives the same covariance (floors aside)."""
     from brm_ros.core.ekf import propagate_covariance

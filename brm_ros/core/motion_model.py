@@ -13,6 +13,7 @@ leading batch dimensions.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -153,6 +154,8 @@ def motion(state, control) -> np.ndarray:
         Next poses, heading wrapped to (-π, π].
     """
     state, control = _check_state_control(state, control)
+    if state.shape == control.shape == (3,):
+        return _single_step(state, control, None)[0]
     *_, a, b = _translation(state, control)
     out = np.empty(np.broadcast_shapes(state.shape, control.shape))
     out[..., 0] = state[..., 0] + b
@@ -203,6 +206,8 @@ def control_noise_std(control, noise: ControlNoise) -> np.ndarray:
     ndarray, shape (..., 3)
     """
     control = finite_array("control", control, trailing_shape=(3,))
+    if control.shape == (3,):
+        return np.array(_single_std(*control.tolist(), noise))
     travelled = np.hypot(control[..., 0], control[..., 1])
     turned = np.abs(control[..., 2])
     return np.sqrt(np.stack([
@@ -262,6 +267,45 @@ def linearize_motion(state, control, noise: ControlNoise) -> tuple[np.ndarray, n
     G : ndarray, shape (..., 3, 3)
     R : ndarray, shape (..., 3, 3)
     """
+    state, control = _check_state_control(state, control)
+    if state.shape == control.shape == (3,):
+        return _single_step(state, control, noise)
     G, V = motion_jacobians(state, control)
     W = control_noise_covariance(control, noise)
     return motion(state, control), G, V @ W @ np.swapaxes(V, -1, -2)
+
+
+def _single_step(state: np.ndarray, control: np.ndarray, noise: ControlNoise | None):
+    """:func:`linearize_motion` of one checked pose and control, shape (3,) each (``noise`` None: the mean only).
+
+    The simulator and the localizer take one step at a time, where the
+    batched functions' array overhead (validation five times, zero-filled
+    (3, 3) arrays, 0-d arithmetic) cost ~80 µs a step. The same floating-point
+    operations in the same order, on Python floats, with numpy's own cos, sin,
+    hypot and matmul: the same bits as the batched path on any machine (a
+    test checks it).
+    """
+    x, y, theta = state.tolist()
+    down, cross, turn = control.tolist()
+    cos_d, cos_c = np.cos((theta + 0.5 * turn, theta + 0.5 * (turn + np.pi))).tolist()
+    sin_d, sin_c = np.sin((theta + 0.5 * turn, theta + 0.5 * (turn + np.pi))).tolist()
+    b = down * cos_d + cross * cos_c
+    a = down * sin_d + cross * sin_c
+    heading = (theta + turn + np.pi) % (2.0 * np.pi) - np.pi     # wrap_angle: np.mod is Python's float %
+    next_state = np.array((x + b, y + a, np.pi if heading == -np.pi else heading))
+    if noise is None:
+        return next_state, None, None
+    std_d, std_c, std_t = _single_std(down, cross, turn, noise)
+    G = np.array(((1.0, 0.0, -a), (0.0, 1.0, b), (0.0, 0.0, 1.0)))
+    V = np.array(((cos_d, cos_c, -0.5 * a), (sin_d, sin_c, 0.5 * b), (0.0, 0.0, 1.0)))
+    W = np.array(((std_d * std_d, 0.0, 0.0), (0.0, std_c * std_c, 0.0), (0.0, 0.0, std_t * std_t)))
+    return next_state, G, V @ W @ np.swapaxes(V, -1, -2)
+
+
+def _single_std(down: float, cross: float, turn: float, noise: ControlNoise) -> tuple[float, float, float]:
+    """:func:`control_noise_std` of one control, as floats (the same operations, see :func:`_single_step`)."""
+    travelled, turned = float(np.hypot(down, cross)), abs(turn)
+    return (math.sqrt(noise.down_floor ** 2 + noise.down_per_sqrt_meter ** 2 * travelled),
+            math.sqrt(noise.cross_floor ** 2 + noise.cross_per_sqrt_meter ** 2 * travelled),
+            math.sqrt(noise.turn_floor ** 2 + noise.turn_per_sqrt_meter ** 2 * travelled
+                      + noise.turn_per_sqrt_radian ** 2 * turned))

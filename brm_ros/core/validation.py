@@ -6,10 +6,14 @@ instead of surfacing as NaN three modules later.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Relative tolerance for symmetry and for negative eigenvalues of a covariance.
 PSD_RELATIVE_TOLERANCE = 1e-9
+#: Arrays up to this size are checked element by element in Python (faster than numpy's dispatch there).
+_SMALL = 16
 
 
 def finite_array(name: str, value, *, trailing_shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -43,9 +47,11 @@ def finite_array(name: str, value, *, trailing_shape: tuple[int, ...] | None = N
         if array.ndim < k or array.shape[array.ndim - k:] != tuple(trailing_shape):
             raise ValueError(
                 f"{name}: expected shape (..., {', '.join(map(str, trailing_shape))}), got {array.shape}")
-    # The method, not np.all: this runs on every motion step and range reading (tens per simulated
-    # step), on arrays of 2-9 numbers, where np.all's dispatch took longer than the test itself.
-    if not np.isfinite(array).all():
+    # This runs on every motion step and range reading (tens per simulated step), on arrays of 2-9
+    # numbers, where numpy's dispatch (isfinite, then all) took longer than the test itself: small arrays
+    # are checked as Python floats (every element, the same test).
+    if not (all(map(math.isfinite, array.ravel().tolist())) if array.size <= _SMALL
+            else np.isfinite(array).all()):
         raise ValueError(f"{name}: contains NaN or infinite values")
     return array
 

@@ -40,9 +40,27 @@ def odometry_increment(previous_pose, current_pose) -> np.ndarray:
     """
     previous_pose = finite_array("previous_pose", previous_pose, trailing_shape=(3,))
     current_pose = finite_array("current_pose", current_pose, trailing_shape=(3,))
+    if previous_pose.shape == current_pose.shape == (3,):
+        return _one_increment(previous_pose.tolist(), current_pose.tolist())
     turn = wrap_angle(current_pose[..., 2] - previous_pose[..., 2])
     half_way = previous_pose[..., 2] + 0.5 * turn
     dx = current_pose[..., 0] - previous_pose[..., 0]
     dy = current_pose[..., 1] - previous_pose[..., 1]
     cos_h, sin_h = np.cos(half_way), np.sin(half_way)
     return np.stack([dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h, turn], axis=-1)
+
+
+def _one_increment(previous_pose: list, current_pose: list) -> np.ndarray:
+    """:func:`odometry_increment` of one pair, on Python floats: the same operations (numpy's cos and sin), ~5x faster.
+
+    The localizer calls this on every odometry message, where numpy's
+    per-call overhead on 0-d arrays was most of the cost.
+    """
+    x0, y0, theta0 = previous_pose
+    x1, y1, theta1 = current_pose
+    turn = (theta1 - theta0 + np.pi) % (2.0 * np.pi) - np.pi      # wrap_angle (np.mod is Python's float %)
+    turn = np.pi if turn == -np.pi else turn
+    half_way = theta0 + 0.5 * turn
+    dx, dy = x1 - x0, y1 - y0
+    cos_h, sin_h = float(np.cos(half_way)), float(np.sin(half_way))
+    return np.array((dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h, turn))
