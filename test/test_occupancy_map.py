@@ -235,6 +235,22 @@ class TestGeometry:
         assert np.array_equal(grid.contains(grid.cell_to_world(rc)),
                               (rc[:, 0] >= 0) & (rc[:, 0] < 30) & (rc[:, 1] >= 0) & (rc[:, 1] < 40))
 
+    def test_one_point_gives_the_cell_and_local_coordinates_of_a_batch(self):
+        """The one-point path (the simulator's contact test) against the batched arrays, bit for bit."""
+        grid = OccupancyMap(np.zeros((30, 40), np.int8), 0.07, (3.0, -2.0, 2.3))
+        rng = np.random.default_rng(2)
+        points = np.concatenate([rng.uniform(-5, 5, (300, 2)),
+                                 grid.cell_to_world(rng.integers(-5, 45, (100, 2))),   # cell centres
+                                 [[3.0, -2.0], [-0.0, 0.0]]])                         # the origin itself
+        cells, local = grid.world_to_cell(points), grid.world_to_local(points)
+        for i, point in enumerate(points):
+            assert np.array_equal(grid.world_to_cell(point), cells[i]), i
+            assert grid.world_to_cell(point).dtype == np.int64
+            assert np.array_equal(grid.world_to_local(point), local[i]), i
+        axis_aligned = OccupancyMap(np.zeros((4, 6), np.int8), 0.05, (-10.0, -5.0, 0.0))
+        edges = np.array([[-10.0, -5.0], [-9.95, -4.95], [-9.7, -4.8], [-10.05, -5.05]])   # on cell edges
+        assert [axis_aligned.world_to_cell(p).tolist() for p in edges] == axis_aligned.world_to_cell(edges).tolist()
+
     def test_bad_points(self):
         with pytest.raises(MapError, match="^xy:"):
             self.grid.world_to_cell([1.0, 2.0, 3.0])

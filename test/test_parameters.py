@@ -563,3 +563,15 @@ def test_one_model_file_reaches_all_three_nodes_through_ros(tmp_path):
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_the_fast_yaml_loader_reads_every_shipped_file_as_the_python_loader_does():
+    """safe_load_yaml (libyaml's parser where PyYAML has it) gives the pure-Python safe_load's documents."""
+    from brm_ros.parameters.files import safe_load_yaml
+    shipped = sorted(Path(__file__).resolve().parents[1].joinpath("config").rglob("*.yaml"))
+    assert len(shipped) >= 7
+    for path in shipped:
+        text = path.read_text()
+        assert safe_load_yaml(text) == yaml.load(text, Loader=yaml.SafeLoader), path
+    tricky = "a: 1e-3\nb: .inf\nc: 0x10\nd: ~\ne: [1, 2.5, 'x']\nf: {g: yes, h: '007'}\n"
+    assert safe_load_yaml(tricky) == yaml.load(tricky, Loader=yaml.SafeLoader)

@@ -19,6 +19,15 @@ from brm_ros.resources import config_file
 
 #: The planner's parameters file inside the config folder.
 PLANNER_PARAMS_FILE = "brm_planner.yaml"
+#: PyYAML's safe loader on libyaml's C parser where PyYAML was built with it (its wheels are), else the
+#: pure-Python one: the same safe constructors and resolver, ~7x faster to read a file (every node and every
+#: simulated run reads several).
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def safe_load_yaml(stream: str | Any) -> Any:
+    """``yaml.safe_load`` with :data:`SAFE_LOADER`: a document from a string or a text stream."""
+    return yaml.load(stream, Loader=SAFE_LOADER)
 
 
 def default_params_file() -> Path:
@@ -64,7 +73,7 @@ def load_parameters(path: str | Path | None = None, node_name: str = "brm_planne
     """
     path = Path(path) if path is not None else default_params_file()
     try:
-        document = yaml.safe_load(path.read_text())
+        document = safe_load_yaml(path.read_text())
     except OSError as error:
         raise ValueError(f"params file {path}: cannot read ({error.strerror})") from None
     except yaml.YAMLError as error:

@@ -50,10 +50,12 @@ def load_beacons_yaml(path: str | os.PathLike) -> tuple[list[int], np.ndarray]:
     """
     import yaml  # local: only file loading needs PyYAML
 
+    from brm_ros.parameters.files import safe_load_yaml
+
     path = os.fspath(path)
     try:
         with open(path, "r", encoding="utf-8") as stream:
-            doc = yaml.safe_load(stream)
+            doc = safe_load_yaml(stream)
     except OSError as exc:
         raise BeaconFileError(f"cannot read beacon file: {exc.strerror or exc} (in {path})") from None
     except (yaml.YAMLError, UnicodeDecodeError) as exc:

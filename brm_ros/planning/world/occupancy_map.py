@@ -103,6 +103,8 @@ class OccupancyMap:
             axis, in cells; the grid covers ``0 <= u < W``, ``0 <= v < H``.
         """
         xy = _as_points(xy, "xy")
+        if xy.shape == (2,):
+            return np.array(self._local_of_one(*xy.tolist()))
         ox, oy, yaw = self.origin
         c, s = math.cos(yaw), math.sin(yaw)
         dx = xy[..., 0] - ox
@@ -125,11 +127,24 @@ class OccupancyMap:
         ndarray, shape (..., 2), int64
             ``(row, col)``; may lie outside the grid (check with :meth:`contains`).
         """
+        xy = _as_points(xy, "xy")
+        if xy.shape == (2,):                    # one point (the simulator's contact test, every step)
+            u, v = self._local_of_one(*xy.tolist())
+            if not (abs(u) < 2.0**62 and abs(v) < 2.0**62):
+                raise MapError("xy: world coordinates must be finite (and within 2**62 cells of the map)")
+            return np.array((math.floor(v), math.floor(u)), dtype=np.int64)
         uv = np.floor(self.world_to_local(xy))
         # Beyond 2**62 cells the int64 index would overflow silently.
         if not np.all(np.abs(uv) < 2.0**62):
             raise MapError("xy: world coordinates must be finite (and within 2**62 cells of the map)")
         return np.stack([uv[..., 1], uv[..., 0]], axis=-1).astype(np.int64)
+
+    def _local_of_one(self, x: float, y: float) -> tuple[float, float]:
+        """:meth:`world_to_local` of one point, on Python floats (the same operations, without numpy's overhead)."""
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = x - ox, y - oy
+        return (c * dx + s * dy) / self.resolution, (-s * dx + c * dy) / self.resolution
 
     def cell_to_world(self, rc: np.ndarray) -> np.ndarray:
         """World position of cell centres.
@@ -384,9 +399,11 @@ def _read_map_yaml(path: str) -> dict:
     """The YAML document at ``path`` as a dict, or a MapError naming ``yaml``."""
     import yaml  # local: only map loading needs PyYAML
 
+    from brm_ros.parameters.files import safe_load_yaml
+
     try:
         with open(path, "r", encoding="utf-8") as stream:
-            doc = yaml.safe_load(stream)
+            doc = safe_load_yaml(stream)
     except OSError as exc:
         raise MapError(f"yaml: cannot read the map file: {exc.strerror or exc} (in {path})") from None
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
