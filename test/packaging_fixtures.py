@@ -95,7 +95,7 @@ def install_like_colcon(project: Path, build: Path, prefix: Path) -> Path:
     return found[0].parent.parent
 
 
-def copy_compiled_kernels(site_packages: Path) -> int:
+def copy_compiled_kernels(site_packages: Path, *, align_source_times: bool = False) -> int:
     """Copy the checkout's numba cache (``__pycache__/*.nbi``, ``*.nbc``) into an install of it; how many files.
 
     numba keeps a kernel's machine code next to its module, keyed by the
@@ -104,9 +104,19 @@ def copy_compiled_kernels(site_packages: Path) -> int:
     setuptools preserve times), so the installed modules load these instead of
     compiling (~15 CPU-seconds on the office planner's first roadmap). An entry
     that does not match (another numba, an edited file) is compiled as before;
-    none at all (a fresh clone) neither. test_install.py keeps its install cold:
-    there the first run after an install compiles.
+    none at all (a fresh clone) neither. A wheel's install has new times:
+    ``align_source_times`` gives an installed kernel module the checkout's time
+    when its bytes are the checkout's (the same file; anything else keeps its
+    own time and compiles). A cold compile is what every fresh clone's suite
+    runs (the kernel warm-up, then every search test).
     """
+    if align_source_times:
+        for index in sorted((REPO / "brm_ros").rglob("__pycache__/*.nbi")):
+            source = index.parent.parent / (index.name.split(".")[0] + ".py")
+            installed = site_packages / source.relative_to(REPO)
+            if source.is_file() and installed.is_file() and installed.read_bytes() == source.read_bytes():
+                stat = source.stat()
+                os.utime(installed, ns=(stat.st_atime_ns, stat.st_mtime_ns))
     copied = 0
     for cached in sorted((REPO / "brm_ros").rglob("__pycache__/*.nb[ic]")):
         target = site_packages / cached.relative_to(REPO)

@@ -22,7 +22,7 @@ import pytest
 
 from brm_ros.cli.plan import run as run_plan_in_this_process
 from brm_ros.resources import config_directory, config_file
-from packaging_fixtures import (CONFIG_FILES, LAUNCH_FILES, REPO, build_wheel, copy_project,
+from packaging_fixtures import (CONFIG_FILES, LAUNCH_FILES, REPO, build_wheel, copy_compiled_kernels, copy_project,
                                 environment_without_project, require_build_tools, run_checked)
 
 START = (3.0, 12.0)
@@ -54,6 +54,9 @@ def installed_venv(wheel, tmp_path_factory) -> Path:
     (site_packages / "borrowed_dependencies.pth").write_text("".join(f"{p}\n" for p in borrowed))
     run_checked([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "--quiet", str(wheel)],
                 cwd=venv.parent)
+    # The installed kernels load the checkout's compiled ones when it has them (~14 CPU-s of compiling
+    # otherwise, which every fresh clone's suite pays in the checkout anyway).
+    copy_compiled_kernels(site_packages, align_source_times=True)
     return venv
 
 
