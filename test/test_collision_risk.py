@@ -165,19 +165,19 @@ def test_dominating_points_dominate_and_form_the_staircase():
     for row in range(200):
         sigma = covariances[row]
         mine = rows == row
-        # Every point dominates: diag(p, p, q) − Σ0 is PSD.
-        for a, b in zip(i[mine], j[mine]):
-            D = np.diag([SPEC_GRID[a], SPEC_GRID[a], SPEC_GRID[b]])
-            assert np.linalg.eigvalsh(D - sigma)[0] >= -1e-12 * SPEC_GRID[a]
+        # Every point dominates: diag(p, p, q) − Σ0 is PSD (eigenvalues of the stack at once: LAPACK per matrix).
+        points = [np.diag([SPEC_GRID[a], SPEC_GRID[a], SPEC_GRID[b]]) for a, b in zip(i[mine], j[mine])]
+        if points:
+            assert np.all(np.linalg.eigvalsh(np.array(points) - sigma)[:, 0] >= -1e-12 * SPEC_GRID[i[mine]])
         # A staircase: i increasing, j decreasing.
         assert np.all(np.diff(i[mine]) > 0) and np.all(np.diff(j[mine]) < 0)
         # And it is the Pareto front: for each grid p above λ_max(P), the least dominating grid q (by
         # bisection on PSD-ness, not by the Schur formula) is never below the staircase.
         lam = np.linalg.eigvalsh(sigma[:2, :2])[-1]
         for a in np.flatnonzero(SPEC_GRID > lam * 1.001)[:12]:
-            feasible = [b for b in range(81) if np.linalg.eigvalsh(
-                np.diag([SPEC_GRID[a], SPEC_GRID[a], SPEC_GRID[b]]) - sigma)[0] >= 0]
-            if not feasible:
+            every_q = np.array([np.diag([SPEC_GRID[a], SPEC_GRID[a], SPEC_GRID[b]]) for b in range(81)])
+            feasible = np.flatnonzero(np.linalg.eigvalsh(every_q - sigma)[:, 0] >= 0)
+            if not feasible.size:
                 continue
             least = feasible[0]
             covered = j[mine][i[mine] <= a]

@@ -43,21 +43,24 @@ def reference_regions(occupancy_map: OccupancyMap, robot_radius: float) -> np.nd
     disc = (offsets[:, None] ** 2 + offsets[None, :] ** 2) <= reach ** 2 + 1e-6
     blocked = ndimage.binary_dilation(obstacles, structure=disc)
     height, width = blocked.shape
-    region = np.full(blocked.shape, -1, np.int64)
+    free = (~blocked).ravel().tolist()               # Python lists: the fill is ~5x faster than on numpy items
+    region = [-1] * (height * width)
     count = 0
-    for r0, c0 in np.argwhere(~blocked):
-        if region[r0, c0] >= 0:
+    for start in np.flatnonzero(~blocked).tolist():
+        if region[start] >= 0:
             continue
-        region[r0, c0] = count
-        queue = deque([(r0, c0)])
+        region[start] = count
+        queue = deque([start])
         while queue:
-            r, c = queue.popleft()
+            cell = queue.popleft()
+            r, c = divmod(cell, width)
             for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-                if 0 <= rr < height and 0 <= cc < width and not blocked[rr, cc] and region[rr, cc] < 0:
-                    region[rr, cc] = count
-                    queue.append((rr, cc))
+                other = rr * width + cc
+                if 0 <= rr < height and 0 <= cc < width and free[other] and region[other] < 0:
+                    region[other] = count
+                    queue.append(other)
         count += 1
-    return region
+    return np.array(region, np.int64).reshape(height, width)
 
 
 def random_pairs(occupancy_map: OccupancyMap, region: np.ndarray, rng, count: int, connected: bool = True):
