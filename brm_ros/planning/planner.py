@@ -106,7 +106,7 @@ class BeliefPlanner:
         roadmap = build_roadmap(world, roadmap_params, progress)
         planner = cls(roadmap, search, time.perf_counter() - clock)
         compiled_search.warm_up(notice)  # the first query must not pay for compiling the search
-        if search.method == "bounded":          # nor for bounded's own loop (~8 s on a first run)
+        if search.method == "bounded":          # nor for bounded's own loop (~9 s on a first run)
             bounded_warm_up()
         if start_covariance is not None:        # checked by every plan (INVALID_START_COVARIANCE)
             planner.start_covariance = np.asarray(start_covariance, float)

@@ -213,7 +213,7 @@ def warm_up() -> None:
 
     :func:`brm_ros.planning.search.dispatch.plan_query` calls this before a
     ``bounded`` search starts its clock, so that ``max_planning_time``
-    measures searching, not a first run's compilation (~8 s on 2 cores).
+    measures searching, not a first run's compilation (~9 CPU-s on 2 cores).
     """
     global _warm
     if _warm:

@@ -148,7 +148,7 @@ NOTICE_AFTER_S = 1.0
 def warm_up(notice: Optional[Callable[[str], None]] = None) -> bool:
     """Compile the kernels (or load them from numba's cache) now, so that no search pays for it.
 
-    A first call after an install compiles for ~7 s on a 2-core machine
+    A first call after an install compiles for ~10 CPU-s on a 2-core machine
     (longer on a busy one); later processes load the cached machine code in
     ~0.2 s. The planner calls this when it builds a roadmap and before it
     starts a search's clock, so that ``max_planning_time`` measures searching,
