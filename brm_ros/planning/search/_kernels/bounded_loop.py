@@ -310,7 +310,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     entry_cov = np.empty((entry_capacity, 9))
     entry_next = np.empty(entry_capacity, np.int64)
     entry_label = np.empty(entry_capacity, np.int64)
-    entries = 0
+    entries = np.int64(0)        # (np.int64, not literals: numba would compile the helpers for each literal too)
     depart_head = np.full(edge_count, -1, np.int64)
     arrive_head = np.full(edge_count, -1, np.int64)
     arrive_live = np.zeros(edge_count, np.int64)       # live labels per arrival state (the beam's count)
@@ -318,7 +318,7 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     heap_key = np.empty(capacity)
     heap_tie = np.empty(capacity)
     heap_item = np.empty(capacity, np.int64)
-    heap_size = 0
+    heap_size = np.int64(0)
     cov = np.empty((3, 3))
     predicted = np.empty((3, 3))
     system = np.empty((3, 6))
@@ -331,10 +331,10 @@ def bounded_labels(mode, bound, start, goal, start_cov, start_heading, out_start
     for i in range(3):
         for j in range(3):
             label_cov[0, 3 * i + j] = start_cov[i, j]
-    labels = 1
+    labels = np.int64(1)
     first_key = estimate[start] if mode == BY_LENGTH else label_peak[0]
-    _heap_push(heap_key, heap_tie, heap_item, heap_size, first_key, 0.0, 0)
-    heap_size = 1
+    _heap_push(heap_key, heap_tie, heap_item, heap_size, first_key, 0.0, np.int64(0))
+    heap_size = np.int64(1)
     expansions = 0
     pruned = 0
     outcome = EXHAUSTED

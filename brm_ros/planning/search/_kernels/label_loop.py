@@ -403,7 +403,7 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
         last = out_start[node + 1] if node < roadmap_nodes else 0
         degree = (last - first) + (extra_start[node + 1] - extra_start[node])
         # 1. Candidates in out-edge order, with their turns.
-        candidates = 0
+        candidates = np.int64(0)                  # (not the literal 0: numba would compile turn_batch for it too)
         for position in range(degree):
             if position < last - first:
                 edge = first + position
@@ -480,7 +480,8 @@ def label_search(count: int, start: int, goal: int, start_cov: np.ndarray, start
             else:
                 p = slot[e]
                 S = transfers[S_edge[e]] if S_edge[e] >= 0 else extra_transfers[-1 - S_edge[e]]
-                o00, o01, o02, o11, o12, o22 = drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], True)
+                # (size != 3 is True here; a bool, not the literal, which numba would compile drive for again)
+                o00, o01, o02, o11, o12, o22 = drive(S, c00[p], c01[p], c02[p], c11[p], c12[p], c22[p], size != 3)
             value[target], worst[target], distance[target] = new_value, new_worst, new_length
             cov[target, 0, 0], cov[target, 0, 1], cov[target, 0, 2] = o00, o01, o02
             cov[target, 1, 0], cov[target, 1, 1], cov[target, 1, 2] = o01, o11, o12
