@@ -1,8 +1,11 @@
 """The console entry point shared by the nodes: init, spin until Ctrl-C, clean shutdown."""
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
-from typing import Callable, Optional
+import threading
+from typing import Callable, Iterator, Optional
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -49,8 +52,31 @@ def run_node(name: str, make_node: Callable[[], Node], args=None,
         if rclpy.ok():                 # a real error; else Ctrl-C during start-up (the node could not start)
             raise
     finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with _sigint_ignored():
+            executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while the node tears down (main thread only; restored afterwards).
+
+    ``ros2 launch`` forwards Ctrl-C to its nodes and the terminal sends it to
+    the whole process group, so a node gets two. The second tends to arrive
+    during the teardown, after rclpy has given SIGINT back to Python: it
+    raised KeyboardInterrupt out of ``destroy_node`` (a traceback, exit -2).
+    The teardown takes milliseconds; ``ros2 launch`` still escalates to
+    SIGTERM if it ever hangs.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        # (None: the previous handler was not set from Python, which cannot reinstall it; Python's own then)
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
