@@ -175,3 +175,25 @@ def test_importing_a_layer_loads_nothing_above_it():
     used = subprocess.run([sys.executable, "-c", "from brm_ros import BeliefPlanner; print(BeliefPlanner.__name__)"],
                           capture_output=True, text=True, check=True, cwd=ROOT).stdout.strip()
     assert used == "BeliefPlanner"
+
+
+def test_the_concept_table_names_modules_that_exist():
+    """doc/models.md "Where each paper concept lives" points a reader at files: each must be there,
+    and each sub-package of planning/ must appear in it (a move or a rename fails here)."""
+    import re
+
+    text = (ROOT / "doc" / "models.md").read_text(encoding="utf-8")
+    table = text.split("## Where each paper concept lives", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "`brm_ros/" in line]
+    assert len(rows) >= 20, "the table lost its rows"
+    for row in rows:
+        folder = None
+        for name in re.findall(r"`([\w/]+(?:\.py|/))`", row.split(" | ", 1)[1]):
+            if name.startswith("brm_ros/"):
+                path = ROOT / name
+                folder = path if name.endswith("/") else path.parent
+            else:   # a module named beside its package or a kernel beside its module, in brackets
+                path = folder / name
+            assert path.is_file() or path.is_dir(), f"{name}: in the table, not in the package"
+    for sub in ("world", "roadmap", "search"):
+        assert f"brm_ros/planning/{sub}/" in table, sub
