@@ -163,12 +163,12 @@ def replay(rate: float) -> tuple[Run, dict]:
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from nav_msgs.msg import Path as PathMessage
     from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import PointCloud2
 
     from brm_ros.bag import BagReader, Player
+    from brm_ros.nodes.executors import PromptMultiThreadedExecutor
     from brm_ros.nodes.localizer_node import LocalizerNode
     from brm_ros.nodes.planner.node import PlannerNode
     from msg_adapters import pose_with_covariance_stamped_to_gaussian
@@ -182,7 +182,9 @@ def replay(rate: float) -> tuple[Run, dict]:
     got: dict = {"paths": [], "clouds": [], "goal_beliefs": []}
     context = Context()
     rclpy.init(context=context)
-    executor = MultiThreadedExecutor(num_threads=3, context=context)
+    # The executor the nodes run on (brm_ros.nodes.entry.run_node); rclpy's stock one busy-spins while a
+    # callback waits for a worker (ros2/rclpy#1452), which cost this replay a core for its whole length.
+    executor = PromptMultiThreadedExecutor(num_threads=3, context=context)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     players, nodes = [], []
     try:
@@ -365,6 +367,7 @@ def _beliefs_fed_directly() -> list:
     from rclpy.parameter import Parameter
 
     from brm_ros.bag import BagReader
+    from brm_ros.nodes.executors import PromptMultiThreadedExecutor
     from brm_ros.nodes.localizer_node import LocalizerNode
     from msg_adapters import pose_with_covariance_stamped_to_gaussian
 
