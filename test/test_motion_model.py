@@ -164,3 +164,16 @@ def test_non_finite_inputs_are_rejected():
         motion_jacobians([0, 0, 0], [np.inf, 0, 0])
     with pytest.raises(ValueError, match="control"):
         motion([0, 0, 0], [1, 0])
+
+
+def test_wrap_angle_one_gives_the_bits_of_the_batched_wrap():
+    from brm_ros.core.motion_model import wrap_angle, wrap_angle_one
+
+    rng = np.random.default_rng(5)
+    angles = np.concatenate([rng.uniform(-20.0, 20.0, 4000), rng.uniform(-1e6, 1e6, 1000),
+                             np.pi * np.arange(-6, 7), [0.0, -0.0, np.nextafter(np.pi, 4), np.nextafter(-np.pi, -4)]])
+    ones = np.array([wrap_angle_one(a) for a in angles.tolist()])
+    np.testing.assert_array_equal(ones, wrap_angle(angles))
+    assert all(-np.pi < w <= np.pi for w in ones.tolist())
+    assert wrap_angle_one(-np.pi) == np.pi and wrap_angle_one(3 * np.pi) == np.pi
+    assert abs(wrap_angle_one(2 * np.pi + 0.5) - 0.5) < 1e-12

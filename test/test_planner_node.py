@@ -7,7 +7,7 @@ test_planner_state (30 m x 14 m at 0.1 m, 4 beacons, 200 roadmap samples).
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
@@ -75,6 +75,16 @@ class System:
     planner: PlannerNode
     probe: Probe
     executor: PromptMultiThreadedExecutor
+    service_clients: dict = field(default_factory=dict)     # service name -> the probe's client
+
+    def service_client(self, kind, name: str):
+        """The probe's client of service ``name``, created once per test and matched once (a new client per
+        call once waited 20 s in vain for ``service_is_ready`` in a CI run under load: Fast DDS matching a
+        freshly created client while the planner was serving)."""
+        if name not in self.service_clients:
+            self.service_clients[name] = self.probe.node.create_client(kind, name)
+        self.spin_until(self.service_clients[name].service_is_ready, DISCOVERY_TIMEOUT, name)
+        return self.service_clients[name]
 
     def spin_until(self, condition, timeout: float = DISCOVERY_TIMEOUT, what: str = "condition") -> None:
         ros_helpers.spin_until(self.executor, condition, timeout, what)

@@ -336,26 +336,15 @@ def test_path_through_two_via_poses_equals_the_legs_planned_one_by_one_with_the_
 
 
 # ----------------------------------------------------------------------------- lifecycle
-def lifecycle_client(system: System, kind, name: str):
-    """One client per service for the whole test, matched once. A new client for every call (five in
-    the autostart test) once waited 20 s in vain for ``service_is_ready`` in a CI run under load: Fast DDS
-    matching a freshly created client, not the planner, as the planner's log showed it serving."""
-    clients = system.probe.__dict__.setdefault("lifecycle_clients", {})
-    if name not in clients:
-        clients[name] = system.probe.node.create_client(kind, name)
-    system.spin_until(clients[name].service_is_ready, DISCOVERY_TIMEOUT, name)
-    return clients[name]
-
-
 def lifecycle(system: System, transition: int) -> bool:
-    client = lifecycle_client(system, ChangeState, "/brm_planner/change_state")
+    client = system.service_client(ChangeState, "/brm_planner/change_state")
     future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
     system.spin_until(future.done, CALL_TIMEOUT, "change_state answer")
     return future.result().success
 
 
 def state(system: System) -> str:
-    client = lifecycle_client(system, GetState, "/brm_planner/get_state")
+    client = system.service_client(GetState, "/brm_planner/get_state")
     future = client.call_async(GetState.Request())
     system.spin_until(future.done, CALL_TIMEOUT, "get_state answer")
     return future.result().current_state.label

@@ -38,6 +38,13 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
+def wrap_angle_one(angle: float) -> float:
+    """:func:`wrap_angle` of one Python float, without numpy's per-call overhead: the same bits (Python's
+    float % is np.mod's). For the one-pose paths that run on every simulated step and odometry message."""
+    wrapped = (angle + np.pi) % (2.0 * np.pi) - np.pi
+    return np.pi if wrapped == -np.pi else wrapped
+
+
 @dataclass(frozen=True)
 class ControlNoise:
     """Control-noise law ``W(u) = diag(σ_D², σ_C², σ_T²)`` of one step.
@@ -291,8 +298,7 @@ def _single_step(state: np.ndarray, control: np.ndarray, noise: ControlNoise | N
     sin_d, sin_c = np.sin((theta + 0.5 * turn, theta + 0.5 * (turn + np.pi))).tolist()
     b = down * cos_d + cross * cos_c
     a = down * sin_d + cross * sin_c
-    heading = (theta + turn + np.pi) % (2.0 * np.pi) - np.pi     # wrap_angle: np.mod is Python's float %
-    next_state = np.array((x + b, y + a, np.pi if heading == -np.pi else heading))
+    next_state = np.array((x + b, y + a, wrap_angle_one(theta + turn)))
     if noise is None:
         return next_state, None, None
     std_d, std_c, std_t = _single_std(down, cross, turn, noise)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from brm_ros.core.motion_model import wrap_angle
+from brm_ros.core.motion_model import wrap_angle, wrap_angle_one
 from brm_ros.core.validation import finite_array
 
 
@@ -58,8 +58,7 @@ def _one_increment(previous_pose: list, current_pose: list) -> np.ndarray:
     """
     x0, y0, theta0 = previous_pose
     x1, y1, theta1 = current_pose
-    turn = (theta1 - theta0 + np.pi) % (2.0 * np.pi) - np.pi      # wrap_angle (np.mod is Python's float %)
-    turn = np.pi if turn == -np.pi else turn
+    turn = wrap_angle_one(theta1 - theta0)
     half_way = theta0 + 0.5 * turn
     dx, dy = x1 - x0, y1 - y0
     cos_h, sin_h = float(np.cos(half_way)), float(np.sin(half_way))

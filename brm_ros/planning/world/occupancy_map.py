@@ -27,6 +27,10 @@ class MapError(ValueError):
     """A map that cannot be used; the message names the offending field."""
 
 
+#: world_to_cell's error for a point beyond 2**62 cells (where the int64 index would overflow) or not finite.
+_FAR_FROM_THE_MAP = "xy: world coordinates must be finite (and within 2**62 cells of the map)"
+
+
 @dataclass(frozen=True)
 class OccupancyMap:
     """An occupancy grid with its placement in the world.
@@ -131,12 +135,12 @@ class OccupancyMap:
         if xy.shape == (2,):                    # one point (the simulator's contact test, every step)
             u, v = self._local_of_one(*xy.tolist())
             if not (abs(u) < 2.0**62 and abs(v) < 2.0**62):
-                raise MapError("xy: world coordinates must be finite (and within 2**62 cells of the map)")
+                raise MapError(_FAR_FROM_THE_MAP)
             return np.array((math.floor(v), math.floor(u)), dtype=np.int64)
         uv = np.floor(self.world_to_local(xy))
         # Beyond 2**62 cells the int64 index would overflow silently.
         if not np.all(np.abs(uv) < 2.0**62):
-            raise MapError("xy: world coordinates must be finite (and within 2**62 cells of the map)")
+            raise MapError(_FAR_FROM_THE_MAP)
         return np.stack([uv[..., 1], uv[..., 0]], axis=-1).astype(np.int64)
 
     def _local_of_one(self, x: float, y: float) -> tuple[float, float]:
