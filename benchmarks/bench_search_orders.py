@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_search import COVARIANCE, SCALE_RATIO, free_pairs, load, make_world, roadmap_parameters
+from bench_search import COVARIANCE, MAP_NAMES, SCALE_RATIO, free_pairs, load, make_world, roadmap_parameters
 from brm_ros.planning.errors import PlanningError
 from brm_ros.planning.roadmap.belief_roadmap import build_roadmap
 from brm_ros.planning.roadmap.query import attach_query
@@ -300,6 +300,42 @@ def kernels(module):
         compiled_search._kernels = shipped
 
 
+def orders_figure(measured: list, path: str) -> None:
+    """Left: brm / Dijkstra search time against roadmap nodes, per order (the largest over the maps, and each
+    map faint). Right: every query's goal trace over FIFO's, per order (below 1: a less uncertain goal)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    figure, (ratios, goals) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    maps = list(dict.fromkeys(row[0] for row in measured))
+    for index, order in enumerate(ORDERS):
+        colour = f"C{index}"
+        for map_name in maps:
+            rows = sorted((nodes, ratio) for m, nodes, o, ratio, _ in measured if m == map_name and o == order)
+            ratios.loglog(*zip(*rows), "-", color=colour, alpha=0.3, lw=1)
+        sizes = sorted({nodes for _, nodes, *_ in measured})
+        largest = [max(ratio for _, nodes, o, ratio, _ in measured if o == order and nodes == size)
+                   for size in sizes]
+        ratios.loglog(sizes, largest, "o-", color=colour, lw=2, label=f"{order} (largest over the maps)")
+        relative = np.concatenate([rel for _, _, o, _, rel in measured if o == order])
+        jitter = np.random.default_rng(index).uniform(-0.2, 0.2, relative.size)
+        goals.scatter(index + jitter, relative, s=12, color=colour, alpha=0.7)
+    ratios.axhline(SCALE_RATIO, color="k", lw=0.8, ls=":", label=f"issue 22's goal ({SCALE_RATIO:g}x)")
+    ratios.set(xlabel="roadmap nodes (samples)", ylabel="brm / Dijkstra search time", title="search time, same roadmap "
+               f"({', '.join(MAP_NAMES.get(m, m) for m in maps)})")
+    ratios.minorticks_off()
+    ratios.set_xticks(sizes, [f"{n:,}" for n in sizes])
+    low, high = ratios.get_ylim()
+    ticks = [t for t in (1, 2, 5, 10, 20, 50, 100, 200, 500) if low <= t <= high]
+    ratios.set_yticks(ticks, [f"{t:g}x" for t in ticks])
+    ratios.legend(fontsize=8)
+    goals.axhline(1.0, color="k", lw=0.8)
+    goals.set_xticks(range(len(ORDERS)), ORDERS)
+    goals.set(ylabel="goal trace / FIFO's (each query)", title="plan quality: below 1 is a less uncertain goal")
+    figure.savefig(path, dpi=110)
+    print(f"figure: {path}")
+
+
 def best_search(query, method: str, repeats: int, **options):
     best, plan = np.inf, None
     for _ in range(repeats):
@@ -316,6 +352,7 @@ def main(argv=None) -> int:
     parser.add_argument("--pairs", type=int, default=3, help="start/goal pairs per roadmap")
     parser.add_argument("--repeats", type=int, default=3, help="runs per pair and order (best kept)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--figure", default=None, help="save the ratios and goal traces per order (PNG)")
     args = parser.parse_args(argv)
     if not compiled_search.available():
         print("numba is not importable (or BRM_ROS_DISABLE_JIT is set): nothing to compare", file=sys.stderr)
@@ -335,6 +372,7 @@ def main(argv=None) -> int:
           "goal = goal trace / FIFO's (geometric mean), wins-losses against FIFO" % args.repeats)
     print(f"{'map':<10}{'nodes':>6}{'dijk':>7} | " + " | ".join(f"{name:^31}" for name in ORDERS) + " | bound rejects")
     worst = {name: (0.0, "") for name in ORDERS}
+    measured = []                                   # (map, samples, order, ratio, goal traces / FIFO's)
     for map_name in args.maps:
         world, params = make_world({"map": map_name, "seed": args.seed})
         pairs = free_pairs(world, args.pairs, args.seed)
@@ -368,6 +406,7 @@ def main(argv=None) -> int:
                 if ratio > worst[name][0]:
                     worst[name] = (ratio, f"{map_name} at {roadmap.node_count} nodes")
                 relative = goal_trace / fifo_goal
+                measured.append((map_name, samples, name, ratio, relative))
                 cells.append(f"{np.median(seconds) * 1e3:>6.1f} ms {ratio:>5.1f}x {np.median(per_node):>4.1f} "
                              f"{np.exp(np.mean(np.log(relative))):>5.2f} {int(np.sum(relative < 1 - 1e-9))}-"
                              f"{int(np.sum(relative > 1 + 1e-9))}")
@@ -380,6 +419,8 @@ def main(argv=None) -> int:
         ratio, where = worst[name]
         print(f"{name}: brm <= {SCALE_RATIO:g}x Dijkstra at every size: {'met' if ratio <= SCALE_RATIO else 'NOT met'}"
               f" (largest {ratio:.1f}x, {where})")
+    if args.figure and measured:
+        orders_figure(measured, args.figure)
     print(f"load average {load()} (1, 5, 15 min)")
     return 0
 
