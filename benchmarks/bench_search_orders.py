@@ -150,8 +150,6 @@ VARIANTS = {
                 pushes += 1
 """),
     ],
-    # best-first by the measure's octave, first-in first-out within one: floor(log2 measure) as the heap key
-    "bucket_order": None,
     "move_to_back": [
         (SETUP, SETUP + """    line_nodes, line_recs = np.empty(4 * count + 16, np.int64), np.empty(4 * count + 16, np.int64)
     line_nodes[0], line_recs[0] = start, 0
@@ -222,6 +220,7 @@ VARIANTS["fifo_phases"] = [
     ("    path = np.empty(0, np.int64)\n", "        cycles[4] += cycle_counter() - _then\n    path = np.empty(0, np.int64)\n"),
 ]
 
+#: best-first by the measure's octave, first in, first out within one: floor(log2 measure) as the heap key
 VARIANTS["bucket_order"] = [(old, new.replace("value[start], 0, start", "np.floor(np.log2(value[start])), 0, start")
                                      .replace("new_value, pushes", "np.floor(np.log2(new_value)), pushes"))
                             for old, new in VARIANTS["best_first"]]
@@ -358,7 +357,12 @@ def main(argv=None) -> int:
         print("numba is not importable (or BRM_ROS_DISABLE_JIT is set): nothing to compare", file=sys.stderr)
         return 1
     print(f"load average {load()} (1, 5, 15 min) on {os.cpu_count()} cores")
-    folder = Path(tempfile.mkdtemp(prefix="brm_orders_"))
+    with tempfile.TemporaryDirectory(prefix="brm_orders_") as folder:   # the variants and their numba cache
+        return measure_orders(args, Path(folder))
+
+
+def measure_orders(args, folder: Path) -> int:
+    """The tables (and ``args.figure``) for ``args``' maps and sizes, the variants compiled in ``folder``."""
     modules = {"fifo": label_loop, **{name: variant_module(name, folder) for name in ORDERS[1:]}}
     counter = BoundCounter(variant_module("fifo_bound_count", folder))
     clock = PhaseClock(variant_module("fifo_phases", folder))
