@@ -20,7 +20,8 @@ script measures each of them on the same roadmaps and queries as
   Σ' = X + W (Σ0⁻¹ + J)⁻¹ Wᵀ, so tr Σ' >= tr X + λmin(WᵀW) t / (1 + t λmax(J)) for
   t = tr Σ0 (tr(N G) >= λmin(G) tr N; N ⪰ (Σ0⁻¹ + λmax(J) I)⁻¹, whose trace
   Σ σᵢ/(1 + σᵢ λ) >= t/(1 + t λ) since σ/(1 + σλ) is concave and 0 at 0). The
-  count checks that the bound never rejects a winner;
+  count checks that the bound never rejects a winner. Edges where Z = Wᵀ or
+  J ⪰ 0 fail beyond rounding get tr X alone;
 * where FIFO's time goes: the cycle counter read around each phase of an
   expansion (pop, gather, sort and turn, drive, compare and label).
 
@@ -50,7 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_search import COVARIANCE, MAP_NAMES, SCALE_RATIO, free_pairs, load, make_world, roadmap_parameters
+from bench_search import (COVARIANCE, MAP_NAMES, SCALE_RATIO, best_of, free_pairs, load, make_world,
+                          roadmap_parameters)
 from brm_ros.planning.errors import PlanningError
 from brm_ros.planning.roadmap.belief_roadmap import build_roadmap
 from brm_ros.planning.roadmap.query import attach_query
@@ -246,46 +248,34 @@ def variant_module(name: str, folder: Path) -> types.ModuleType:
     return module
 
 
-class PhaseClock:
-    """A kernel module whose ``label_search`` runs ``fifo_phases`` and adds up its cycles per phase."""
+class Instrumented:
+    """A kernel module whose ``label_search`` runs an instrumented variant with ``extras(args)`` appended."""
 
-    def __init__(self, module: types.ModuleType):
-        self.module, self.cycles = module, np.zeros(len(PHASES), np.int64)
+    def __init__(self, module: types.ModuleType, extras):
+        self.module, self.extras = module, extras
 
     def label_search(self, *args):
-        return self.module.label_search(*args, self.cycles)
+        return self.module.label_search(*args, *self.extras(args))
 
     def __getattr__(self, name):
         return getattr(self.module, name)
 
 
-class BoundCounter:
-    """A kernel module whose ``label_search`` runs the counting variant and adds up its counts."""
+def bound_constants(transfers: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tr X, λmin(WᵀW), λmax(J)) per edge of (E, 6, 6) transfers, for ``fifo_bound_count``'s bound.
 
-    def __init__(self, module: types.ModuleType):
-        self.module, self.counts, self._constants = module, np.zeros(3, np.int64), {}
-
-    def constants(self, transfers: np.ndarray):
-        """(tr X, λmin(WᵀW), λmax(J)) per edge; λmin 0 (no bound) where Z != Wᵀ or J is not PSD."""
-        key = (id(transfers), transfers.shape)
-        if key not in self._constants:
-            W, X, Y, Z = transfers[:, :3, :3], transfers[:, :3, 3:], transfers[:, 3:, :3], transfers[:, 3:, 3:]
-            J = -0.5 * (Y + np.swapaxes(Y, 1, 2))
-            eigen_j = np.linalg.eigvalsh(J) if len(J) else np.zeros((0, 3))
-            valid = np.all(Z == np.swapaxes(W, 1, 2), axis=(1, 2)) & (eigen_j[:, 0] >= 0.0) if len(J) else \
-                np.zeros(0, bool)
-            gram = np.linalg.eigvalsh(np.swapaxes(W, 1, 2) @ W)[:, 0] if len(J) else np.zeros(0)
-            # a margin far above the kernels' rounding, so that a rejection is certain
-            self._constants[key] = (np.ascontiguousarray(np.trace(X, axis1=1, axis2=2) * (1.0 - 1e-9)),
-                                    np.where(valid, np.maximum(gram, 0.0) * (1.0 - 1e-9), 0.0),
-                                    np.ascontiguousarray(np.maximum(eigen_j[:, 2], 0.0) if len(J) else np.zeros(0)))
-        return self._constants[key]
-
-    def label_search(self, *args):
-        return self.module.label_search(*args, *self.constants(args[7]), self.counts)
-
-    def __getattr__(self, name):
-        return getattr(self.module, name)
+    λmin is 0 (the bound is tr X alone) where Z is not Wᵀ or J not PSD, to
+    1e-12 and 1e-9 relative (the transfers' rounding); the bound's terms are
+    shrunk by 1e-9, far above the kernels' rounding, so that a rejection is certain.
+    """
+    W, X, Y, Z = transfers[:, :3, :3], transfers[:, :3, 3:], transfers[:, 3:, :3], transfers[:, 3:, 3:]
+    eigen_j = np.linalg.eigvalsh(-0.5 * (Y + np.swapaxes(Y, 1, 2)))
+    transposed = np.swapaxes(W, 1, 2)
+    valid = (np.all(np.abs(Z - transposed) <= 1e-12 * np.abs(W).max(axis=(1, 2), keepdims=True), axis=(1, 2))
+             & (eigen_j[:, 0] >= -1e-9 * np.maximum(eigen_j[:, 2], 1.0)))
+    gram = np.linalg.eigvalsh(transposed @ W)[:, 0]
+    return (np.trace(X, axis1=1, axis2=2) * (1.0 - 1e-9), np.where(valid, np.maximum(gram, 0.0) * (1.0 - 1e-9), 0.0),
+            np.maximum(eigen_j[:, 2], 0.0))
 
 
 @contextmanager
@@ -307,12 +297,12 @@ def orders_figure(measured: list, path: str) -> None:
     import matplotlib.pyplot as plt
     figure, (ratios, goals) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     maps = list(dict.fromkeys(row[0] for row in measured))
+    sizes = sorted({samples for _, samples, *_ in measured})
     for index, order in enumerate(ORDERS):
         colour = f"C{index}"
         for map_name in maps:
             rows = sorted((nodes, ratio) for m, nodes, o, ratio, _ in measured if m == map_name and o == order)
             ratios.loglog(*zip(*rows), "-", color=colour, alpha=0.3, lw=1)
-        sizes = sorted({nodes for _, nodes, *_ in measured})
         largest = [max(ratio for _, nodes, o, ratio, _ in measured if o == order and nodes == size)
                    for size in sizes]
         ratios.loglog(sizes, largest, "o-", color=colour, lw=2, label=f"{order} (largest over the maps)")
@@ -333,14 +323,6 @@ def orders_figure(measured: list, path: str) -> None:
     goals.set(ylabel="goal trace / FIFO's (each query)", title="plan quality: below 1 is a less uncertain goal")
     figure.savefig(path, dpi=110)
     print(f"figure: {path}")
-
-
-def best_search(query, method: str, repeats: int, **options):
-    best, plan = np.inf, None
-    for _ in range(repeats):
-        plan = plan_query(query, COVARIANCE, method, **options)
-        best = min(best, plan.search_s)
-    return best, plan
 
 
 def main(argv=None) -> int:
@@ -364,14 +346,21 @@ def main(argv=None) -> int:
 def measure_orders(args, folder: Path) -> int:
     """The tables (and ``args.figure``) for ``args``' maps and sizes, the variants compiled in ``folder``."""
     modules = {"fifo": label_loop, **{name: variant_module(name, folder) for name in ORDERS[1:]}}
-    counter = BoundCounter(variant_module("fifo_bound_count", folder))
-    clock = PhaseClock(variant_module("fifo_phases", folder))
+    counts, cycles = np.zeros(3, np.int64), np.zeros(len(PHASES), np.int64)
+    roadmap_constants: list = []                    # bound_constants of the roadmap being measured
+    counter = Instrumented(variant_module("fifo_bound_count", folder), lambda args: (*roadmap_constants, counts))
+    clock = Instrumented(variant_module("fifo_phases", folder), lambda args: (cycles,))
     world, params = make_world({"map": "office", "seed": 0})    # compile every variant outside the clock
     start, goal = free_pairs(world, 1, 1)[0]
-    query = attach_query(build_roadmap(world, roadmap_parameters(params, 400)), start, goal)
-    for module in (*modules.values(), counter, clock):
+    roadmap = build_roadmap(world, roadmap_parameters(params, 400))
+    query = attach_query(roadmap, start, goal)
+    for module in modules.values():
         with kernels(module):
             plan_query(query, COVARIANCE, "brm", compiled=True)
+    roadmap_constants[:] = bound_constants(roadmap.transfers)
+    for shim in (counter, clock):                   # the search alone (a plan's follow-up runs the kernel too)
+        with kernels(shim):
+            compiled_search.label_search(query, COVARIANCE, "trace", "full", False)
     print("ms = search time (best of %d per pair, median over pairs); x = / Dijkstra's; exp = expansions per node; "
           "goal = goal trace / FIFO's (geometric mean), wins-losses against FIFO" % args.repeats)
     print(f"{'map':<10}{'nodes':>6}{'dijk':>7} | " + " | ".join(f"{name:^31}" for name in ORDERS) + " | bound rejects")
@@ -384,17 +373,18 @@ def measure_orders(args, folder: Path) -> int:
             roadmap = build_roadmap(world, roadmap_parameters(params, samples))
             rows = {name: [] for name in ORDERS}
             dijkstra = []
-            counter.counts[:] = 0
-            clock.cycles[:] = 0
+            counts[:] = 0
+            cycles[:] = 0
+            roadmap_constants[:] = bound_constants(roadmap.transfers)
             for start, goal in pairs:
                 try:
                     query = attach_query(roadmap, start, goal)
-                    dijkstra.append(best_search(query, "shortest", args.repeats)[0])
+                    dijkstra.append(best_of(query, "shortest", args.repeats)[0])
                 except PlanningError:               # a roadmap in pieces
                     continue
                 for name in ORDERS:
                     with kernels(modules[name]):
-                        seconds, plan = best_search(query, "brm", args.repeats, compiled=True)
+                        seconds, _, plan = best_of(query, "brm", args.repeats, compiled=True)
                     rows[name].append((seconds, plan.expansions / query.node_count, np.trace(plan.covariances[-1])))
                 for shim in (counter, clock):             # the search alone (a plan's follow-up runs the kernel too)
                     with kernels(shim):
@@ -414,10 +404,10 @@ def measure_orders(args, folder: Path) -> int:
                 cells.append(f"{np.median(seconds) * 1e3:>6.1f} ms {ratio:>5.1f}x {np.median(per_node):>4.1f} "
                              f"{np.exp(np.mean(np.log(relative))):>5.2f} {int(np.sum(relative < 1 - 1e-9))}-"
                              f"{int(np.sum(relative > 1 + 1e-9))}")
-            candidates, rejected, wrong = counter.counts.tolist()
+            candidates, rejected, wrong = counts.tolist()
             print(f"{map_name:<10}{roadmap.node_count:>6}{np.median(dijkstra) * 1e3:>7.2f} | " + " | ".join(cells)
                   + f" | {rejected / max(candidates, 1):.1%} of {candidates} ({wrong} winners)", flush=True)
-            shares = clock.cycles / max(clock.cycles.sum(), 1)
+            shares = cycles / max(cycles.sum(), 1)
             print(f"{'':<16}FIFO's time by phase: " + ", ".join(f"{name} {share:.0%}" for name, share in zip(PHASES, shares)))
     for name in ORDERS:
         ratio, where = worst[name]
