@@ -15,6 +15,12 @@ script measures each of them on the same roadmaps and queries as
 * ``move_to_back``: the other reading of the paper's "a node n' replaces any
   current queue member n' when pushed onto the queue": the improved node goes
   to the back (lazy deletion);
+* ``slf``: FIFO with Bertsekas' "small label first" (the label-correcting
+  literature's rule for fewer re-expansions): a node entering the queue goes
+  to the front when its measure is below the front node's, else to the back;
+* ``pape`` (only with ``--orders``: it does not finish at 20,000 nodes): the
+  D'Esopo-Pape rule, the other classic one: a node queued before goes to the
+  front, a new one to the back (exponential in the worst case);
 * ``bound``: in the FIFO run, how many candidates a lower bound would reject
   before their drive. With Z = Wᵀ and Y = -J (J ⪰ 0) the drive is
   Σ' = X + W (Σ0⁻¹ + J)⁻¹ Wᵀ, so tr Σ' >= tr X + λmin(WᵀW) t / (1 + t λmax(J)) for
@@ -36,6 +42,7 @@ ratio; below 1 is a less uncertain goal).
 
     python benchmarks/bench_search_orders.py [--sizes 2000 8000 20000]
                                              [--maps office synthetic warehouse] [--pairs 3] [--repeats 3]
+                                             [--orders fifo best_first bucket_order move_to_back slf]
 """
 from __future__ import annotations
 
@@ -60,7 +67,9 @@ from brm_ros.planning.search import compiled_search
 from brm_ros.planning.search._kernels import label_loop
 from brm_ros.planning.search.dispatch import plan_query
 
-ORDERS = ("fifo", "best_first", "bucket_order", "move_to_back")
+ORDERS = ("fifo", "best_first", "bucket_order", "move_to_back", "slf")
+#: Measured on request only (``--orders``): D'Esopo-Pape re-expands each node 9-180 times at 2,000 nodes.
+SLOW_ORDERS = ("pape",)
 
 #: The heap of ``best_first`` (keys, push numbers, nodes, records; n entries), ordered by (key, push number).
 HEAP = '''
@@ -187,6 +196,29 @@ VARIANTS = {
                 counts[2] += 1                    # a winner the bound would reject: must stay 0
 """),
     ],
+    "slf": [(PUSH, """            if target != goal and not queued[target]:
+                if size_q > 0 and new_value < value[queue[head]]:     # small label first (brm's measure)
+                    head = (head - 1) % count
+                    queue[head] = target
+                else:
+                    queue[(head + size_q) % count] = target
+                queued[target] = True
+                size_q += 1
+""")],
+    "pape": [
+        (SETUP, SETUP + """    queued_before = np.zeros(count, np.bool_)
+    queued_before[start] = True
+"""),
+        (PUSH, """            if target != goal and not queued[target]:
+                if queued_before[target]:                             # D'Esopo-Pape: again, to the front
+                    head = (head - 1) % count
+                    queue[head] = target
+                else:
+                    queue[(head + size_q) % count] = target
+                    queued_before[target] = True
+                queued[target] = True
+                size_q += 1
+""")],
 }
 
 
@@ -289,7 +321,7 @@ def kernels(module):
         compiled_search._kernels = shipped
 
 
-def orders_figure(measured: list, path: str) -> None:
+def orders_figure(measured: list, path: str, orders=ORDERS) -> None:
     """Left: brm / Dijkstra search time against roadmap nodes, per order (the largest over the maps, and each
     map faint). Right: every query's goal trace over FIFO's, per order (below 1: a less uncertain goal)."""
     import matplotlib
@@ -298,7 +330,7 @@ def orders_figure(measured: list, path: str) -> None:
     figure, (ratios, goals) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     maps = list(dict.fromkeys(row[0] for row in measured))
     sizes = sorted({samples for _, samples, *_ in measured})
-    for index, order in enumerate(ORDERS):
+    for index, order in enumerate(orders):
         colour = f"C{index}"
         for map_name in maps:
             rows = sorted((nodes, ratio) for m, nodes, o, ratio, _ in measured if m == map_name and o == order)
@@ -319,7 +351,7 @@ def orders_figure(measured: list, path: str) -> None:
     ratios.set_yticks(ticks, [f"{t:g}x" for t in ticks])
     ratios.legend(fontsize=8)
     goals.axhline(1.0, color="k", lw=0.8)
-    goals.set_xticks(range(len(ORDERS)), ORDERS)
+    goals.set_xticks(range(len(orders)), orders)
     goals.set(ylabel="goal trace / FIFO's (each query)", title="plan quality: below 1 is a less uncertain goal")
     figure.savefig(path, dpi=110)
     print(f"figure: {path}")
@@ -333,6 +365,8 @@ def main(argv=None) -> int:
     parser.add_argument("--pairs", type=int, default=3, help="start/goal pairs per roadmap")
     parser.add_argument("--repeats", type=int, default=3, help="runs per pair and order (best kept)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS + SLOW_ORDERS,
+                        help="the orders to measure (FIFO always, the others against it)")
     parser.add_argument("--figure", default=None, help="save the ratios and goal traces per order (PNG)")
     args = parser.parse_args(argv)
     if not compiled_search.available():
@@ -345,7 +379,8 @@ def main(argv=None) -> int:
 
 def measure_orders(args, folder: Path) -> int:
     """The tables (and ``args.figure``) for ``args``' maps and sizes, the variants compiled in ``folder``."""
-    modules = {"fifo": label_loop, **{name: variant_module(name, folder) for name in ORDERS[1:]}}
+    orders = ("fifo", *[name for name in args.orders if name != "fifo"])   # the others are measured against it
+    modules = {"fifo": label_loop, **{name: variant_module(name, folder) for name in orders[1:]}}
     counts, cycles = np.zeros(3, np.int64), np.zeros(len(PHASES), np.int64)
     roadmap_constants: list = []                    # bound_constants of the roadmap being measured
     counter = Instrumented(variant_module("fifo_bound_count", folder), lambda args: (*roadmap_constants, counts))
@@ -363,15 +398,15 @@ def measure_orders(args, folder: Path) -> int:
             compiled_search.label_search(query, COVARIANCE, "trace", "full", False)
     print("ms = search time (best of %d per pair, median over pairs); x = / Dijkstra's; exp = expansions per node; "
           "goal = goal trace / FIFO's (geometric mean), wins-losses against FIFO" % args.repeats)
-    print(f"{'map':<10}{'nodes':>6}{'dijk':>7} | " + " | ".join(f"{name:^31}" for name in ORDERS) + " | bound rejects")
-    worst = {name: (0.0, "") for name in ORDERS}
+    print(f"{'map':<10}{'nodes':>6}{'dijk':>7} | " + " | ".join(f"{name:^31}" for name in orders) + " | bound rejects")
+    worst = {name: (0.0, "") for name in orders}
     measured = []                                   # (map, samples, order, ratio, goal traces / FIFO's)
     for map_name in args.maps:
         world, params = make_world({"map": map_name, "seed": args.seed})
         pairs = free_pairs(world, args.pairs, args.seed)
         for samples in args.sizes:
             roadmap = build_roadmap(world, roadmap_parameters(params, samples))
-            rows = {name: [] for name in ORDERS}
+            rows = {name: [] for name in orders}
             dijkstra = []
             counts[:] = 0
             cycles[:] = 0
@@ -382,7 +417,7 @@ def measure_orders(args, folder: Path) -> int:
                     dijkstra.append(best_of(query, "shortest", args.repeats)[0])
                 except PlanningError:               # a roadmap in pieces
                     continue
-                for name in ORDERS:
+                for name in orders:
                     with kernels(modules[name]):
                         seconds, _, plan = best_of(query, "brm", args.repeats, compiled=True)
                     rows[name].append((seconds, plan.expansions / query.node_count, np.trace(plan.covariances[-1])))
@@ -394,7 +429,7 @@ def measure_orders(args, folder: Path) -> int:
                 continue
             fifo_goal = np.array([row[2] for row in rows["fifo"]])
             cells = []
-            for name in ORDERS:
+            for name in orders:
                 seconds, per_node, goal_trace = (np.array(column) for column in zip(*rows[name]))
                 ratio = float(np.median(seconds / np.array(dijkstra)))
                 if ratio > worst[name][0]:
@@ -409,12 +444,12 @@ def measure_orders(args, folder: Path) -> int:
                   + f" | {rejected / max(candidates, 1):.1%} of {candidates} ({wrong} winners)", flush=True)
             shares = cycles / max(cycles.sum(), 1)
             print(f"{'':<16}FIFO's time by phase: " + ", ".join(f"{name} {share:.0%}" for name, share in zip(PHASES, shares)))
-    for name in ORDERS:
+    for name in orders:
         ratio, where = worst[name]
         print(f"{name}: brm <= {SCALE_RATIO:g}x Dijkstra at every size: {'met' if ratio <= SCALE_RATIO else 'NOT met'}"
               f" (largest {ratio:.1f}x, {where})")
     if args.figure and measured:
-        orders_figure(measured, args.figure)
+        orders_figure(measured, args.figure, orders)
     print(f"load average {load()} (1, 5, 15 min)")
     return 0
 

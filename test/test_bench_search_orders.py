@@ -26,7 +26,8 @@ def bench():
         sys.path.remove(str(BENCHMARKS))
 
 
-@pytest.mark.parametrize("name", ["best_first", "bucket_order", "move_to_back", "fifo_bound_count", "fifo_phases"])
+@pytest.mark.parametrize("name", ["best_first", "bucket_order", "move_to_back", "slf", "pape", "fifo_bound_count",
+                                  "fifo_phases"])
 def test_each_rewrite_applies_once_and_gives_valid_python(bench, name):
     source = bench.rewritten_source(name)
     ast.parse(source)
@@ -40,9 +41,14 @@ def test_a_rewrite_that_does_not_match_fails_loudly(bench, monkeypatch):
 
 
 def test_the_queue_rule_is_what_each_order_replaces(bench):
-    """best_first pops a heap, move_to_back re-appends, the counting variants keep FIFO's queue."""
+    """best_first pops a heap, move_to_back re-appends, slf and pape push to the front, the counting variants keep
+    FIFO's queue."""
     assert "heap_pop(" in bench.rewritten_source("best_first")
     assert "np.floor(np.log2(new_value))" in bench.rewritten_source("bucket_order")
     assert "line_nodes[line_end], line_recs[line_end] = target" in bench.rewritten_source("move_to_back")
+    for name in ("slf", "pape"):                       # both push to the front of FIFO's ring buffer
+        assert "head = (head - 1) % count" in bench.rewritten_source(name)
+    assert "new_value < value[queue[head]]" in bench.rewritten_source("slf")
+    assert "if queued_before[target]:" in bench.rewritten_source("pape")
     for name in ("fifo_bound_count", "fifo_phases"):
         assert bench.POP in bench.rewritten_source(name).replace("        _then = cycle_counter()\n", "")
