@@ -10,6 +10,7 @@ Truth: the ``~/plan`` GetPlan service for the same request (the same planner sta
 an independent message path), and the offline ``BeliefPlanner`` on the map
 as the node decoded it.
 """
+import dataclasses
 import threading
 
 import numpy as np
@@ -38,6 +39,7 @@ from brm_ros.nodes.qos import KEEP_ALL_QOS  # noqa: E402
 from brm_ros.nodes.planner.node import PlannerNode  # noqa: E402
 from brm_ros.planning.planner import BeliefPlanner, world_from_parameters  # noqa: E402
 from brm_ros.planning.roadmap.belief_roadmap import RoadmapParams  # noqa: E402
+from brm_ros.planning.search.plan import step_covariances  # noqa: E402
 from msg_adapters import cloud_to_covariances, occupancy_grid_to_map, path_to_poses  # noqa: E402
 from test_planner_state import BEACONS, GOAL, POCKET, SMALL, START, corridor_grid  # noqa: E402
 from test_planner_node import (DEFAULT_COVARIANCE, DISCOVERY_TIMEOUT, Probe, System, belief_message,  # noqa: E402
@@ -155,6 +157,35 @@ def test_the_real_get_path_and_planner_ids(start_system, navigator):
     assert path is None
     code, message = navigator.getTaskError()
     assert code == ComputePathToPose.Result.INVALID_PLANNER and "NavfnPlanner" in message
+
+
+def test_planner_id_bounded_keeps_the_nodes_max_position_sigma(start_system, navigator):
+    """planner_id "bounded" (issue 22): the offline planner's bounded plan for the node's
+    search.max_position_sigma, set at run time; while it is unset (0) the goal is refused, naming it."""
+    system = start_system()
+    map_msg = system.publish_world()
+    _, offline = offline_planner(map_msg)
+    _, result, status = get_path(system, navigator, GOAL, planner_id="bounded")
+    assert status == GoalStatus.STATUS_ABORTED and result.path.poses == []
+    assert result.error_code == ComputePathToPose.Result.UNKNOWN and "max_position_sigma" in result.error_msg
+    query = offline.attach(START, GOAL)
+    brm = offline.plan_attached(query, DEFAULT_COVARIANCE)
+    shortest = offline.plan_attached(query, DEFAULT_COVARIANCE, "shortest")
+    brm_peak, shortest_peak = (float(np.sqrt(c[:, 0, 0] + c[:, 1, 1]).max())
+                               for c in (step_covariances(query, plan)[1] for plan in (brm, shortest)))
+    assert brm_peak < shortest_peak
+    bound = 0.5 * (brm_peak + shortest_peak)          # brm's path keeps it, the shortest does not
+    assert system.planner.set_parameters([Parameter("search.max_position_sigma", value=bound)])[0].successful
+    path = in_thread(system, lambda: navigator.getPath(stamped(*START), stamped(*GOAL), "bounded", True),
+                     "getPath 'bounded'")
+    expected = offline.plan(START, GOAL, DEFAULT_COVARIANCE,
+                            dataclasses.replace(offline.search, method="bounded", max_position_sigma=bound))
+    np.testing.assert_allclose(path_to_poses(path), expected.waypoints, atol=1e-9)
+    served = system.planner.last_outcome.plan
+    assert served.method == "bounded" and served.max_position_sigma == bound
+    # (this bound ends the exact run at its label budget on this map: the plan keeps it, with a proven lower bound)
+    assert served.complete == expected.complete and served.peak_sigma <= bound
+    assert shortest.length_m - 1e-9 <= served.length_lower_bound_m <= served.length_m <= brm.length_m + 1e-9
 
 
 def test_every_error_code_from_its_cause(start_system, navigator):
