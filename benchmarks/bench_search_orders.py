@@ -18,7 +18,8 @@ script measures each of them on the same roadmaps and queries as
 * ``slf``: FIFO with Bertsekas' "small label first" (the label-correcting
   literature's rule for fewer re-expansions): a node entering the queue goes
   to the front when its measure is below the front node's, else to the back;
-* ``pape`` (only with ``--orders``: it does not finish at 20,000 nodes): the
+* ``pape`` (only with ``--orders``: one office query at 20,000 nodes did not
+  finish in 15 minutes): the
   D'Esopo-Pape rule, the other classic one: a node queued before goes to the
   front, a new one to the back (exponential in the worst case);
 * ``bound``: in the FIFO run, how many candidates a lower bound would reject
@@ -68,7 +69,8 @@ from brm_ros.planning.search._kernels import label_loop
 from brm_ros.planning.search.dispatch import plan_query
 
 ORDERS = ("fifo", "best_first", "bucket_order", "move_to_back", "slf")
-#: Measured on request only (``--orders``): D'Esopo-Pape re-expands each node 9-180 times at 2,000 nodes.
+#: Measured on request only (``--orders``): D'Esopo-Pape expands each node 4-31 times at 2,000 nodes (medians
+#: over the queries; 179 on one office query).
 SLOW_ORDERS = ("pape",)
 
 #: The heap of ``best_first`` (keys, push numbers, nodes, records; n entries), ordered by (key, push number).
