@@ -141,6 +141,21 @@ DRIVE = """            o00, o01, o02, o11, o12, o22 = drive(S, c00[p], c01[p], c
 SIGNATURE = "size: int, minmax: bool):"
 RETURN = "    return path, path_edges, expansions, cov, arrival, record, record_node, record_parent\n"
 
+
+def front_push(condition: str, also_at_back: str = "") -> str:
+    """FIFO's push with a node entering the queue at its front when ``condition`` holds (the ring buffer's
+    head steps back), else at its back, as FIFO (then ``also_at_back`` runs: lines indented for that branch)."""
+    return f"""            if target != goal and not queued[target]:
+                if {condition}:
+                    head = (head - 1) % count
+                    queue[head] = target
+                else:
+                    queue[(head + size_q) % count] = target
+{also_at_back}                queued[target] = True
+                size_q += 1
+"""
+
+
 #: Per variant: (old, new) substitutions of the shipped source.
 VARIANTS = {
     "best_first": [
@@ -198,29 +213,13 @@ VARIANTS = {
                 counts[2] += 1                    # a winner the bound would reject: must stay 0
 """),
     ],
-    "slf": [(PUSH, """            if target != goal and not queued[target]:
-                if size_q > 0 and new_value < value[queue[head]]:     # small label first (brm's measure)
-                    head = (head - 1) % count
-                    queue[head] = target
-                else:
-                    queue[(head + size_q) % count] = target
-                queued[target] = True
-                size_q += 1
-""")],
+    "slf": [(PUSH, front_push("size_q > 0 and new_value < value[queue[head]]"))],    # brm's measure
     "pape": [
         (SETUP, SETUP + """    queued_before = np.zeros(count, np.bool_)
     queued_before[start] = True
 """),
-        (PUSH, """            if target != goal and not queued[target]:
-                if queued_before[target]:                             # D'Esopo-Pape: again, to the front
-                    head = (head - 1) % count
-                    queue[head] = target
-                else:
-                    queue[(head + size_q) % count] = target
-                    queued_before[target] = True
-                queued[target] = True
-                size_q += 1
-""")],
+        (PUSH, front_push("queued_before[target]", also_at_back="                    queued_before[target] = True\n")),
+    ],
 }
 
 

@@ -48,7 +48,8 @@ def test_the_queue_rule_is_what_each_order_replaces(bench):
     assert "line_nodes[line_end], line_recs[line_end] = target" in bench.rewritten_source("move_to_back")
     for name in ("slf", "pape"):                       # both push to the front of FIFO's ring buffer
         assert "head = (head - 1) % count" in bench.rewritten_source(name)
-    assert "new_value < value[queue[head]]" in bench.rewritten_source("slf")
+    assert "if size_q > 0 and new_value < value[queue[head]]:" in bench.rewritten_source("slf")
     assert "if queued_before[target]:" in bench.rewritten_source("pape")
+    assert "queued_before[target] = True" in bench.rewritten_source("pape")
     for name in ("fifo_bound_count", "fifo_phases"):
         assert bench.POP in bench.rewritten_source(name).replace("        _then = cycle_counter()\n", "")

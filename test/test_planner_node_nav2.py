@@ -171,8 +171,10 @@ def test_planner_id_bounded_keeps_the_nodes_max_position_sigma(start_system, nav
     query = offline.attach(START, GOAL)
     brm = offline.plan_attached(query, DEFAULT_COVARIANCE)
     shortest = offline.plan_attached(query, DEFAULT_COVARIANCE, "shortest")
-    brm_peak, shortest_peak = (float(np.sqrt(c[:, 0, 0] + c[:, 1, 1]).max())
-                               for c in (step_covariances(query, plan)[1] for plan in (brm, shortest)))
+    def peak_sigma(plan) -> float:                    # the largest sqrt(tr Σxy) over the plan's EKF steps
+        covariances = step_covariances(query, plan)[1]
+        return float(np.sqrt(covariances[:, 0, 0] + covariances[:, 1, 1]).max())
+    brm_peak, shortest_peak = peak_sigma(brm), peak_sigma(shortest)
     assert brm_peak < shortest_peak
     bound = 0.5 * (brm_peak + shortest_peak)          # brm's path keeps it, the shortest does not
     assert system.planner.set_parameters([Parameter("search.max_position_sigma", value=bound)])[0].successful
